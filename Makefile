@@ -64,7 +64,7 @@ reproduce-readings: install ## The readings study (issue #9) at full scale -> re
 leaderboard: install ## Every non-learning strategy x every map x team sizes -> results/leaderboard/LEADERBOARD.md
 	@start=$$(date +%s); \
 	$(BIN)/patrol eval configs/leaderboard.yaml --workers $(WORKERS) $(RESUME) > /dev/null && \
-	$(BIN)/python -m patrol_cli.leaderboard --runs results/leaderboard/runs --out results/leaderboard \
+	$(BIN)/python -m patrol_cli.reporting.leaderboard --runs results/leaderboard/runs --out results/leaderboard \
 		--wall $$(( $$(date +%s) - $$start ))
 
 reproduce-beyond: install ## Issue #10: the beyond preset, ablation, other maps -> results/beyond/BEYOND.md
@@ -72,7 +72,7 @@ reproduce-beyond: install ## Issue #10: the beyond preset, ablation, other maps 
 	$(BIN)/patrol run configs/beyond.yaml --workers $(WORKERS) $(RESUME) && \
 	$(BIN)/patrol run configs/beyond-maps.yaml --workers $(WORKERS) $(RESUME) && \
 	$(BIN)/patrol run configs/beyond-ablation.yaml --workers $(WORKERS) $(RESUME) && \
-	$(BIN)/python -m patrol_cli.beyond_report --goal results/beyond/goal \
+	$(BIN)/python -m patrol_cli.reporting.beyond_report --goal results/beyond/goal \
 		--ablation results/beyond/ablation --maps results/beyond/maps --out results/beyond \
 		--wall $$(( $$(date +%s) - $$start )) --notes docs/beyond-notes.md
 

@@ -144,7 +144,7 @@ class PatrolEnv(ParallelEnv):
         reward: ``selfish``, ``wonderful_life`` or ``team``.
         max_cycles: Truncation cycle.
         start: ``random`` (distinct nodes), ``same`` (one node) or a list of node ids.
-        render_mode: ``None`` or ``rgb_array`` (a frame of :mod:`patrol_cli.animate`).
+        render_mode: ``None`` or ``rgb_array`` (a frame of :mod:`patrol_cli.reporting.animate`).
         speed: Length units per cycle.
         gamma: Reward discount per cycle.
         wlu_penalty: Wonderful-life penalty lambda.
@@ -596,7 +596,7 @@ class PatrolEnv(ParallelEnv):
         if self.render_mode != "rgb_array":
             return None
         if self._frames is None:
-            from patrol_cli.animate import Frames
+            from patrol_cli.reporting.animate import Frames
 
             self._frames = Frames(self.graph, self.g, self.n_agents)
         return self._frames.draw(self.sim, self.t, self.average_idleness())

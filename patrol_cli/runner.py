@@ -3,7 +3,7 @@ r"""Grid expansion, per-run seeds, run directories, and many runs (serial or job
 Plain functions: :func:`expand` (pure) turns a spec into :class:`RunTask`\\ s;
 :func:`execute` (top-level, picklable) runs one task into its run directory and
 returns its record; :func:`run_tasks` maps it over tasks serially or in worker
-processes. Records are plain dicts; :mod:`patrol_cli.results` turns them into CSV.
+processes. Records are plain dicts; :mod:`patrol_cli.reporting.results` turns them into CSV.
 """
 
 from __future__ import annotations

@@ -8,12 +8,12 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from patrol_cli import strategies
-from patrol_cli.animate import Frames, agent_xy, patrol_cycles, write_animation
 from patrol_cli.cli import app
 from patrol_cli.env import parallel_env
 from patrol_cli.env_policies import policy
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
+from patrol_cli.reporting.animate import Frames, agent_xy, patrol_cycles, write_animation
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.state import new_state
 

@@ -21,9 +21,10 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from patrol_cli import outdir, results
+from patrol_cli import outdir
 from patrol_cli.cli import app
 from patrol_cli.errors import PatrolError
+from patrol_cli.reporting import results
 
 BASE = {
     "name": "bad",

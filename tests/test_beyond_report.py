@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from patrol_cli import beyond_report
+from patrol_cli.reporting import beyond_report
 
 
 def _rows(map_name, strategy, params, agents, values, unvisited=0):

@@ -7,7 +7,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from patrol_cli import leaderboard, results, runner
+from patrol_cli import runner
+from patrol_cli.reporting import leaderboard, results
 from patrol_cli.spec import load_spec, parse_spec
 
 

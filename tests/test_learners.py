@@ -8,10 +8,11 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from patrol_cli import results, strategies, training
+from patrol_cli import strategies, training
 from patrol_cli.cli import app
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
+from patrol_cli.reporting import results
 from patrol_cli.sim import Simulation
 from patrol_cli.spec import LearningSpec
 from patrol_cli.strategies import learners

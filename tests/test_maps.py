@@ -18,13 +18,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from patrol_cli.cli_maps import maps_app
-from patrol_cli.drawing import draw_map, layout
+from patrol_cli.cli.maps import maps_app
 from patrol_cli.errors import MapError, PatrolError
 from patrol_cli.maps import MAPS_DIR, Graph, MapWarning, list_maps, load_map, save_map
 from patrol_cli.maps.info import distance_matrix, map_summary
 from patrol_cli.maps.validate import RawEdge, build_graph
 from patrol_cli.maps.yaml_format import dump_map
+from patrol_cli.reporting.drawing import draw_map, layout
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_MAPS = Path(__file__).resolve().parents[2] / "shared" / "maps"
@@ -825,7 +825,7 @@ def test_core_and_drawing_keep_heavy_imports_out():
         import patrol_cli.maps
         heavy = {"typer", "pandas", "matplotlib", "yaml", "networkx"}
         assert not heavy & set(sys.modules), heavy & set(sys.modules)
-        from patrol_cli.drawing import draw_map
+        from patrol_cli.reporting.drawing import draw_map
         from patrol_cli.maps import load_map
         draw_map(load_map("ring:5"))
         assert "matplotlib.pyplot" not in sys.modules

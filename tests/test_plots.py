@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from patrol_cli import plots
 from patrol_cli.maps import load_map
+from patrol_cli.reporting import plots
 
 
 def _df():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from patrol_cli import readings
+from patrol_cli.reporting import readings
 
 POPS = [2, 5, 10, 15, 25]
 
@@ -135,7 +135,7 @@ def test_missing_outputs_are_a_user_error(data):
 
 
 def test_report_quotes_the_readings_conclusion(tmp_path):
-    from patrol_cli import report
+    from patrol_cli.reporting import report
 
     (tmp_path / "readings").mkdir()
     (tmp_path / "readings" / "READINGS.md").write_text(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from patrol_cli import report
+from patrol_cli.reporting import report
 
 
 def _rows(strategy, agents, values, worst=None, params="", map_name="map_b"):

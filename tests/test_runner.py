@@ -15,8 +15,9 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from patrol_cli import results, runner
+from patrol_cli import runner
 from patrol_cli.cli import app
+from patrol_cli.reporting import results
 from patrol_cli.spec import parse_spec
 
 TINY = {

@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from patrol_cli import results, statistics
 from patrol_cli.cli import app
+from patrol_cli.reporting import results, statistics
 
 
 def test_mann_whitney_exact_p_values():

@@ -6,7 +6,7 @@ difference of their medians, with a percentile bootstrap 95 % interval (each sam
 resampled independently, from a generator made from a fixed seed, so a report is
 reproducible), and by the two-sided Mann–Whitney U test (no normality assumed).
 :func:`compare` is ``patrol compare``; :func:`difference` is used by every report,
-:mod:`patrol_cli.report`'s claims included.
+:mod:`patrol_cli.reporting.report`'s claims included.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ computed from the results table:
   mean rank, its standard deviation, the median and the best and worst rank, and a
   heatmap of the mean rank per map.
 
-Run as ``python -m patrol_cli.leaderboard --runs DIR --out DIR [--wall SECONDS]``.
+Run as ``python -m patrol_cli.reporting.leaderboard --runs DIR --out DIR [--wall SECONDS]``.
 """
 
 from __future__ import annotations
@@ -29,8 +29,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from patrol_cli import atomic, results
+from patrol_cli import atomic
 from patrol_cli.errors import PatrolError
+from patrol_cli.reporting import results
 
 AVG = "normalized_average_idleness"
 WORST = "normalized_worst_idleness"
@@ -156,7 +157,7 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
     rk = ranks(df)
     table = rank_table(rk)
     order = list(table.index)
-    from patrol_cli import figures
+    from patrol_cli.reporting import figures
 
     fig = heatmap(rk, order)
     figures.save(fig, out / "leaderboard_ranks")
@@ -216,8 +217,8 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m patrol_cli.leaderboard --runs DIR --out DIR [--wall S]``."""
-    ap = argparse.ArgumentParser(prog="python -m patrol_cli.leaderboard",
+    """Command line (see the module docstring): ``python -m patrol_cli.reporting.leaderboard``."""
+    ap = argparse.ArgumentParser(prog="python -m patrol_cli.reporting.leaderboard",
                                  description="Write LEADERBOARD.md from a leaderboard run.")
     ap.add_argument("--runs", type=Path, default=Path("results/leaderboard/runs"),
                     help="Output directory of the leaderboard spec (holds results.csv).")

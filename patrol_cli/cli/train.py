@@ -7,11 +7,7 @@ from typing import Annotated
 
 import typer
 
-#: ``--rerun-changed``, shared with ``patrol eval``/``run`` (defined here, not in cli.py,
-#: because cli.py imports this module).
-RerunChangedOpt = Annotated[bool, typer.Option(
-    help="With --resume (implied): redo from scratch the runs whose saved spec.yaml differs "
-    "from the spec (otherwise such a run stops the sweep before anything runs).")]
+from patrol_cli.cli.run import RerunChangedOpt, _sweep
 
 
 def train_cmd(
@@ -38,7 +34,5 @@ def train_cmd(
     (curve.csv), the last checkpoint and the metrics; OUTPUT/results.csv holds the
     evaluations. Evaluate saved policies again with `patrol eval SPEC --policy OUTPUT`.
     """
-    from patrol_cli.cli import _sweep
-
     _sweep(spec, out, seeds, agents, workers, resume, learners_only=True,
            rerun_changed=rerun_changed)

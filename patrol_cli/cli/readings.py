@@ -35,8 +35,8 @@ def readings_cmd(
     Phase 1 runs the committed specs; then the combined reading (chosen after the fact
     by the rule in docs/readings.md) runs whatever arms it still needs.
     """
-    from patrol_cli import readings
     from patrol_cli.errors import PatrolError
+    from patrol_cli.reporting import readings
 
     t0 = time.perf_counter()
     if report_only:

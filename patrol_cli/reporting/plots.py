@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from patrol_cli.results import summarize
+from patrol_cli.reporting.results import summarize
 
 
 def label(strategy: str, params: str) -> str:
@@ -301,7 +301,7 @@ def territories(graph, agent_node_visits: np.ndarray, title: str | None = None) 
 
     Nodes no agent visited are drawn grey.
     """
-    from patrol_cli.drawing import draw_map
+    from patrol_cli.reporting.drawing import draw_map
 
     visits = np.asarray(agent_node_visits)
     owner = visits.argmax(axis=0).astype(float)

@@ -1,51 +1,17 @@
-"""The ``patrol`` command line: it only parses, loads and calls."""
+"""``patrol eval`` and ``patrol run``: a spec's sweep; they only parse, load and call.
+
+``patrol train`` (:mod:`patrol_cli.cli.train`) runs the same sweep over the learners only.
+"""
 
 from __future__ import annotations
 
-import functools
 import sys
-import warnings
-from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
-from patrol_cli.cli_animate import animate_cmd
-from patrol_cli.cli_compare import compare_cmd
-from patrol_cli.cli_readings import readings_cmd
-from patrol_cli.cli_strategies import check_strategy_cmd, strategies_cmd
-from patrol_cli.cli_train import RerunChangedOpt, train_cmd
 from patrol_cli.errors import PatrolError
-
-app = typer.Typer(
-    help="Multi-agent patrolling: reactive, coordinated and learning patrollers "
-    "(Santana et al., AAMAS 2004).",
-    no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
-)
-
-
-def user_errors(fn: Callable) -> Callable:
-    """Turn a PatrolError into one line on stderr and exit code 2; warnings into one line."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        def show(message, category, filename, lineno, file=None, line=None) -> None:
-            typer.echo(f"warning: {message}", err=True)
-
-        old = warnings.showwarning
-        warnings.showwarning = show
-        try:
-            return fn(*args, **kwargs)
-        except PatrolError as e:
-            typer.echo(f"error: {e}", err=True)
-            raise typer.Exit(2) from None
-        finally:
-            warnings.showwarning = old
-
-    return wrapper
 
 
 def _int_list(text: str | None, option: str) -> list[int] | None:
@@ -79,6 +45,10 @@ PolicyOpt = Annotated[
     Path | None,
     typer.Option(help="Evaluate saved learner policies: a run directory or an output directory."),
 ]
+#: ``--rerun-changed``, shared with ``patrol train``.
+RerunChangedOpt = Annotated[bool, typer.Option(
+    help="With --resume (implied): redo from scratch the runs whose saved spec.yaml differs "
+    "from the spec (otherwise such a run stops the sweep before anything runs).")]
 
 
 def _sweep(spec_path: Path, out: Path | None, seeds: str | None, agents: str | None,
@@ -116,7 +86,8 @@ def _run_sweep(spec, tasks: list, out_dir: Path, workers: int, resume: bool,
 
     from tqdm import tqdm
 
-    from patrol_cli import results, runner, strategies
+    from patrol_cli import runner, strategies
+    from patrol_cli.reporting import results
 
     n_workers = workers or os.cpu_count() or 1
     failed: list[dict] = []
@@ -172,8 +143,6 @@ def _run_sweep(spec, tasks: list, out_dir: Path, workers: int, resume: bool,
     return out_dir
 
 
-@app.command("eval")
-@user_errors
 def eval_cmd(
     spec: SpecArg,
     out: OutOpt = None,
@@ -193,8 +162,6 @@ def eval_cmd(
            rerun_changed=rerun_changed)
 
 
-@app.command("run")
-@user_errors
 def run_cmd(
     spec: SpecArg,
     out: OutOpt = None,
@@ -209,81 +176,7 @@ def run_cmd(
     """Train (learners), evaluate, aggregate and plot every run of SPEC."""
     out_dir = _sweep(spec, out, seeds, agents, workers, resume, cluster,
                      rerun_changed=rerun_changed)
-    from patrol_cli import figures
+    from patrol_cli.reporting import figures
 
     for path in figures.write_all(out_dir, svg=svg):
         typer.echo(f"figure -> {path}")
-
-
-@app.command("plot")
-@user_errors
-def plot_cmd(
-    output: Annotated[Path, typer.Argument(help="An output directory with results.csv.",
-                                           file_okay=False)],
-    svg: Annotated[bool, typer.Option(help="Also write SVG figures.")] = False,
-    run: Annotated[str | None, typer.Option(
-        help="Run directory name for the territories figure (default: one per map).")] = None,
-    style: Annotated[str, typer.Option(
-        help="fig4/worst: lines (medians with IQR bars per strategy) or paper (the paper's "
-        "Fig. 4: one bar group per population).")] = "lines",
-    mean: Annotated[bool, typer.Option(
-        "--mean", help="fig4/worst: also draw the mean with its 95 % CI.")] = False,
-) -> None:
-    """Draw fig4, worst, fig3, curves and territories from an output directory."""
-    from patrol_cli import figures
-
-    if style not in ("lines", "paper"):
-        raise PatrolError(f"--style: lines or paper, not {style!r}")
-    for path in figures.write_all(output, svg=svg, territory_run=run, style=style,
-                                  show_mean=mean):
-        typer.echo(f"figure -> {path}")
-
-
-@app.command("report")
-@user_errors
-def report_cmd(
-    fig3: Annotated[Path, typer.Option(help="Output directory of the Fig. 3 spec.")],
-    fig4: Annotated[Path, typer.Option(help="Output directory of the Fig. 4 spec.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Where REPORT.md goes.")],
-    wall: Annotated[float | None, typer.Option(help="Total wall time (s) to record.")] = None,
-    notes: Annotated[Path | None, typer.Option(
-        help="Markdown file appended as 'What we learned'.")] = None,
-) -> None:
-    """Write REPORT.md: tables, figures and the paper's claims checked from the numbers."""
-    from patrol_cli import report
-
-    path = report.write_report(fig3, fig4, out, wall_s=wall, notes=notes)
-    typer.echo(f"report -> {path}")
-
-
-def _mount_maps() -> None:
-    from patrol_cli.cli_maps import maps_app
-
-    app.add_typer(maps_app, name="maps", help="List, show and import maps.")
-
-
-_mount_maps()
-
-
-def _mount_spec() -> None:
-    from patrol_cli.cli_spec import spec_app
-
-    app.add_typer(spec_app, name="spec", help="The spec's JSON Schema and a starter spec.")
-
-
-_mount_spec()
-app.command("train")(user_errors(train_cmd))
-app.command("animate")(user_errors(animate_cmd))
-app.command("readings")(user_errors(readings_cmd))
-app.command("strategies")(user_errors(strategies_cmd))
-app.command("check-strategy")(user_errors(check_strategy_cmd))
-app.command("compare")(user_errors(compare_cmd))
-
-
-def main() -> None:
-    """Console-script entry point."""
-    app()
-
-
-if __name__ == "__main__":
-    main()

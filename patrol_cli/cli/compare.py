@@ -33,7 +33,8 @@ def compare_cmd(
 
     To test every strategy of a study against a baseline: patrol compare OUT OUT --against hc.
     """
-    from patrol_cli import atomic, results, statistics
+    from patrol_cli import atomic
+    from patrol_cli.reporting import results, statistics
 
     frames = []
     for out in (out_a, out_b):

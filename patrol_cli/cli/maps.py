@@ -100,7 +100,7 @@ def show_command(
 
 
 def _save_plot(graph: Graph, out: Path, labels: bool) -> None:
-    from patrol_cli.drawing import draw_map
+    from patrol_cli.reporting.drawing import draw_map
 
     fig = draw_map(graph, labels=labels)
     try:

@@ -1,6 +1,6 @@
 """Animations of a patrol: one frame per cycle, written as a GIF or an MP4 (H.264).
 
-A frame is the map drawn by :func:`patrol_cli.drawing.draw_map` (length-respecting
+A frame is the map drawn by :func:`patrol_cli.reporting.drawing.draw_map` (length-respecting
 layout), nodes coloured by their current idleness, agents as red dots moving
 along their edges (placed between the node they left and their target by the
 fraction of the travel time elapsed), and a caption with the cycle and the
@@ -68,7 +68,7 @@ class Frames:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from patrol_cli.drawing import draw_map, layout
+        from patrol_cli.reporting.drawing import draw_map, layout
 
         self.graph = graph
         self.pos = layout(graph)

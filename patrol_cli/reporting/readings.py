@@ -8,7 +8,7 @@ readings instead of being recomputed (e.g. the C5 runs of the readings that only
 real weights are the literal ones: Fig. 3 is on unit weights). Every reading is judged
 against two baseline sets: the tuned CR and HC (docs/baselines.md) and CR and HC as
 first published (the ``almeida2004`` preset of ``hc``). The claims are
-:mod:`patrol_cli.report`'s own functions, fed with a relabelled frame per reading.
+:mod:`patrol_cli.reporting.report`'s own functions, fed with a relabelled frame per reading.
 
 The *combined* reading is chosen after the fact by a rule fixed in advance
 (:func:`helped`): the product of the choices that each helped alone. Design and rule:
@@ -30,8 +30,9 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from patrol_cli import atomic, report, results, runner
+from patrol_cli import atomic, runner
 from patrol_cli.errors import PatrolError
+from patrol_cli.reporting import report, results
 from patrol_cli.spec import format_params, load_spec, parse_spec
 
 LEARNERS = ("bbla", "gbla")
@@ -508,7 +509,7 @@ def write(out: Path, data: dict[str, pd.DataFrame], wall_s: float | None = None,
     run, said at the top, and the hand-written notes (written for the full run) are
     left out.
     """
-    from patrol_cli import figures
+    from patrol_cli.reporting import figures
 
     out = Path(out)
     cycles = trained_cycles(data)
@@ -527,7 +528,8 @@ def write(out: Path, data: dict[str, pd.DataFrame], wall_s: float | None = None,
         f"Generated {datetime.now(timezone.utc).isoformat(timespec='seconds')} by "
         f"{generated_by} from the results of the committed specs `{Path(specs).as_posix()}/*.yaml` "
         "(design, baselines as published and the combined rule: `docs/readings.md`). Every "
-        "verdict is computed from the `results.csv` of the arms, with `patrol_cli/report.py`'s "
+        "verdict is computed from the `results.csv` of the arms, with "
+        "`patrol_cli/reporting/report.py`'s "
         f"claim functions. Design, readings and published baselines committed before the "
         f"first full run: {DESIGN_COMMIT}.",
         "",

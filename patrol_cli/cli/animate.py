@@ -41,8 +41,8 @@ def animate_cmd(
     import numpy as np
 
     from patrol_cli import strategies
-    from patrol_cli.animate import write_animation
     from patrol_cli.maps import load_map
+    from patrol_cli.reporting.animate import write_animation
     from patrol_cli.sim import Simulation
 
     if weights not in ("real", "unit"):

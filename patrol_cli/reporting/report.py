@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from patrol_cli import atomic, figures, results, statistics, strategies
+from patrol_cli import atomic, strategies
 from patrol_cli.errors import PatrolError
+from patrol_cli.reporting import figures, results, statistics
 
 PAPER_BASELINES = ("cr", "hc")
 AVG = "normalized_average_idleness"
@@ -351,7 +352,7 @@ def write_report(fig3_dir: Path, fig4_dir: Path, out: Path, wall_s: float | None
     lines += ["", "Significance: two-sided Mann–Whitney U tests over seeds of every comparison "
               "a verdict rests on (C3's shrinking advantage: a bootstrap 95 % interval); a PASS "
               "is significant when all its comparisons are, a FAIL when one failing comparison "
-              "is (`patrol_cli/statistics.py`)."]
+              "is (`patrol_cli/reporting/statistics.py`)."]
     lines += readings_summary(out, path_from=out)
     for m in maps:
         part = f4[f4["map"] == m]

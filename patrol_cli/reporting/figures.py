@@ -1,4 +1,4 @@
-"""Write the standard figures of an output directory (the file side of :mod:`patrol_cli.plots`)."""
+"""Write the standard figures of an output directory (the file side of :mod:`.plots`)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from patrol_cli import atomic, plots, results, strategies
+from patrol_cli import atomic, strategies
 from patrol_cli.errors import PatrolError
+from patrol_cli.reporting import plots, results
 
 
 def save(fig, path: Path, svg: bool = False) -> list[Path]:

@@ -1,0 +1,81 @@
+"""The ``patrol`` command line: it only parses, loads and calls.
+
+One module per command group, each importing only the library below it; this module
+assembles them into one typer app (and is the only one that knows them all):
+
+- :mod:`.run`: ``eval``, ``run`` (a spec's sweep); :mod:`.train`: ``train`` (its learners)
+- :mod:`.report`: ``plot``, ``report``; :mod:`.compare`: ``compare``
+- :mod:`.maps`: ``maps list/show/import``; :mod:`.spec`: ``spec schema/example``
+- :mod:`.strategies`: ``strategies``, ``check-strategy``
+- :mod:`.animate`: ``animate``; :mod:`.readings`: ``readings``
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import typer
+
+from patrol_cli.cli.animate import animate_cmd
+from patrol_cli.cli.compare import compare_cmd
+from patrol_cli.cli.maps import maps_app
+from patrol_cli.cli.readings import readings_cmd
+from patrol_cli.cli.report import plot_cmd, report_cmd
+from patrol_cli.cli.run import eval_cmd, run_cmd
+from patrol_cli.cli.spec import spec_app
+from patrol_cli.cli.strategies import check_strategy_cmd, strategies_cmd
+from patrol_cli.cli.train import train_cmd
+from patrol_cli.errors import PatrolError
+
+app = typer.Typer(
+    help="Multi-agent patrolling: reactive, coordinated and learning patrollers "
+    "(Santana et al., AAMAS 2004).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+def user_errors(fn: Callable) -> Callable:
+    """Turn a PatrolError into one line on stderr and exit code 2; warnings into one line."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        def show(message, category, filename, lineno, file=None, line=None) -> None:
+            typer.echo(f"warning: {message}", err=True)
+
+        old = warnings.showwarning
+        warnings.showwarning = show
+        try:
+            return fn(*args, **kwargs)
+        except PatrolError as e:
+            typer.echo(f"error: {e}", err=True)
+            raise typer.Exit(2) from None
+        finally:
+            warnings.showwarning = old
+
+    return wrapper
+
+
+
+# The order of --help.
+app.command("eval")(user_errors(eval_cmd))
+app.command("run")(user_errors(run_cmd))
+app.command("plot")(user_errors(plot_cmd))
+app.command("report")(user_errors(report_cmd))
+app.add_typer(maps_app, name="maps", help="List, show and import maps.")
+app.add_typer(spec_app, name="spec", help="The spec's JSON Schema and a starter spec.")
+app.command("train")(user_errors(train_cmd))
+app.command("animate")(user_errors(animate_cmd))
+app.command("readings")(user_errors(readings_cmd))
+app.command("strategies")(user_errors(strategies_cmd))
+app.command("check-strategy")(user_errors(check_strategy_cmd))
+app.command("compare")(user_errors(compare_cmd))
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()
