@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -81,6 +83,20 @@ def fig1_value(path, gamma, discount):
         reward = table[d] * phi  # SU: the one visit at the action's end
         value = learners.q_update(0.0, reward + table[d] * value, alpha)
     return value
+
+
+def test_discount_table_is_the_scalar_pow_on_every_cpu(monkeypatch):
+    # gamma^d must not depend on which SIMD code numpy picks for np.power (AVX-512
+    # machines differ in the last bit, enough to flip a greedy tie): the table is the C
+    # library's scalar pow, element by element, and np.power is never asked.
+    def no_vector_power(*args, **kwargs):
+        raise AssertionError("discount_table called np.power")
+
+    monkeypatch.setattr(learners.np, "power", no_vector_power)
+    for gamma in (0.9, 0.98685, 0.5):
+        table = learners.discount_table(gamma, "smdp", 64)
+        assert table.dtype == np.float64 and table.shape == (65,)
+        assert [float(x) for x in table] == [math.pow(gamma, float(d)) for d in range(65)]
 
 
 def test_fig1_smdp_and_mdp_values():

@@ -145,6 +145,7 @@ the draws go on, still seeded. The plain-Python twins draw the same.
 
 from __future__ import annotations
 
+import math
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -396,7 +397,11 @@ def discount_table(gamma: float, discount: str, max_cycles: int) -> np.ndarray:
     """
     d = np.arange(max_cycles + 1, dtype=np.float64)
     if discount == "smdp":
-        return np.power(gamma, d)
+        # math.pow per element, not np.power: numpy dispatches its vectorised power by
+        # the CPU's SIMD features (AVX-512 machines use different code whose results can
+        # differ in the last bit), and one bit of gamma^d can flip a greedy tie and
+        # change a run. The C library's scalar pow is what np.power gives without AVX-512.
+        return np.array([math.pow(gamma, float(k)) for k in range(max_cycles + 1)])
     if discount == "mdp":
         return np.where(d > 0, gamma, 1.0)
     raise ValueError(f"discount must be 'smdp' or 'mdp', not {discount!r}")
