@@ -5,16 +5,21 @@ and with real weights; Conscientious Reactive on the same map is the reference i
 the same run, and so are issue #10's options (alone and as the ``beyond`` preset),
 which should stay within 1.5x of the plain learner's decisions/s. Each case runs in
 its own process, so its peak RSS is its own; the numba cache is warmed by a short run
-first, not timed. Prints one JSON object per case, then a table. Targets: >= 10 M
-decisions/s (BBLA), >= 5 M (GBLA), <= 300 MB.
+first, not timed. GBLA on Map A with 25 agents (the largest table of the paper's
+runs, stored compact) runs 1 M cycles. Prints the machine, one JSON object per case,
+then a table. Targets (issue #11): BBLA >= 16 M decisions/s and GBLA >= 12 M with
+unit weights, >= 12 M and >= 9 M with real weights; GBLA on Map A >= 6 M; peak RSS
+<= 300 MB. ``--repeat 3`` runs every case three times and keeps the best.
 
-    python bench/bench_learners.py [--cycles N]
+    python bench/bench_learners.py [--cycles N] [--repeat K]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
 import resource
 import subprocess
 import sys
@@ -26,6 +31,7 @@ CASES = [
     ("bbla", "map_b", "real", 25),
     ("gbla", "map_b", "unit", 25),
     ("gbla", "map_b", "real", 25),
+    ("gbla", "map_a", "real", 25, None, 1_000_000),
     ("cr", "map_b", "unit", 25),
     ("cr", "map_b", "real", 25),
     # issue #10: each option alone, then the preset (real weights, the study's setting)
@@ -38,7 +44,10 @@ CASES = [
     ("bbla", "map_b", "real", 25, {"preset": "beyond"}),
     ("gbla", "map_b", "real", 25, {"preset": "beyond"}),
 ]
-TARGET = {"bbla": 10e6, "gbla": 5e6}
+#: (strategy, map, weights) -> decisions/s
+TARGET = {("bbla", "map_b", "unit"): 16e6, ("gbla", "map_b", "unit"): 12e6,
+          ("bbla", "map_b", "real"): 12e6, ("gbla", "map_b", "real"): 9e6,
+          ("gbla", "map_a", "real"): 6e6}
 RSS_LIMIT_MB = 300
 
 
@@ -81,32 +90,56 @@ def run_case(strategy: str, map_name: str, weights: str, agents: int, cycles: in
     }
 
 
+def machine() -> dict:
+    """What the numbers were measured on, and the load average when they were."""
+    cpu = platform.processor()
+    try:
+        for line in open("/proc/cpuinfo").read().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "load_average": [round(x, 2) for x in os.getloadavg()]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=6_000_000, help="Training cycles per case.")
+    ap.add_argument("--repeat", type=int, default=1, help="Runs per case; the best is kept.")
     ap.add_argument("--case", type=int, help=argparse.SUPPRESS)  # child process: one case
     args = ap.parse_args()
     if args.case is not None:
-        strategy, map_name, weights, agents, *params = CASES[args.case]
-        print(json.dumps(run_case(strategy, map_name, weights, agents, args.cycles,
-                                  *params)), flush=True)
+        strategy, map_name, weights, agents, *rest = CASES[args.case]
+        params = rest[0] if rest else None
+        cycles = rest[1] if len(rest) > 1 else args.cycles
+        print(json.dumps(run_case(strategy, map_name, weights, agents, cycles, params)),
+              flush=True)
         return
+    print(json.dumps({"machine": machine()}), flush=True)
     rows = []
     for i in range(len(CASES)):
-        child = subprocess.run([sys.executable, __file__, "--case", str(i), "--cycles",
-                                str(args.cycles)], capture_output=True, text=True, check=True)
-        row = json.loads(child.stdout.strip().splitlines()[-1])
-        rows.append(row)
-        print(json.dumps(row), flush=True)
-    print(f"\n{'strategy':8} {'weights':7} {'agents':>6} {'cycles':>9} {'wall s':>7} "
+        best = None
+        for _ in range(args.repeat):
+            child = subprocess.run([sys.executable, __file__, "--case", str(i), "--cycles",
+                                    str(args.cycles)], capture_output=True, text=True,
+                                   check=True)
+            row = json.loads(child.stdout.strip().splitlines()[-1])
+            if best is None or row["decisions_per_s"] > best["decisions_per_s"]:
+                best = row
+        rows.append(best)
+        print(json.dumps(best), flush=True)
+    print(f"\n{'strategy':8} {'map':6} {'weights':7} {'agents':>6} {'cycles':>9} {'wall s':>7} "
           f"{'Mdecisions/s':>12} {'target':>6} {'RSS MB':>7} {'eval norm. avg':>14}")
     for r in rows:
-        target = TARGET.get(r["strategy"])
+        target = TARGET.get((r["strategy"], r["map"], r["weights"])) if not r["params"] else None
         ok = "" if target is None else ("ok" if r["decisions_per_s"] >= target else "MISS")
         rss = f"{r['peak_rss_mb']:7.0f}" + ("" if r["peak_rss_mb"] <= RSS_LIMIT_MB else "!")
-        print(f"{r['strategy']:8} {r['weights']:7} {r['agents']:6d} {r['cycles']:9d} "
+        print(f"{r['strategy']:8} {r['map']:6} {r['weights']:7} {r['agents']:6d} {r['cycles']:9d} "
               f"{r['wall_s']:7.2f} {r['decisions_per_s'] / 1e6:12.2f} {ok:>6} {rss} "
               f"{r['eval_normalized_average_idleness']:14.3f} {r['params'] or ''}")
+    print(json.dumps({"load_average_end": [round(x, 2) for x in os.getloadavg()]}))
 
 
 if __name__ == "__main__":

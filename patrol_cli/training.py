@@ -30,6 +30,7 @@ import warnings
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -139,9 +140,9 @@ def fresh_start(trained: Simulation, fresh: Simulation) -> Simulation:
     the state training ended in.
     """
     src, dst = _learner_state(trained), _learner_state(fresh)
-    if src.table.shape != dst.table.shape:
+    if src.table.shape != dst.table.shape or src.slots.shape != dst.slots.shape:
         raise PatrolError(f"fresh evaluation: tables {src.table.shape} and {dst.table.shape}")
-    dst.table[...] = src.table
+    learners.copy_tables(src, dst)
     return fresh
 
 
@@ -196,10 +197,25 @@ def _unshuffled_index(planes: np.ndarray) -> np.ndarray:
     return np.cumsum(gaps, dtype=dtype)
 
 
-def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+class Sparse(NamedTuple):
+    """An array given by its non-zero entries: ``flat`` ascending, as ``np.flatnonzero``."""
+
+    shape: tuple[int, ...]
+    flat: np.ndarray
+    values: np.ndarray
+
+
+def _npz_bytes(arrays: dict[str, np.ndarray | Sparse]) -> bytes:
     """A compressed npz of ``arrays``; large ones as (shape, flat indices, values), exactly."""
     packed: dict[str, np.ndarray] = {}
     for name, a in arrays.items():
+        if isinstance(a, Sparse):  # already sparse: stored as a large array would be
+            packed[name + _SPARSE + ".shape"] = np.array(a.shape, np.int64)
+            size = int(np.prod(a.shape))
+            idx = a.flat.astype(np.int32 if size < 2**31 else np.int64)
+            packed[name + _SPARSE + ".gaps"] = _shuffled_gaps(idx)
+            packed[name + _SPARSE + ".value"] = a.values
+            continue
         a = np.asarray(a)
         if a.size > SPARSE_ABOVE:
             packed[name + _SPARSE + ".shape"] = np.array(a.shape, np.int64)
@@ -229,6 +245,21 @@ def _npz_arrays(data) -> dict[str, np.ndarray]:
                 full[data[name + _SPARSE + ".index"]] = values
             out[name] = full.reshape(tuple(data[key]))
     return out
+
+
+def _npz_sparse(data, name: str) -> Sparse:
+    """One array of a file :func:`_npz_bytes` wrote, as its non-zero entries (no dense copy)."""
+    key = name + _SPARSE
+    if key + ".shape" not in data.files:
+        a = data[name]
+        flat = np.flatnonzero(a)
+        return Sparse(a.shape, flat, a.reshape(-1)[flat])
+    shape = tuple(int(x) for x in data[key + ".shape"])
+    if key + ".gaps" in data.files:
+        flat = _unshuffled_index(data[key + ".gaps"])
+    else:  # written before the index was stored as gaps
+        flat = data[key + ".index"]
+    return Sparse(shape, flat.astype(np.int64), data[key + ".value"])
 
 
 def save_checkpoint(sim: Simulation, path: Path, cycle: int,
@@ -308,11 +339,14 @@ def save_policy(sim: Simulation, run_dir: Path) -> Path:
     """Write the agents' Q-tables and visit counts to ``run_dir/policy.npz``."""
     ss = _learner_state(sim)
     path = Path(run_dir) / POLICY
+    tables: dict[str, np.ndarray | Sparse]
+    if ss.compact:  # in the state layout, as a full table's would be
+        tables = {name: Sparse(ss.q.shape, *nonzero)
+                  for name, nonzero in learners.sparse_tables(ss).items()}
+    else:  # views: _npz_bytes packs them without a whole-table copy
+        tables = {"q": ss.q, "visits": ss.visits}
     atomic.write_bytes(path, _npz_bytes({
-        "q": ss.q,  # views: _npz_bytes packs them without a whole-table copy
-        "visits": ss.visits,
-        "identity": np.array(json.dumps(_identity(sim))),
-    }))
+        **tables, "identity": np.array(json.dumps(_identity(sim)))}))
     return path
 
 
@@ -326,12 +360,22 @@ def load_policy(sim: Simulation, path: str | Path) -> None:
         raise PatrolError(f"{path}: no saved policy (train the run first)")
     try:
         with np.load(path) as npz:
-            data = _npz_arrays(npz)
-        identity = json.loads(str(data["identity"]))
-        q, visits = data["q"], data["visits"]
+            identity = json.loads(str(npz["identity"]))
+            if ss.compact:  # never a dense copy of a large table
+                q_sparse, v_sparse = _npz_sparse(npz, "q"), _npz_sparse(npz, "visits")
+            else:
+                data = _npz_arrays(npz)
+                q, visits = data["q"], data["visits"]
     except DAMAGED as e:
         raise DamagedFileError(f"{path}: damaged ({type(e).__name__}: {e})") from None
     _check_identity(sim, identity, path)
+    if ss.compact:
+        for name, sp in (("q", q_sparse), ("visits", v_sparse)):
+            if tuple(sp.shape) != ss.q.shape:
+                raise DamagedFileError(
+                    f"{path}: {name} is {list(sp.shape)}, not {list(ss.q.shape)}")
+        learners.load_sparse_tables(ss, q_sparse[1:], v_sparse[1:])
+        return
     ss.q[...] = q
     ss.visits[...] = visits
 

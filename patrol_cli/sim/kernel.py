@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 
 @njit(cache=True, inline="always")
@@ -73,6 +74,26 @@ def depart_agent(neighbors, travel, position, origin, edge, depart_at, arrive_at
     arrive_at[agent] = tn + travel[k]
 
 
+@njit(cache=True)
+def _calendar(arrive_at, travel):
+    """``(size, uint64[size, words])``: every agent's bit in the bucket of its arrival."""
+    lo = arrive_at.min()
+    size = max(travel.max(), arrive_at.max() - lo) + 1
+    words = (arrive_at.size + 63) >> 6
+    cal = np.zeros((size, words), np.uint64)
+    for a in range(arrive_at.size):
+        cal[arrive_at[a] % size, a >> 6] |= np.uint64(1) << np.uint64(a & 63)
+    return size, cal
+
+
+@njit(cache=True, inline="always")
+def _empty(cal, b, words):
+    for w in range(words):
+        if cal[b, w] != 0:
+            return False
+    return True
+
+
 @njit  # not cache=True: see the module docstring
 def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     """Process every event in ``(sim.t, t_end]``; measure the cycles ``(measure_from, t_end]``.
@@ -102,27 +123,42 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     interval_sq = acc.interval_sq[0]
     interval_max = acc.interval_max[0]
     decisions = acc.decisions[0]
+    n_order = sim.n_order
+    sim_t = sim.t
     r = arrive_at.size
+    # The pending arrivals as a calendar: bucket ``c % size`` holds, one bit per agent,
+    # the agents arriving at cycle c. Every pending arrival is less than ``size``
+    # cycles ahead (an action takes at most max(travel) cycles), so no two cycles
+    # share a bucket; the bits give the arriving agents in index order, as a scan of
+    # ``arrive_at`` would, without the scan (and its mispredicted branches) per event.
+    size, cal = _calendar(arrive_at, travel)
+    words = cal.shape[1]
+    tn = arrive_at[0]
+    for a in range(1, r):
+        tn = min(tn, arrive_at[a])
     while True:
-        # The next arrival cycle and its agents.
-        tn = arrive_at[0]
-        for a in range(1, r):
-            if arrive_at[a] < tn:
-                tn = arrive_at[a]
+        # The next cycle with arrivals (the current one again if an action took 0 cycles).
+        b = tn % size
+        while _empty(cal, b, words):
+            tn += 1
+            b = tn % size
         if tn > t_end:
             break
         m = 0
-        for a in range(r):
-            if arrive_at[a] == tn:
-                order[m] = a
+        for w in range(words):
+            bits = cal[b, w]
+            cal[b, w] = 0
+            while bits != 0:
+                order[m] = w * 64 + np.int64(trailing_zeros(bits))
                 m += 1
+                bits &= bits - np.uint64(1)
         # Fisher-Yates: the cycle's seeded random order of arriving agents.
         for i in range(m - 1, 0, -1):
             j = randint(rng, i + 1)
             tmp = order[i]
             order[i] = order[j]
             order[j] = tmp
-        sim.n_order[0] = m
+        n_order[0] = m
         measured = tn > measure_from
         # Phase 1: visits.
         for i in range(m):
@@ -145,7 +181,7 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
                 agent_node_visits[a, v] += 1
             last_visit[v] = tn
             on_visit(g, sim, ss, a, v, phi, tn)
-        sim.t[0] = tn
+        sim_t[0] = tn
         # Phase 2: decisions, in the same order.
         for i in range(m):
             a = order[i]
@@ -154,10 +190,12 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
             edge[a] = k
             position[a] = neighbors[k]
             depart_at[a] = tn
-            arrive_at[a] = tn + travel[k]
+            x = tn + travel[k]
+            arrive_at[a] = x
+            cal[x % size, a >> 6] |= np.uint64(1) << np.uint64(a & 63)
         if measured:
             decisions += m
-    sim.t[0] = t_end
+    sim_t[0] = t_end
     acc.worst[0] = worst
     acc.interval_count[0] = n_intervals
     acc.interval_sum[0] = interval_sum

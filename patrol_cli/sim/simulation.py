@@ -143,7 +143,28 @@ class Simulation:
                 )
             pairs.append((dst, src))
         for dst, src in pairs:
-            dst[...] = src
+            _copy_touching_less(dst, src)
+
+
+#: Chunk of :func:`_copy_touching_less`, bytes.
+_CHUNK = 1 << 20
+
+
+def _copy_touching_less(dst: np.ndarray, src: np.ndarray) -> None:
+    """``dst[...] = src``, skipping the chunks that are all zero bytes on both sides.
+
+    A learner's compact table is reserved at full size and only its pages in use are
+    resident; copying zeros over the rest would make all of it resident. Reading a
+    page never written costs no memory. Exact: zero bytes are skipped, nothing else.
+    """
+    if dst.nbytes <= _CHUNK or not (dst.flags.c_contiguous and src.flags.c_contiguous):
+        dst[...] = src
+        return
+    d, s = dst.reshape(-1).view(np.uint8), np.ascontiguousarray(src).reshape(-1).view(np.uint8)
+    for lo in range(0, d.size, _CHUNK):
+        hi = lo + _CHUNK
+        if s[lo:hi].any() or d[lo:hi].any():
+            d[lo:hi] = s[lo:hi]
 
 
 def _indices(graph: Graph, ids: list[str]) -> list[int]:

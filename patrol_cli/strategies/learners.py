@@ -33,6 +33,10 @@ State encoding
     each with ``k`` actions. No node is padded to the maximum degree. (The paper
     quotes about 6,250 and 200,000 states for Maps A and B, i.e. ``n·m³`` and
     ``n·m³·2^m`` with ``n = 50`` and a padded ``m = 5``; see :func:`state_counts`.)
+    A table too large to reserve whole (GBLA on Map A: 28 MB an agent) is stored
+    *compact*: each agent stores only the states it has decided in, in the order it
+    first met them (:class:`LearnerState`); every run, policy and checkpoint is the
+    same as with the full layout (tested), only the memory in use differs.
 
 Rewards (§3.4, §4.3, §5.1; ``reward:``)
     * ``selfish`` (SU): at arrival, the idleness ``Phi`` of the node reached — the
@@ -167,11 +171,14 @@ REWARD_PRESETS = {"ex_gbla": ("wonderful_life", 1.0)}
 # Segments of LearnerState.ints: slot i of the header holds where segment i starts.
 PREV, DEPART, CAME, NODE, INTENT, AT_NODE, Q_OFFSET, OFFSETS, NEIGHBORS, CAME_INDEX = range(10)
 IN_OFFSETS, IN_NEIGHBORS, CFG, DISCOUNT = range(10, 14)
-_HEADER = 14
+S_OFFSET, USED = range(14, 16)  # compact tables: first state of each node; entries in use
+_HEADER = 16
 # Slots of the CFG segment (slot 6, WLU_SAME_CYCLE, is the lead's; issue #10's follow).
 LEARNING, REWARD, ADJACENT, MESSAGES, STATES, AGENTS, WLU_SAME_CYCLE = range(7)
-OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS = range(7, 12)
-_CFG_SLOTS = 12
+OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS, COMPACT = range(7, 13)
+_CFG_SLOTS = 13
+#: Tables larger than this (bytes, all agents) are stored compact: only visited states.
+COMPACT_ABOVE = 64 * 2**20
 AVERAGE = 1  # cfg[OBJECTIVE]: 0 discounted, 1 average (SMDP R-learning)
 AVOID_ANNOUNCED = 1  # cfg[COORDINATION]: 0 none, 1 avoid_announced
 # Slots of the EXTRA block of LearnerState.floats (at cfg[EXTRA]): the level rate, the
@@ -280,7 +287,15 @@ class LearnerState(NamedTuple):
     properties give named views; the layout is:
 
     * ``table``: ``float64[r, 2·n_q]``, ``Q(s,a)`` at ``2i`` and ``n(s,a)`` (updates
-      so far) at ``2i + 1`` for entry ``i = q_offset[v] + local·k + a``;
+      so far) at ``2i + 1`` for entry ``i = q_offset[v] + local·k + a`` (the state
+      layout). A table of more than :data:`COMPACT_ABOVE` bytes is stored *compact*
+      instead (``cfg[COMPACT]``): a state's ``k`` entries are given the next free
+      ones of its agent's table the first time the agent decides in it, and
+      ``slots[agent, s_offset[v] + local]`` is that first entry + 1 (0: not yet
+      stored, all its Q and n are 0). The array is reserved at full size but only
+      the entries in use are ever touched, so the memory in use grows with the
+      states visited (numpy's zeroed allocation maps untouched pages to nothing);
+      :func:`dense_tables` gives either storage in the state layout;
     * ``ints``: a header of segment starts, then the segments ``prev`` (entry of the
       action in progress, -1 before the first decision), ``depart`` (its start
       cycle), ``came`` (the came-from index at the node it is heading for),
@@ -289,15 +304,19 @@ class LearnerState(NamedTuple):
       ``at_node`` (agents on or heading for each node), ``q_offset``, the CSR
       ``offsets``/``neighbors``, ``came_index`` (for CSR edge ``u->v``, ``u``'s index
       in ``v``'s row, or ``deg v``), the reverse CSR, and ``cfg`` (learning on/off,
-      reward model, adjacent broadcast, messages sent, states, agents, WLU reading);
+      reward model, adjacent broadcast, messages sent, states, agents, WLU reading,
+      ...), then ``s_offset`` (first state of each node) and ``used`` (entries of
+      each agent's compact table in use);
     * ``floats``: epsilon, alpha_offset, alpha_scale, ``1 - wlu_penalty``, the
       agents' discounted returns ``R`` so far, then the discount table
-      (``gamma^d``, or ``gamma`` for ``discount: mdp``).
+      (``gamma^d``, or ``gamma`` for ``discount: mdp``);
+    * ``slots``: ``int32[r, states]`` for compact tables (above), ``int32[r, 0]`` otherwise.
     """
 
     table: np.ndarray
     ints: np.ndarray
     floats: np.ndarray
+    slots: np.ndarray
 
     def segment(self, which: int, size: int) -> np.ndarray:
         """A view of one ``ints`` segment (``PREV``, ``INTENT``, ...)."""
@@ -311,13 +330,18 @@ class LearnerState(NamedTuple):
 
     @property
     def q(self) -> np.ndarray:
-        """``float64[r, n_q]`` view: every agent's Q-table."""
+        """``float64[r, n_q]`` view: every agent's Q-table (as stored, see ``compact``)."""
         return self.table[:, 0::2]
 
     @property
     def visits(self) -> np.ndarray:
-        """``float64[r, n_q]`` view: n(s, a), the updates of each entry so far."""
+        """``float64[r, n_q]`` view: n(s, a), the updates of each entry so far (as stored)."""
         return self.table[:, 1::2]
+
+    @property
+    def compact(self) -> bool:
+        """True when only visited states are stored (``q``, ``visits`` in allocation order)."""
+        return bool(self.cfg[COMPACT])
 
     @property
     def cfg(self) -> np.ndarray:
@@ -473,7 +497,8 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
            int(p.wlu == "same_cycle"),
            int(p.objective == "average"), levels, int(p.coordination == "avoid_announced"),
            0,  # EXTRA: filled below
-           int(intentions)]
+           int(intentions),
+           int(16 * r * int(entries.sum()) > COMPACT_ABOVE)]
     segments = [
         np.full(r, -1),  # PREV
         np.zeros(r),  # DEPART
@@ -488,14 +513,17 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
         in_offsets,
         in_neighbors,
         np.array(cfg),
+        np.concatenate([[0], np.cumsum(n_states)]),  # S_OFFSET
+        np.zeros(r),  # USED
     ]
     sizes = [s.size for s in segments]
-    header = _HEADER + np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    starts_at = _HEADER + np.concatenate([[0], np.cumsum(sizes)[:-1]])
     gamma = cycle_gamma(p.gamma, p.gamma_per, np.asarray(g.travel))
     discount = discount_table(gamma, p.discount, int(np.max(g.travel)))
     if p.objective == "average":
         discount = np.ones_like(discount)  # R-learning: undiscounted returns and max Q(s')
-    header = np.append(header, RETURN + r)  # DISCOUNT: where the table starts in floats
+    # DISCOUNT (where the table starts in floats) sits between the segments' starts.
+    header = np.concatenate([starts_at[:DISCOUNT], [RETURN + r], starts_at[DISCOUNT:]])
     ints = np.concatenate([header, *segments]).astype(np.int64)
     ints[ints[CFG] + EXTRA] = RETURN + r + discount.size
     rate = 0.0
@@ -509,7 +537,10 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
         [[p.epsilon, p.alpha_offset, p.alpha_scale, wlu_keep], np.zeros(r), discount,
          extra_block]
     )
-    return LearnerState(np.zeros((r, 2 * int(entries.sum())), np.float64), ints, floats)
+    compact = cfg[COMPACT] != 0
+    # np.zeros reserves the compact table at full size; its pages are touched as used.
+    slots = np.zeros((r, int(n_states.sum()) if compact else 0), np.int32)
+    return LearnerState(np.zeros((r, 2 * int(entries.sum())), np.float64), ints, floats, slots)
 
 
 def prepare_bbla(setup: Setup) -> LearnerState:
@@ -567,6 +598,42 @@ def on_visit(g, sim, ss, agent, node, phi, t):
 
 
 @njit(cache=True, inline="always")
+def _stored_row(slots, ints, agent, state, k):
+    """Compact tables: the agent's first entry of ``state``, stored on first use.
+
+    The first time, the state gets the next ``k`` free entries (zeros: Q and n of a
+    state never stored are 0).
+    """
+    at = slots[agent, state]
+    if at == 0:
+        used = ints[USED] + agent
+        at = ints[used] + 1
+        ints[used] += k
+        slots[agent, state] = at
+    return np.int64(at) - 1
+
+
+@njit(cache=True, inline="always")
+def _best_of_row(table, agent, row, k, avail):
+    """``(best, count, first)`` of the available actions of the state at entry ``row``.
+
+    The largest Q, how many available actions tie with it, and the first of them.
+    """
+    best = -np.inf
+    count = 0
+    first = 0
+    for i in range(k):
+        x = table[agent, 2 * (row + i)]
+        ok = (avail >> i) & 1 != 0
+        better = ok & (x > best)
+        same = ok & (x == best)
+        first = i if better else first
+        count = 1 if better else (count + 1 if same else count)
+        best = x if better else best
+    return best, count, first
+
+
+@njit(cache=True, inline="always")
 def _decide(sim, ss, rng, agent, t, intentions):
     # Both draws first: an rng call after the arrays are read stops numba pruning
     # their reference counts (measured: ~20 ns of ~100 ns a decision).
@@ -576,17 +643,31 @@ def _decide(sim, ss, rng, agent, t, intentions):
     table = ss.table
     ints = ss.ints
     floats = ss.floats
+    # Every segment start and setting is read once, before anything is written: a
+    # read after a store to any array is reloaded (numba cannot tell arrays apart).
     offsets = ints[OFFSETS]
     neighbors = ints[NEIGHBORS]
     intent = ints[INTENT]
     cfg = ints[CFG]
-    v = ints[ints[NODE] + agent]
-    base = ints[offsets + v]
-    k = ints[offsets + v + 1] - base
-    first = neighbors + base
+    node_at = ints[NODE] + agent
+    came_at = ints[CAME] + agent
+    depart_at = ints[DEPART] + agent
+    slot = ints[PREV] + agent
+    came_index = ints[CAME_INDEX]
+    discount = ints[DISCOUNT]
     levels = ints[cfg + LEVELS]
     coordinate = ints[cfg + COORDINATION] != 0
     extra_at = ints[cfg + EXTRA]
+    learning = ints[cfg + LEARNING] != 0
+    average = ints[cfg + OBJECTIVE] == AVERAGE
+    compact = ints[cfg + COMPACT] != 0
+    r = ints[cfg + AGENTS]
+    v = ints[node_at]
+    base = ints[offsets + v]
+    k = ints[offsets + v + 1] - base
+    first = neighbors + base
+    came = ints[came_at]
+    p = ints[slot]
     announced = 0
     if intentions or coordinate:
         for i in range(k):
@@ -602,19 +683,22 @@ def _decide(sim, ss, rng, agent, t, intentions):
             avail = full
     if levels == 0:
         # (iii), (iv): highest / lowest idleness = oldest / newest flag, ties to the lowest index.
+        # Written as selects, not branches: the comparisons depend on the data, and a
+        # mispredicted branch costs more than the whole scan (x < oldest and x > newest
+        # exclude each other, so two independent selects equal the if/elif).
         hi = 0
         lo = 0
         oldest = last_visit[ints[first]]
         newest = oldest
         for i in range(1, k):
             x = last_visit[ints[first + i]]
-            if x < oldest:
-                oldest = x
-                hi = i
-            elif x > newest:
-                newest = x
-                lo = i
-        local = (ints[ints[CAME] + agent] * k + hi) * k + lo
+            older = x < oldest
+            newer = x > newest
+            hi = i if older else hi
+            oldest = x if older else oldest
+            lo = i if newer else lo
+            newest = x if newer else newest
+        local = (came * k + hi) * k + lo
         if intentions:
             local = (local << k) | announced
     else:
@@ -630,22 +714,21 @@ def _decide(sim, ss, rng, agent, t, intentions):
                 digit = min(levels - 1, np.int64((t - last_visit[ints[first + i]]) * rate))
             code += digit * weight
             weight *= radix
-        local = ints[ints[CAME] + agent] * weight + code
-    row = ints[ints[Q_OFFSET] + v] + local * k
-    slot = ints[PREV] + agent
-    p = ints[slot]
-    if ints[cfg + LEARNING] != 0 and p >= 0:
-        best = -np.inf
-        for i in range(k):
-            if (avail >> i) & 1:
-                x = table[agent, 2 * (row + i)]
-                if x > best:
-                    best = x
+        local = came * weight + code
+    if compact:
+        row = _stored_row(ss.slots, ints, agent, ints[ints[S_OFFSET] + v] + local, k)
+    else:
+        row = ints[ints[Q_OFFSET] + v] + local * k
+    # One pass over the state's actions: the best Q among the available ones, how many
+    # tie with it and the first of them. The update needs the best (max Q(s', .)), the
+    # greedy choice all three; the update changes them only if it writes into this
+    # very row (the agent is back in the state it left), and then the pass is redone.
+    best, count, first_best = _best_of_row(table, agent, row, k, avail)
+    if learning and p >= 0:
         # eq. (3), SMDP form: R + gamma^d max_a' Q(s', a'), d = the action's travel time.
-        d = t - ints[ints[DEPART] + agent]
+        d = t - ints[depart_at]
         reward = floats[RETURN + agent]
-        target = reward + floats[ints[DISCOUNT] + d] * best
-        average = ints[cfg + OBJECTIVE] == AVERAGE
+        target = reward + floats[discount + d] * best
         rho_at = extra_at + X_AGENTS + agent
         if average:
             # SMDP R-learning (SMART): R - rho·tau + max Q(s'), undiscounted.
@@ -654,8 +737,9 @@ def _decide(sim, ss, rng, agent, t, intentions):
         alpha = 1.0 / (floats[ALPHA_OFFSET] + n / floats[ALPHA_SCALE])
         table[agent, 2 * p] += alpha * (target - table[agent, 2 * p])
         table[agent, 2 * p + 1] = n + 1.0
+        if row <= p < row + k:
+            best, count, first_best = _best_of_row(table, agent, row, k, avail)
         if average:
-            r = ints[cfg + AGENTS]
             if floats[rho_at + 3 * r] != 0.0:
                 # rho over greedy actions only: (discounted) reward sum / time sum.
                 keep = floats[extra_at + RHO_KEEP]
@@ -667,35 +751,29 @@ def _decide(sim, ss, rng, agent, t, intentions):
     # Epsilon-greedy (§5.2): explore with probability epsilon, else the best action,
     # ties uniformly at random; u and v were drawn first, before any array was read.
     explore = u < floats[EPSILON]
-    best = -np.inf
-    count = 0
-    for i in range(k):
-        if (avail >> i) & 1:
-            x = table[agent, 2 * (row + i)]
-            if x > best:
-                best = x
-                count = 1
-            elif x == best:
-                count += 1
     if explore:
         count = k
     j = min(np.int64(v_draw * count), count - 1)  # randint's rule, with the drawn v
-    a = 0
-    for i in range(k):
-        # The j-th candidate: any action when exploring, else the j-th of the tied best.
-        if explore or ((avail >> i) & 1 and table[agent, 2 * (row + i)] == best):
-            if j == 0:
-                a = i
-            j -= 1
+    if explore:
+        a = j  # the j-th of all actions
+    elif count == 1:
+        a = first_best
+    else:
+        # The j-th of the tied best.
+        a = 0
+        for i in range(first_best, k):
+            hit = ((avail >> i) & 1 != 0) & (table[agent, 2 * (row + i)] == best)
+            a = i if hit and j == 0 else a
+            j -= 1 if hit else 0
     e = base + a
     w = ints[neighbors + e]
     ints[slot] = row + a
-    ints[ints[DEPART] + agent] = t
-    ints[ints[CAME] + agent] = ints[ints[CAME_INDEX] + e]
-    ints[ints[NODE] + agent] = w
+    ints[depart_at] = t
+    ints[came_at] = ints[came_index + e]
+    ints[node_at] = w
     floats[RETURN + agent] = 0.0
-    if ints[cfg + OBJECTIVE] == AVERAGE:
-        floats[extra_at + X_AGENTS + 3 * ints[cfg + AGENTS] + agent] = 0.0 if explore else 1.0
+    if average:
+        floats[extra_at + X_AGENTS + 3 * r + agent] = 0.0 if explore else 1.0
     ints[intent + w] += 1
     if intentions or coordinate:
         # Announce the target (§4.4): count the messages.
@@ -710,7 +788,7 @@ def _decide(sim, ss, rng, agent, t, intentions):
                 heard += ints[at_node + ints[in_neighbors + j]]
             ints[cfg + MESSAGES] += heard
         else:
-            ints[cfg + MESSAGES] += ints[cfg + AGENTS] - 1
+            ints[cfg + MESSAGES] += r - 1
     return e
 
 
@@ -789,6 +867,18 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
     return local, int(q_offset[v]) + local * k
 
 
+def stored_row_py(ss, agent: int, v: int, local: int, row: int, k: int) -> int:
+    """Where the state's entries are stored: ``row`` itself, or (compact) its slot."""
+    if not ss.compact:
+        return row
+    state = int(ss.segment(S_OFFSET, v + 1)[v]) + local
+    if ss.slots[agent, state] == 0:
+        used = ss.segment(USED, ss.n_agents)
+        ss.slots[agent, state] = used[agent] + 1
+        used[agent] += k
+    return int(ss.slots[agent, state]) - 1
+
+
 def available_py(g, ss, agent_node: int) -> list[int]:
     """The actions the greedy choice may take: all, or (avoid_announced) the unannounced ones."""
     row_nodes = [int(x) for x in g.neighbors[g.offsets[agent_node] : g.offsets[agent_node + 1]]]
@@ -806,7 +896,8 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
     v = int(sim.position[agent])
     base = int(g.offsets[v])
     k = int(g.offsets[v + 1]) - base
-    _, row = observe_py(g, sim, ss, agent, t, intentions)
+    local, row = observe_py(g, sim, ss, agent, t, intentions)
+    row = stored_row_py(ss, agent, v, local, row, k)
     avail = available_py(g, ss, v)
     q, visits, cfg = ss.q[agent], ss.visits[agent], ss.cfg
     prev = ss.segment(PREV, r)
@@ -870,13 +961,153 @@ def decide_gbla_py(g, sim, ss, rng, agent, t) -> int:
     return _decide_py(g, sim, ss, rng, agent, t, bool(ss.cfg[BITS]))
 
 
+# --- the tables in the state layout, whatever the storage ---------------------------------
+
+
+def _n_nodes(ss: LearnerState) -> int:
+    return int(ss.ints[AT_NODE] - ss.ints[INTENT])  # INTENT holds one count per node
+
+
+def stored_entries(ss: LearnerState, agent: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(entries, stored)``: the agent's entries in the state layout, and where they are stored.
+
+    Both the same for a table that is not compact.
+    """
+    if not ss.compact:
+        every = np.arange(ss.table.shape[1] // 2, dtype=np.int64)
+        return every, every
+    n = _n_nodes(ss)
+    s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
+    degree = np.diff(ss.segment(OFFSETS, n + 1))
+    state = np.flatnonzero(ss.slots[agent]).astype(np.int64)
+    at = ss.slots[agent, state].astype(np.int64) - 1
+    v = np.searchsorted(s_offset, state, side="right") - 1
+    k = degree[v]
+    first = q_offset[v] + (state - s_offset[v]) * k
+    which = np.repeat(np.arange(state.size), k)
+    step = np.arange(which.size) - np.repeat(np.cumsum(k) - k, k)
+    return first[which] + step, at[which] + step
+
+
+def dense_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Copies of Q, n(s, a) (``float64[r, n_q]``) and ``prev``, in the state layout.
+
+    ``prev``: the entries of the actions in progress. Whole tables: for tests and
+    small runs.
+    """
+    r = ss.n_agents
+    prev = ss.segment(PREV, r).copy()
+    if not ss.compact:
+        return ss.q.copy(), ss.visits.copy(), prev
+    q, visits = np.zeros(ss.q.shape), np.zeros(ss.visits.shape)
+    for a in range(r):
+        entries, stored = stored_entries(ss, a)
+        q[a, entries] = ss.q[a, stored]
+        visits[a, entries] = ss.visits[a, stored]
+        if prev[a] >= 0:
+            prev[a] = entries[np.flatnonzero(stored == prev[a])[0]]
+    return q, visits, prev
+
+
+def sparse_tables(ss: LearnerState) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``{"q": (flat, values), "visits": ...}``: the non-zero entries, in the state layout.
+
+    ``flat = agent·n_q + entry``, ascending (what a dense table's ``np.flatnonzero``
+    would give), without a dense copy.
+    """
+    n_q = ss.table.shape[1] // 2
+    out: dict[str, tuple[list, list]] = {"q": ([], []), "visits": ([], [])}
+    for a in range(ss.n_agents):
+        entries, stored = stored_entries(ss, a)
+        order = np.argsort(entries, kind="stable")
+        entries, stored = entries[order], stored[order]
+        for name, column in (("q", 0), ("visits", 1)):
+            values = ss.table[a, 2 * stored + column]
+            keep = np.flatnonzero(values)
+            out[name][0].append(entries[keep] + a * n_q)
+            out[name][1].append(values[keep])
+    return {name: (np.concatenate(f).astype(np.int64), np.concatenate(v))
+            for name, (f, v) in out.items()}
+
+
+def load_sparse_tables(ss: LearnerState, q: tuple[np.ndarray, np.ndarray],
+                       visits: tuple[np.ndarray, np.ndarray]) -> None:
+    """Replace every agent's Q and n(s, a) with the non-zero entries given.
+
+    As ``(flat, values)`` in the state layout (:func:`sparse_tables`'s form).
+    """
+    r, n_q = ss.n_agents, ss.table.shape[1] // 2
+    if not ss.compact:
+        ss.table[...] = 0.0
+        for name, (flat, values) in (("q", q), ("visits", visits)):
+            column = 0 if name == "q" else 1
+            rows, entries = np.divmod(np.asarray(flat, np.int64), n_q)
+            ss.table[rows, 2 * entries + column] = values
+        return
+    n = _n_nodes(ss)
+    s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
+    degree = np.diff(ss.segment(OFFSETS, n + 1))
+    used = ss.segment(USED, r)
+    _clear_compact(ss)
+    rows_q, entries_q = np.divmod(np.asarray(q[0], np.int64), n_q)
+    rows_v, entries_v = np.divmod(np.asarray(visits[0], np.int64), n_q)
+    for a in range(r):
+        eq, ev = entries_q[rows_q == a], entries_v[rows_v == a]
+        v_q = np.searchsorted(q_offset, eq, side="right") - 1
+        v_v = np.searchsorted(q_offset, ev, side="right") - 1
+        state_q = s_offset[v_q] + (eq - q_offset[v_q]) // degree[v_q]
+        state_v = s_offset[v_v] + (ev - q_offset[v_v]) // degree[v_v]
+        states = np.union1d(state_q, state_v)  # ascending: stored in state order
+        v = np.searchsorted(s_offset, states, side="right") - 1
+        k = degree[v]
+        ss.slots[a, states] = np.cumsum(k) - k + 1
+        used[a] = int(k.sum())
+        for e, st, vv, values, column in ((eq, state_q, v_q, q[1][rows_q == a], 0),
+                                          (ev, state_v, v_v, visits[1][rows_v == a], 1)):
+            at = ss.slots[a, st].astype(np.int64) - 1
+            action = e - q_offset[vv] - (st - s_offset[vv]) * degree[vv]
+            ss.table[a, 2 * (at + action) + column] = values
+
+
+def _clear_compact(ss: LearnerState) -> None:
+    """Zero a compact table without touching the pages never used.
+
+    Writing zeros would make them resident.
+    """
+    used = ss.segment(USED, ss.n_agents)
+    ss.table[:, : 2 * int(used.max())] = 0.0
+    for a in range(ss.n_agents):
+        ss.slots[a, np.flatnonzero(ss.slots[a])] = 0
+    used[...] = 0
+
+
+def copy_tables(src: LearnerState, dst: LearnerState) -> None:
+    """``dst``'s Q and n(s, a) become ``src``'s (same map, population and storage)."""
+    if src.table.shape != dst.table.shape or src.slots.shape != dst.slots.shape:
+        raise PatrolError(f"tables {src.table.shape} and {dst.table.shape} differ")
+    r = src.n_agents
+    if not src.compact:
+        dst.table[...] = src.table
+        return
+    _clear_compact(dst)
+    used = src.segment(USED, r)
+    top = 2 * int(used.max())  # the entries in use: the rest is zeros on both sides
+    dst.table[:, :top] = src.table[:, :top]
+    for a in range(r):
+        stored = np.flatnonzero(src.slots[a])
+        dst.slots[a, stored] = src.slots[a, stored]
+    dst.segment(USED, r)[...] = used
+
+
 def extra(ss: LearnerState) -> dict:
     """Table sizes, how much of them was reached, and the messages sent."""
     r, n_q = ss.q.shape
+    top = 2 * int(ss.segment(USED, r).max()) if ss.compact else ss.table.shape[1]
     out = {
         "states": int(ss.cfg[STATES]),
         "state_actions": int(n_q),
-        "state_actions_visited": round(float(np.count_nonzero(ss.visits)) / r, 1),
+        "state_actions_visited": round(
+            float(np.count_nonzero(ss.table[:, 1:top:2])) / r, 1),
         "messages": int(ss.cfg[MESSAGES]),
     }
     if ss.cfg[OBJECTIVE] == AVERAGE:
