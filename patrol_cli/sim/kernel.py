@@ -75,7 +75,7 @@ def depart_agent(neighbors, travel, position, origin, edge, depart_at, arrive_at
 
 
 @njit(cache=True)
-def _calendar(arrive_at, travel):
+def calendar(arrive_at, travel):
     """``(size, uint64[size, words])``: every agent's bit in the bucket of its arrival."""
     lo = arrive_at.min()
     size = max(travel.max(), arrive_at.max() - lo) + 1
@@ -97,6 +97,26 @@ def _empty(cal, b, words):
 @njit  # not cache=True: see the module docstring
 def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     """Process every event in ``(sim.t, t_end]``; measure the cycles ``(measure_from, t_end]``.
+
+    The loop itself is :func:`event_loop`, inlined here with the hooks passed in;
+    numba calls them as functions (LLVM inlines a small hook, not a large one).
+    """
+    size, cal = calendar(sim.arrive_at, g.travel)
+    event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+
+
+@njit(inline="always")
+def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, size, cal):
+    """The event loop of :func:`run_segment`, inlined into its callers.
+
+    A strategy whose hooks are too large for LLVM to inline has the loop compiled
+    with them inlined instead (``Strategy.run_segment``, the learners): a call
+    passes every array of the four records as separate arguments (~120 words), which
+    measured ~100 ns of a ~250 ns learner decision. Called with hooks that are
+    global ``inline="always"`` functions, numba inlines them into the loop, and a
+    caller compiled without reference counting (``_nrt=False``) also drops the atomic
+    count updates of every record field the inlined hooks read. It allocates
+    nothing: ``size, cal`` is the caller's :func:`calendar` of the pending arrivals.
 
     The arrays are taken out of their records once, here: a record field read
     inside the loop costs numba an atomic reference-count update. The visit and
@@ -131,7 +151,6 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     # cycles ahead (an action takes at most max(travel) cycles), so no two cycles
     # share a bucket; the bits give the arriving agents in index order, as a scan of
     # ``arrive_at`` would, without the scan (and its mispredicted branches) per event.
-    size, cal = _calendar(arrive_at, travel)
     words = cal.shape[1]
     tn = arrive_at[0]
     for a in range(1, r):

@@ -87,7 +87,9 @@ class Simulation:
         mf = max(self.t, 0) if measure_from is None else measure_from
         acc = new_acc(self.graph.n_nodes, self.n_agents)
         s = self.strategy
-        if self.backend == "kernel":
+        if self.backend == "kernel" and s.run_segment is not None:
+            s.run_segment(self.g, self.state, self.ss, self.rng, acc, t_end, mf)
+        elif self.backend == "kernel":
             kernel.run_segment(
                 s.on_visit, s.decide, self.g, self.state, self.ss, self.rng, acc, t_end, mf
             )

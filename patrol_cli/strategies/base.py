@@ -67,6 +67,10 @@ class Strategy:
         extra: Per-run figures the strategy reports (from ``ss``), e.g. the SC tour.
         presets: Named parameter sets (``{name: hc, preset: machado2002}`` in a spec),
             each a mapping of parameter values; see :meth:`resolve_params`.
+        run_segment: Optional compiled ``run_segment(g, sim, ss, rng, acc, t_end,
+            measure_from)``: :func:`patrol_cli.sim.kernel.event_loop` with this
+            strategy's hooks inlined (for hooks too large for LLVM to inline; same
+            results as ``kernel.run_segment(on_visit, decide, ...)``, tested).
     """
 
     name: str
@@ -80,6 +84,7 @@ class Strategy:
     learner: bool = False
     extra: Callable[[tuple], dict] | None = None
     presets: dict[str, dict[str, Any]] = field(default_factory=dict)
+    run_segment: Any = None
 
     def resolve_params(self, values: dict | None = None) -> dict[str, Any]:
         """Expand a ``preset`` key: the preset's values, then the other values over them.

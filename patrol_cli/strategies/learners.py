@@ -157,6 +157,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Graph
+from patrol_cli.sim.kernel import calendar, event_loop
 from patrol_cli.strategies.base import Setup, Strategy
 
 #: Neighbours a node may have under intention bits or coordination (bits of an int64).
@@ -565,9 +566,14 @@ def prepare_gbla(setup: Setup) -> LearnerState:
 # --- compiled hooks ----------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def on_visit(g, sim, ss, agent, node, phi, t):
     """Withdraw the agent's announcement; credit the visit's reward (SU, WLU or TG)."""
+    _on_visit(g, sim, ss, agent, node, phi, t)
+
+
+@njit(cache=True, inline="always")
+def _on_visit(g, sim, ss, agent, node, phi, t):
     ints = ss.ints
     floats = ss.floats
     if ints[ints[PREV] + agent] >= 0:
@@ -792,18 +798,56 @@ def _decide(sim, ss, rng, agent, t, intentions):
     return e
 
 
-@njit(cache=True, error_model="numpy")  # no ZeroDivisionError paths: they block pruning
+@njit(cache=True, error_model="numpy", _nrt=False)  # no ZeroDivisionError paths: they block pruning
 def decide_bbla(g, sim, ss, rng, agent, t):
     """Update Q for the action just ended, then choose epsilon-greedily (BBLA state)."""
     return _decide(sim, ss, rng, agent, t, False)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def decide_gbla(g, sim, ss, rng, agent, t):
     """Update Q for the action just ended, then choose epsilon-greedily (GBLA state)."""
+    return _decide_gbla(g, sim, ss, rng, agent, t)
+
+
+@njit(cache=True, inline="always")
+def _decide_bbla(g, sim, ss, rng, agent, t):
+    return _decide(sim, ss, rng, agent, t, False)
+
+
+@njit(cache=True, inline="always")
+def _decide_gbla(g, sim, ss, rng, agent, t):
     if ss.ints[ss.ints[CFG] + BITS] != 0:
         return _decide(sim, ss, rng, agent, t, True)
     return _decide(sim, ss, rng, agent, t, False)  # intention_bits: false
+
+
+# The event loop with the hooks inlined (Strategy.run_segment): the hooks are too large
+# for LLVM to inline into kernel.run_segment, and a call costs more than a decision. The
+# loop is compiled without reference counting (it allocates nothing; the calendar is
+# made by the wrapper), so the record fields the hooks read cost no atomic updates.
+@njit(cache=True)
+def run_bbla(g, sim, ss, rng, acc, t_end, measure_from):
+    """:func:`patrol_cli.sim.kernel.event_loop` with BBLA's hooks inlined."""
+    size, cal = calendar(sim.arrive_at, g.travel)
+    _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+
+
+@njit(cache=True)
+def run_gbla(g, sim, ss, rng, acc, t_end, measure_from):
+    """:func:`patrol_cli.sim.kernel.event_loop` with GBLA's hooks inlined."""
+    size, cal = calendar(sim.arrive_at, g.travel)
+    _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, size, cal):
+    event_loop(_on_visit, _decide_bbla, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, size, cal):
+    event_loop(_on_visit, _decide_gbla, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
 
 
 # --- plain-Python twins (the reference loop) ---------------------------------------------
@@ -1139,6 +1183,7 @@ BBLA = Strategy(
     learner=True,
     extra=extra,
     presets={"beyond": BEYOND},
+    run_segment=run_bbla,
 )
 
 GBLA = Strategy(
@@ -1153,4 +1198,5 @@ GBLA = Strategy(
     learner=True,
     extra=extra,
     presets={"beyond": {**BEYOND, "intention_bits": False}},
+    run_segment=run_gbla,
 )
