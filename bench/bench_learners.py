@@ -108,6 +108,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=6_000_000, help="Training cycles per case.")
     ap.add_argument("--repeat", type=int, default=1, help="Runs per case; the best is kept.")
+    ap.add_argument("--only", help="Comma-separated case numbers (0-based) to run.")
     ap.add_argument("--case", type=int, help=argparse.SUPPRESS)  # child process: one case
     args = ap.parse_args()
     if args.case is not None:
@@ -119,7 +120,8 @@ def main() -> None:
         return
     print(json.dumps({"machine": machine()}), flush=True)
     rows = []
-    for i in range(len(CASES)):
+    chosen = [int(x) for x in args.only.split(",")] if args.only else range(len(CASES))
+    for i in chosen:
         best = None
         for _ in range(args.repeat):
             child = subprocess.run([sys.executable, __file__, "--case", str(i), "--cycles",

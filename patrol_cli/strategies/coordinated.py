@@ -36,6 +36,7 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
 
+from patrol_cli.sim.kernel import calendar, event_loop, noop_visit
 from patrol_cli.strategies import paths
 from patrol_cli.strategies.base import NoParams, Setup, Strategy
 from patrol_cli.strategies.heuristic import best_goal, best_goal_py, nearness_table
@@ -135,6 +136,43 @@ def hc_decide(g, sim, ss, rng, agent, t):
     return _coordinate(True, g, sim, ss, rng, agent, t)
 
 
+@njit(cache=True, inline="always")
+def _cc_decide(g, sim, ss, rng, agent, t):
+    return _coordinate(False, g, sim, ss, rng, agent, t)
+
+
+@njit(cache=True, inline="always")
+def _hc_decide(g, sim, ss, rng, agent, t):
+    return _coordinate(True, g, sim, ss, rng, agent, t)
+
+
+# The event loop with the coordinator inlined (Strategy.run_segment, as the learners):
+# LLVM does not inline the goal choice into kernel.run_segment, and the call passed every
+# field of the records as an argument at each decision.
+@njit(cache=True)
+def run_cc(g, sim, ss, rng, acc, t_end, measure_from):
+    """:func:`patrol_cli.sim.kernel.event_loop` with cc's decision inlined."""
+    size, cal = calendar(sim.arrive_at, g.travel)
+    _run_cc(g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+
+
+@njit(cache=True)
+def run_hc(g, sim, ss, rng, acc, t_end, measure_from):
+    """:func:`patrol_cli.sim.kernel.event_loop` with hc's decision inlined."""
+    size, cal = calendar(sim.arrive_at, g.travel)
+    _run_hc(g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+
+
+@njit(cache=True, _nrt=False)
+def _run_cc(g, sim, ss, rng, acc, t_end, measure_from, size, cal):
+    event_loop(noop_visit, _cc_decide, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+
+
+@njit(cache=True, _nrt=False)
+def _run_hc(g, sim, ss, rng, acc, t_end, measure_from, size, cal):
+    event_loop(noop_visit, _hc_decide, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+
+
 def _coordinate_py(heuristic: bool, g, sim, ss, rng, agent: int, t: int) -> int:
     """Reference twin of the coordinator."""
     c = int(ss.cursor[agent])
@@ -169,6 +207,7 @@ CC = Strategy(
     decide=cc_decide,
     decide_py=cc_decide_py,
     presets={"machado2002": {}},
+    run_segment=run_cc,
 )
 
 HC = Strategy(
@@ -179,4 +218,5 @@ HC = Strategy(
     decide=hc_decide,
     decide_py=hc_decide_py,
     presets={"almeida2004": {"w_i": 0.2, "w_d": 0.8, "lambda": 1.0}},
+    run_segment=run_hc,
 )
