@@ -13,6 +13,9 @@ disk; the loop itself is not: a cached function that takes compiled functions
 as arguments gets a new cache key in every process (numba issues #2956, #6284),
 so its cache only grows, and stale entries end in "underlying object has
 vanished". The loop is compiled once per process instead (about a second).
+A strategy may instead give its own ``run_segment`` (``Strategy.run_segment``):
+:func:`event_loop` with its hooks inlined, which takes no function arguments and is
+cached like any other function (the learners, hc and cc do; see there why).
 A helper called with a type from outside the package (the state of a user's own
 strategy) is compiled in the process but never written to the shared cache index,
 which would otherwise import that module in every later run
@@ -76,14 +79,21 @@ def depart_agent(neighbors, travel, position, origin, edge, depart_at, arrive_at
 
 @njit(cache=True)
 def calendar(arrive_at, travel):
-    """``(size, uint64[size, words])``: every agent's bit in the bucket of its arrival."""
+    """``(mask, uint64[mask + 1, words])``: every agent's bit in the bucket of its arrival.
+
+    The bucket of cycle c is ``c & mask``: the number of buckets is a power of two
+    (a modulo by any other number is an integer division, ~20 ns, at every decision).
+    """
     lo = arrive_at.min()
-    size = max(travel.max(), arrive_at.max() - lo) + 1
+    span = max(travel.max(), arrive_at.max() - lo) + 1
+    size = 1
+    while size < span:
+        size *= 2
     words = (arrive_at.size + 63) >> 6
     cal = np.zeros((size, words), np.uint64)
     for a in range(arrive_at.size):
-        cal[arrive_at[a] % size, a >> 6] |= np.uint64(1) << np.uint64(a & 63)
-    return size, cal
+        cal[arrive_at[a] & (size - 1), a >> 6] |= np.uint64(1) << np.uint64(a & 63)
+    return size - 1, cal
 
 
 @njit(cache=True, inline="always")
@@ -101,12 +111,12 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     The loop itself is :func:`event_loop`, inlined here with the hooks passed in;
     numba calls them as functions (LLVM inlines a small hook, not a large one).
     """
-    size, cal = calendar(sim.arrive_at, g.travel)
-    event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+    mask, cal = calendar(sim.arrive_at, g.travel)
+    event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 @njit(inline="always")
-def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, size, cal):
+def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
     """The event loop of :func:`run_segment`, inlined into its callers.
 
     A strategy whose hooks are too large for LLVM to inline has the loop compiled
@@ -116,7 +126,7 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, size
     global ``inline="always"`` functions, numba inlines them into the loop, and a
     caller compiled without reference counting (``_nrt=False``) also drops the atomic
     count updates of every record field the inlined hooks read. It allocates
-    nothing: ``size, cal`` is the caller's :func:`calendar` of the pending arrivals.
+    nothing: ``mask, cal`` is the caller's :func:`calendar` of the pending arrivals.
 
     The arrays are taken out of their records once, here: a record field read
     inside the loop costs numba an atomic reference-count update. The visit and
@@ -146,8 +156,8 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, size
     n_order = sim.n_order
     sim_t = sim.t
     r = arrive_at.size
-    # The pending arrivals as a calendar: bucket ``c % size`` holds, one bit per agent,
-    # the agents arriving at cycle c. Every pending arrival is less than ``size``
+    # The pending arrivals as a calendar: bucket ``c & mask`` holds, one bit per agent,
+    # the agents arriving at cycle c. Every pending arrival is less than ``mask + 1``
     # cycles ahead (an action takes at most max(travel) cycles), so no two cycles
     # share a bucket; the bits give the arriving agents in index order, as a scan of
     # ``arrive_at`` would, without the scan (and its mispredicted branches) per event.
@@ -157,10 +167,10 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, size
         tn = min(tn, arrive_at[a])
     while True:
         # The next cycle with arrivals (the current one again if an action took 0 cycles).
-        b = tn % size
+        b = tn & mask
         while _empty(cal, b, words):
             tn += 1
-            b = tn % size
+            b = tn & mask
         if tn > t_end:
             break
         m = 0
@@ -211,7 +221,7 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, size
             depart_at[a] = tn
             x = tn + travel[k]
             arrive_at[a] = x
-            cal[x % size, a >> 6] |= np.uint64(1) << np.uint64(a & 63)
+            cal[x & mask, a >> 6] |= np.uint64(1) << np.uint64(a & 63)
         if measured:
             decisions += m
     sim_t[0] = t_end

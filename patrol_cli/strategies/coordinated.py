@@ -152,25 +152,25 @@ def _hc_decide(g, sim, ss, rng, agent, t):
 @njit(cache=True)
 def run_cc(g, sim, ss, rng, acc, t_end, measure_from):
     """:func:`patrol_cli.sim.kernel.event_loop` with cc's decision inlined."""
-    size, cal = calendar(sim.arrive_at, g.travel)
-    _run_cc(g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+    mask, cal = calendar(sim.arrive_at, g.travel)
+    _run_cc(g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 @njit(cache=True)
 def run_hc(g, sim, ss, rng, acc, t_end, measure_from):
     """:func:`patrol_cli.sim.kernel.event_loop` with hc's decision inlined."""
-    size, cal = calendar(sim.arrive_at, g.travel)
-    _run_hc(g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+    mask, cal = calendar(sim.arrive_at, g.travel)
+    _run_hc(g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 @njit(cache=True, _nrt=False)
-def _run_cc(g, sim, ss, rng, acc, t_end, measure_from, size, cal):
-    event_loop(noop_visit, _cc_decide, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+def _run_cc(g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
+    event_loop(noop_visit, _cc_decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 @njit(cache=True, _nrt=False)
-def _run_hc(g, sim, ss, rng, acc, t_end, measure_from, size, cal):
-    event_loop(noop_visit, _hc_decide, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+def _run_hc(g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
+    event_loop(noop_visit, _hc_decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 def _coordinate_py(heuristic: bool, g, sim, ss, rng, agent: int, t: int) -> int:

@@ -539,6 +539,9 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
          extra_block]
     )
     compact = cfg[COMPACT] != 0
+    if compact and int(entries.sum()) >= 2**31 - 1:  # slots are int32
+        raise PatrolError(f"{setup.graph.name}: {int(entries.sum())} table entries per agent; "
+                          f"at most {2**31 - 2} are supported")
     # np.zeros reserves the compact table at full size; its pages are touched as used.
     slots = np.zeros((r, int(n_states.sum()) if compact else 0), np.int32)
     return LearnerState(np.zeros((r, 2 * int(entries.sum())), np.float64), ints, floats, slots)
@@ -829,25 +832,25 @@ def _decide_gbla(g, sim, ss, rng, agent, t):
 @njit(cache=True)
 def run_bbla(g, sim, ss, rng, acc, t_end, measure_from):
     """:func:`patrol_cli.sim.kernel.event_loop` with BBLA's hooks inlined."""
-    size, cal = calendar(sim.arrive_at, g.travel)
-    _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+    mask, cal = calendar(sim.arrive_at, g.travel)
+    _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 @njit(cache=True)
 def run_gbla(g, sim, ss, rng, acc, t_end, measure_from):
     """:func:`patrol_cli.sim.kernel.event_loop` with GBLA's hooks inlined."""
-    size, cal = calendar(sim.arrive_at, g.travel)
-    _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+    mask, cal = calendar(sim.arrive_at, g.travel)
+    _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, size, cal):
-    event_loop(_on_visit, _decide_bbla, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+def _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
+    event_loop(_on_visit, _decide_bbla, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, size, cal):
-    event_loop(_on_visit, _decide_gbla, g, sim, ss, rng, acc, t_end, measure_from, size, cal)
+def _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
+    event_loop(_on_visit, _decide_gbla, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
 
 
 # --- plain-Python twins (the reference loop) ---------------------------------------------
