@@ -11,6 +11,10 @@ any differing case is printed and the exit status is 1.
     .venv/bin/python tools/learner_fingerprint.py --write /tmp/before.json
     .venv/bin/python tools/learner_fingerprint.py --check /tmp/before.json
 
+``tools/learner_fingerprint.json`` holds the fingerprints of 569d929 (before #11's
+changes; every later commit of #11 checked identical against it, on the 2-core AMD
+EPYC machine of 2026-12-17 — floating-point results may differ on another CPU).
+
 The cases: BBLA and GBLA on Maps A, B and 1r5, unit and real weights, 1-25 agents,
 every reward model and WLU reading, both broadcasts, discount and gamma readings,
 issue #10's options and presets; and every baseline strategy on Maps A and B.
