@@ -13,6 +13,9 @@ disk; the loop itself is not: a cached function that takes compiled functions
 as arguments gets a new cache key in every process (numba issues #2956, #6284),
 so its cache only grows, and stale entries end in "underlying object has
 vanished". The loop is compiled once per process instead (about a second).
+A strategy may instead give its own ``run_segment`` (``Strategy.run_segment``):
+:func:`event_loop` with its hooks inlined, which takes no function arguments and is
+cached like any other function (the learners, hc and cc do; see there why).
 A helper called with a type from outside the package (the state of a user's own
 strategy) is compiled in the process but never written to the shared cache index,
 which would otherwise import that module in every later run
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 
 @njit(cache=True, inline="always")
@@ -73,9 +77,56 @@ def depart_agent(neighbors, travel, position, origin, edge, depart_at, arrive_at
     arrive_at[agent] = tn + travel[k]
 
 
+@njit(cache=True)
+def calendar(arrive_at, travel):
+    """``(mask, uint64[mask + 1, words])``: every agent's bit in the bucket of its arrival.
+
+    The bucket of cycle c is ``c & mask``: the number of buckets is a power of two
+    (a modulo by any other number is an integer division, ~20 ns, at every decision).
+    """
+    lo = arrive_at.min()
+    span = max(travel.max(), arrive_at.max() - lo) + 1
+    size = 1
+    while size < span:
+        size *= 2
+    words = (arrive_at.size + 63) >> 6
+    cal = np.zeros((size, words), np.uint64)
+    for a in range(arrive_at.size):
+        cal[arrive_at[a] & (size - 1), a >> 6] |= np.uint64(1) << np.uint64(a & 63)
+    return size - 1, cal
+
+
+@njit(cache=True, inline="always")
+def _empty(cal, b, words):
+    for w in range(words):
+        if cal[b, w] != 0:
+            return False
+    return True
+
+
 @njit  # not cache=True: see the module docstring
 def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     """Process every event in ``(sim.t, t_end]``; measure the cycles ``(measure_from, t_end]``.
+
+    The loop itself is :func:`event_loop`, inlined here with the hooks passed in;
+    numba calls them as functions (LLVM inlines a small hook, not a large one).
+    """
+    mask, cal = calendar(sim.arrive_at, g.travel)
+    event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
+
+
+@njit(inline="always")
+def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
+    """The event loop of :func:`run_segment`, inlined into its callers.
+
+    A strategy whose hooks are too large for LLVM to inline has the loop compiled
+    with them inlined instead (``Strategy.run_segment``, the learners): a call
+    passes every array of the four records as separate arguments (~120 words), which
+    measured ~100 ns of a ~250 ns learner decision. Called with hooks that are
+    global ``inline="always"`` functions, numba inlines them into the loop, and a
+    caller compiled without reference counting (``_nrt=False``) also drops the atomic
+    count updates of every record field the inlined hooks read. It allocates
+    nothing: ``mask, cal`` is the caller's :func:`calendar` of the pending arrivals.
 
     The arrays are taken out of their records once, here: a record field read
     inside the loop costs numba an atomic reference-count update. The visit and
@@ -102,27 +153,41 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     interval_sq = acc.interval_sq[0]
     interval_max = acc.interval_max[0]
     decisions = acc.decisions[0]
+    n_order = sim.n_order
+    sim_t = sim.t
     r = arrive_at.size
+    # The pending arrivals as a calendar: bucket ``c & mask`` holds, one bit per agent,
+    # the agents arriving at cycle c. Every pending arrival is less than ``mask + 1``
+    # cycles ahead (an action takes at most max(travel) cycles), so no two cycles
+    # share a bucket; the bits give the arriving agents in index order, as a scan of
+    # ``arrive_at`` would, without the scan (and its mispredicted branches) per event.
+    words = cal.shape[1]
+    tn = arrive_at[0]
+    for a in range(1, r):
+        tn = min(tn, arrive_at[a])
     while True:
-        # The next arrival cycle and its agents.
-        tn = arrive_at[0]
-        for a in range(1, r):
-            if arrive_at[a] < tn:
-                tn = arrive_at[a]
+        # The next cycle with arrivals (the current one again if an action took 0 cycles).
+        b = tn & mask
+        while _empty(cal, b, words):
+            tn += 1
+            b = tn & mask
         if tn > t_end:
             break
         m = 0
-        for a in range(r):
-            if arrive_at[a] == tn:
-                order[m] = a
+        for w in range(words):
+            bits = cal[b, w]
+            cal[b, w] = 0
+            while bits != 0:
+                order[m] = w * 64 + np.int64(trailing_zeros(bits))
                 m += 1
+                bits &= bits - np.uint64(1)
         # Fisher-Yates: the cycle's seeded random order of arriving agents.
         for i in range(m - 1, 0, -1):
             j = randint(rng, i + 1)
             tmp = order[i]
             order[i] = order[j]
             order[j] = tmp
-        sim.n_order[0] = m
+        n_order[0] = m
         measured = tn > measure_from
         # Phase 1: visits.
         for i in range(m):
@@ -145,7 +210,7 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
                 agent_node_visits[a, v] += 1
             last_visit[v] = tn
             on_visit(g, sim, ss, a, v, phi, tn)
-        sim.t[0] = tn
+        sim_t[0] = tn
         # Phase 2: decisions, in the same order.
         for i in range(m):
             a = order[i]
@@ -154,10 +219,12 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
             edge[a] = k
             position[a] = neighbors[k]
             depart_at[a] = tn
-            arrive_at[a] = tn + travel[k]
+            x = tn + travel[k]
+            arrive_at[a] = x
+            cal[x & mask, a >> 6] |= np.uint64(1) << np.uint64(a & 63)
         if measured:
             decisions += m
-    sim.t[0] = t_end
+    sim_t[0] = t_end
     acc.worst[0] = worst
     acc.interval_count[0] = n_intervals
     acc.interval_sum[0] = interval_sum
