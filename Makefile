@@ -10,7 +10,7 @@ WORKERS ?= 0
 RESUME ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help install lock test lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond quick leaderboard clean
+.PHONY: help install lock test lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond quick leaderboard leaderboard-learners clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-16s\033[0m %s\n", $$1, $$2}'
@@ -65,6 +65,13 @@ leaderboard: install ## Every non-learning strategy x every map x team sizes -> 
 	@start=$$(date +%s); \
 	$(BIN)/patrol eval configs/leaderboard.yaml --workers $(WORKERS) $(RESUME) > /dev/null && \
 	$(BIN)/python -m patrol_cli.leaderboard --runs results/leaderboard/runs --out results/leaderboard \
+		--wall $$(( $$(date +%s) - $$start ))
+
+leaderboard-learners: install ## BBLA, GBLA, beyond trained per map on 5 maps (after make leaderboard) -> LEARNERS.md
+	@start=$$(date +%s); \
+	$(BIN)/patrol run configs/leaderboard-learners.yaml --workers $(WORKERS) $(RESUME) && \
+	$(BIN)/python -m patrol_cli.leaderboard_learners --runs results/leaderboard/learners \
+		--board results/leaderboard/runs --out results/leaderboard \
 		--wall $$(( $$(date +%s) - $$start ))
 
 reproduce-beyond: install ## Issue #10: the beyond preset, ablation, other maps -> results/beyond/BEYOND.md

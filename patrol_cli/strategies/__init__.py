@@ -27,6 +27,8 @@ from patrol_cli.strategies import (
     coordinated,
     cyclic,
     dtag,
+    dtap,
+    gravitational,
     heuristic,
     learners,
     msp,
@@ -51,6 +53,8 @@ REGISTRY: dict[str, Strategy] = {
         bayesian.SEBS,
         cbls.STRATEGY,
         dtag.STRATEGY,
+        dtap.STRATEGY,
+        gravitational.STRATEGY,
         learners.BBLA,
         learners.GBLA,
     )

@@ -32,7 +32,8 @@ There the test that collects the least- and most-visited candidates is written w
 never acts: the source rewards the idlest candidates and punishes the least idle
 ones (after the visit, the one just taken). The count rule is what the code's
 structure, comments and the paper's description of a visit-count based reward
-intend; it is implemented here. The source's division of the histogram by its total
+intend; it is the default here (``reward_rule: counts``), and ``reward_rule: source``
+gives the source's behaviour as compiled. The source's division of the histogram by its total
 is a factor common to all candidates and is left out (it changes no decision).
 
 The discrete-cycle version: visits, counts and idleness are shared (patrolling_sim
@@ -45,7 +46,7 @@ candidates (agents never wait). Ties among the shortest edges go uniformly at ra
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -64,12 +65,17 @@ class CblsParams(BaseModel):
     w_first: float = Field(0.75, ge=0, le=1, description="Prior: weight of the neighbour itself.")
     h_min: float = Field(0.5, gt=0, description="Smallest histogram entry.")
     h_max: float = Field(2.0, gt=0, description="Largest histogram entry.")
+    reward_rule: Literal["counts", "source"] = Field(
+        "counts",
+        description="counts: the least / most visited candidates (per degree) are rewarded / "
+        "punished; source: patrolling_sim as compiled (every candidate in both sets, so the "
+        "idlest are rewarded and the least idle punished).")
 
 
 class CblsState(NamedTuple):
     """Shared visit statistics, every agent's histogram and its last decision."""
 
-    consts: np.ndarray  # float64[3]: w_first, h_min, h_max
+    consts: np.ndarray  # float64[4]: w_first, h_min, h_max, reward rule (0 counts, 1 source)
     degree: np.ndarray  # int64[n]
     node_count: np.ndarray  # int64[n]: visits of every node (shared)
     avg_idle: np.ndarray  # float64[n]: mean idleness found at those visits
@@ -88,7 +94,8 @@ def prepare(setup: Setup) -> CblsState:
     g = setup.g
     n, r, d = setup.graph.n_nodes, setup.n_agents, setup.graph.max_degree
     return CblsState(
-        consts=np.array([p.w_first, p.h_min, p.h_max], np.float64),
+        consts=np.array([p.w_first, p.h_min, p.h_max, float(p.reward_rule == "source")],
+                        np.float64),
         degree=np.diff(g.offsets).astype(np.int64),
         node_count=np.zeros(n, np.int64),
         avg_idle=np.zeros(n, np.float64),
@@ -146,9 +153,11 @@ def _learn(g, sim, ss, agent, t):
     sign = ss.scratch_i
     lo = 0.0
     hi = 0.0
+    source_rule = ss.consts[3] > 0.0
     for i in range(k):
         w = neighbors[cand[agent, i]]
-        x = ss.node_count[w] / ss.degree[w]
+        # The source's test (always true) puts every candidate in both sets.
+        x = 0.0 if source_rule else ss.node_count[w] / ss.degree[w]
         norm[i] = x
         sign[i] = 0
         if i == 0 or x < lo:
@@ -288,7 +297,10 @@ def _learn_py(g, sim, ss, agent: int, t: int) -> None:
         return
     arcs = [int(e) for e in ss.cand[agent, :k]]
     nodes = [int(g.neighbors[e]) for e in arcs]
-    norm = [int(ss.node_count[w]) / int(ss.degree[w]) for w in nodes]
+    if float(ss.consts[3]) > 0.0:  # the source's always-true test: every candidate in both sets
+        norm = [0.0] * k
+    else:
+        norm = [int(ss.node_count[w]) / int(ss.degree[w]) for w in nodes]
     idl = [t - int(sim.last_visit[w]) for w in nodes]
     least_set = [i for i in range(k) if norm[i] == min(norm)]
     most_set = [i for i in range(k) if norm[i] == max(norm)]
