@@ -20,6 +20,14 @@ their sum or their maximum:
 * **node** propagation (``VGravityManager``): the pull of the neighbour k is the
   combination over all nodes o of ``m_o / d(k, o)^e`` (``m_k`` itself with factor 1).
 
+Defaults: edge propagation, arithmetic mass, exponent 2, sum (the first value of each
+of SimPatrol's ``MassGrowth`` and ``GravitiesCombinator``, with the inverse-square law);
+the paper compares the variants, and its text was not read for this module, so the
+default is not its recommendation. The leaderboard also runs the node-propagation and
+the max-combination variants. With edge propagation and the sum, the pull of a large
+region behind the node an agent just left can send it straight back: on maps with long
+corridors and branches (broughton) agents oscillate and leave nodes unvisited.
+
 The discrete-cycle version:
 
 * The masses and forces are recomputed for every decision from the shared idleness
