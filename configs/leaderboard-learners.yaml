@@ -1,7 +1,7 @@
 # The learners on the leaderboard (make leaderboard-learners): BBLA, GBLA and the `beyond`
 # preset, each trained on the map it is evaluated on (6 M training cycles, the paper's),
 # on Maps A and B and three patrolling_sim maps (grid, example, cumberland: the maps the
-# reference implementation tabulates GBS parameters for) at 2, 5 and 10 agents. 3 seeds,
+# reference implementation tabulates GBS parameters for) at 2, 5 and 10 agents. 2 seeds,
 # not the board's 5, to keep the heavy run within 15 minutes on 2 cores; evaluation as on
 # the board (23 k cycles after 2 k of warm-up, real weights, random starts). The report
 # (LEARNERS.md) sets every learner cell beside the board's best non-learner, SC and HC.
@@ -14,7 +14,7 @@ strategies:
   - gbla
   - {name: gbla, preset: beyond}
 agents: [2, 5, 10]
-seeds: [0, 1, 2]
+seeds: [0, 1]
 start: random
 train: {cycles: 6000000, log_every: 500000, checkpoint_every: 6000000}
 eval: {cycles: 23000, warmup: 2000}
