@@ -70,7 +70,7 @@ leaderboard: install ## Every non-learning strategy x every map x team sizes -> 
 leaderboard-learners: install ## BBLA, GBLA, beyond trained per map on 5 maps (after make leaderboard) -> LEARNERS.md
 	@start=$$(date +%s); \
 	$(BIN)/patrol run configs/leaderboard-learners.yaml --workers $(WORKERS) $(RESUME) && \
-	$(BIN)/python -m patrol_cli.leaderboard_learners --runs results/leaderboard/learners \
+	$(BIN)/python -m patrol_cli.reporting.leaderboard_learners --runs results/leaderboard/learners \
 		--board results/leaderboard/runs --out results/leaderboard \
 		--wall $$(( $$(date +%s) - $$start ))
 

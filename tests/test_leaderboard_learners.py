@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from patrol_cli import leaderboard, leaderboard_learners, results
+from patrol_cli.reporting import leaderboard, leaderboard_learners, results
 
 
 def _row(strategy, agents, seed, x, unvisited=0):
