@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 from pettingzoo import ParallelEnv
+from pettingzoo.utils import BaseParallelWrapper
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph, load_map
@@ -63,10 +64,18 @@ def parallel_env(
     max_cycles: int = 23_000,
     start: str | list[str] = "random",
     render_mode: str | None = None,
+    decisions: str = "simultaneous",
     **kwargs: Any,
-) -> PatrolEnv:
-    """A patrol environment; the arguments are those of :class:`PatrolEnv`."""
-    return PatrolEnv(
+) -> PatrolEnv | SequentialDecisions:
+    """A patrol environment; the arguments are those of :class:`PatrolEnv`.
+
+    ``decisions="sequential"`` wraps it in :class:`SequentialDecisions`: the agents
+    deciding in one cycle are asked one at a time and see the targets announced
+    before them, as in the compiled loop.
+    """
+    if decisions not in ("simultaneous", "sequential"):
+        raise PatrolError(f"decisions: simultaneous or sequential, not {decisions!r}")
+    env = PatrolEnv(
         map=map,
         agents=agents,
         weights=weights,
@@ -77,6 +86,7 @@ def parallel_env(
         render_mode=render_mode,
         **kwargs,
     )
+    return SequentialDecisions(env) if decisions == "sequential" else env
 
 
 class PatrolEnv(ParallelEnv):
@@ -109,7 +119,10 @@ class PatrolEnv(ParallelEnv):
       lowest idleness (ties to the lowest index);
     * ``gbla`` -- ``bbla`` plus (v) the bitmask of neighbours that other agents in
       transit have announced as their targets (``2 ** D`` values); agents that
-      decide in the same cycle do so simultaneously, so they do not see each other;
+      decide in the same cycle do so simultaneously, so they do not see each other
+      (``decisions="sequential"``, :class:`SequentialDecisions`, asks them one at a
+      time in the cycle's order, as the compiled loop does: each sees the targets
+      announced before it);
     * ``full`` -- ``Box`` (float32) of every node's idleness normalised by eq. (1)
       (``x agents / nodes``), then every agent's node (where it stands, or the
       node it left) and target (node indices), agents listed from the observer on.
@@ -604,6 +617,133 @@ class PatrolEnv(ParallelEnv):
     def close(self) -> None:
         """Release the rendering figure."""
         self._frames = None
+
+
+class SequentialDecisions(BaseParallelWrapper):
+    """A :class:`PatrolEnv` whose agents deciding in one cycle decide one at a time.
+
+    The compiled loop lets the agents that stand on a node at cycle ``t`` decide one
+    after another, in the cycle's seeded order, and each sees the targets announced
+    before it (GBLA's feature (v), §4.4). A plain ``PatrolEnv`` step asks them all at
+    once, so none sees the others of its cycle. This wrapper keeps PettingZoo's
+    parallel API and the kernel's information: a cycle with ``m`` deciders takes
+    ``m`` steps; in each, only the next decider in the cycle's order has legal moves
+    in its mask (the others, in transit, waiting their turn or having decided, only
+    the no-op; an agent that decided keeps the observation it decided on), and
+    its choice is written into the observations of the agents after it before they
+    are asked: the bit of its target in a ``gbla`` observation, its target in a
+    ``full`` one (``bbla`` observations do not change). Time, the draws and the
+    rewards are the environment's: the last decision of a cycle steps the wrapped
+    environment with every decision of the cycle; the steps before it pay no reward.
+    Infos' ``deciding`` is true for the one agent asked.
+
+    Args:
+        env: The environment (``parallel_env(..., decisions="sequential")`` makes one).
+    """
+
+    def __init__(self, env: PatrolEnv) -> None:
+        super().__init__(env)
+        base = env.unwrapped
+        if not isinstance(base, PatrolEnv):
+            raise TypeError(f"SequentialDecisions wraps a PatrolEnv, not {type(base).__name__}")
+        self.base = base
+        self.metadata = base.metadata
+        self.possible_agents = base.possible_agents
+        self._queue: list[str] = []
+        self._chosen: dict[str, int] = {}
+        self._obs: dict[str, dict] = {}
+        self._infos: dict[str, dict] = {}
+        self._wait = np.zeros(base.max_degree + 1, np.int8)
+        self._wait[base.noop] = 1
+
+    @property
+    def agents(self) -> list[str]:
+        """The live agents (those of the wrapped environment)."""
+        return self.base.agents
+
+    @property
+    def deciding_agents(self) -> list[str]:
+        """The one agent asked at this step (none once the episode is over)."""
+        return self._queue[:1]
+
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, dict], dict[str, dict]]:
+        """Reset the wrapped environment; the first decider of cycle 0 is asked."""
+        observations, infos = self.env.reset(seed=seed, options=options)
+        self._begin(observations, infos)
+        return self._observations(), self._step_infos()
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Take the asked agent's action; the cycle's last one steps the environment.
+
+        Raises:
+            ValueError: The asked agent has no action or an illegal one.
+        """
+        if not self.agents:
+            return {}, {}, {}, {}, {}
+        name = self._queue[0]
+        action = actions.get(name)
+        if action is None:
+            raise ValueError(f"{name} is asked at cycle {self.base.t} and must decide")
+        action = int(action)
+        mask = self._obs[name]["action_mask"]
+        if not (0 <= action < self.base.noop and mask[action]):
+            raise ValueError(f"{name}: action {action} is not legal (mask {mask.tolist()})")
+        self._chosen[name] = action
+        self._queue.pop(0)
+        if not self._queue:
+            result = self.env.step(self._chosen)
+            if not self.agents:
+                self._obs, self._infos = {}, {}
+                return result
+            observations, rewards, terminations, truncations, infos = result
+            self._begin(observations, infos)
+            return self._observations(), rewards, terminations, truncations, self._step_infos()
+        self._announce(name, action)
+        agents = self.agents
+        return (self._observations(), dict.fromkeys(agents, 0.0), dict.fromkeys(agents, False),
+                dict.fromkeys(agents, False), self._step_infos())  # fmt: skip
+
+    def _begin(self, observations: dict[str, dict], infos: dict[str, dict]) -> None:
+        self._obs, self._infos = dict(observations), infos
+        self._queue = self.base.deciding_agents
+        self._chosen = {}
+
+    def _announce(self, name: str, action: int) -> None:
+        """Write ``name``'s target into the observations of the agents after it."""
+        base, g = self.base, self.base.g
+        a = base._index[name]
+        w = int(g.neighbors[g.offsets[base.sim.position[a]] + action])
+        if base.observation == "gbla":
+            for other in self._queue:
+                v = int(base.sim.position[base._index[other]])
+                row = g.neighbors[g.offsets[v] : g.offsets[v + 1]]
+                hit = np.flatnonzero(row == w)
+                if hit.size:
+                    obs = self._obs[other]["observation"].copy()
+                    obs[4] |= 1 << int(hit[0])
+                    self._obs[other] = {**self._obs[other], "observation": obs}
+        elif base.observation == "full":
+            n, r = base.graph.n_nodes, base.n_agents
+            for other in self.agents:
+                b = base._index[other]
+                obs = self._obs[other]["observation"].copy()
+                obs[n + r + (a - b) % r] = w  # the targets block, agents from the observer on
+                self._obs[other] = {**self._obs[other], "observation": obs}
+
+    def _observations(self) -> dict[str, dict]:
+        # This cycle's deciders other than the one asked: they decided, or wait their turn.
+        waiting = set(self._queue[1:]) | self._chosen.keys()
+        return {
+            name: {"observation": o["observation"], "action_mask": self._wait.copy()}
+            if name in waiting else o
+            for name, o in self._obs.items()
+        }
+
+    def _step_infos(self) -> dict[str, dict]:
+        asked = self._queue[0] if self._queue else None
+        return {name: {**info, "deciding": name == asked} for name, info in self._infos.items()}
 
 
 @njit(cache=True)

@@ -26,6 +26,9 @@ True
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 from pettingzoo import ParallelEnv
 
@@ -55,8 +58,8 @@ class StrategyPolicy:
         self.strategy = strategies.get(name)
         if self.strategy.learner:
             raise PatrolError(
-                f"{name}: a learner keeps its own tables; drive the environment with its "
-                "observations instead"
+                f"{name}: a learner keeps its own tables; give the run directory of a "
+                "trained one instead (policy(env, 'OUT/<run>'))"
             )
         base.attach_strategy(self.strategy, self.strategy.make_params(params))
 
@@ -118,8 +121,143 @@ class AgentPolicy:
         return self.policy.act(observation, self.agent)
 
 
-def policy(env: ParallelEnv, name: str, params: dict | None = None) -> StrategyPolicy:
-    """The registered strategy ``name`` as a policy of ``env`` (create it before ``reset``)."""
+class LearnerPolicy:
+    """A saved BBLA / GBLA policy acting from the environment's observations.
+
+    The tables of a trained run (``policy.npz``), read as ``patrol eval --policy``
+    reads them, and its resolved spec (``spec.yaml``: strategy, parameters, map,
+    population, weights). Each deciding agent's state is read off its observation,
+    features (i)-(iv) and, for GBLA, (v) (§4.4; the environment's "none" for (ii) is
+    the tables' ``degree``); it then chooses as the evaluation does: two draws
+    ``u, v`` from the environment's generator, the greedy action (epsilon 0), ties
+    broken by ``v``, ``avoid_announced`` skipping the announced neighbours. Decisions
+    come in the cycle's seeded order, so on an environment with sequential
+    decisions (:class:`patrol_cli.env.SequentialDecisions`) an episode reset with
+    the run's generator is the ``patrol eval --policy`` run, draw for draw (tested).
+    On the plain environment the agents deciding in the same cycle do not see each
+    other's targets, so a GBLA policy then plays another game (measured on Map B
+    in ``tests/test_env_learners.py``).
+
+    Args:
+        env: The environment, ``bbla`` or ``gbla`` observations (a wrapper is unwrapped).
+        run_dir: A run directory of ``patrol train`` / ``patrol run`` (``spec.yaml`` and
+            ``policy.npz``), or its ``policy.npz``.
+    """
+
+    def __init__(self, env: ParallelEnv, run_dir: str | Path) -> None:
+        from patrol_cli import training
+        from patrol_cli.runner import cached_map
+        from patrol_cli.sim import Simulation
+        from patrol_cli.strategies.learners import Q_OFFSET
+
+        base = env.unwrapped
+        if not isinstance(base, PatrolEnv):
+            raise TypeError(f"a learner policy needs a PatrolEnv, not {type(base).__name__}")
+        path = Path(run_dir)
+        run = path.parent if path.is_file() else path
+        task = _run_spec(run / "spec.yaml")
+        strategy = strategies.get(str(task.get("strategy")))
+        where = run / "spec.yaml"
+        if not strategy.learner:
+            raise PatrolError(f"{where}: strategy: {strategy.name} is not a learner (bbla, gbla)")
+        params = strategy.make_params(
+            {**task.get("learning", {}), **strategy.resolve_params(dict(task.get("params", {})))}
+        )
+        if params.state != "paper":
+            raise PatrolError(
+                f"{where}: learning.state: {params.state} reads idleness levels, which the "
+                "environment's observations do not carry (only state: paper)"
+            )
+        self.intentions = strategy.name == "gbla" and bool(getattr(params, "intention_bits", True))
+        self.coordinate = params.coordination != "none"
+        if base.observation == "full" or (
+            (self.intentions or self.coordinate) and base.observation != "gbla"
+        ):
+            needs = "gbla" if self.intentions or self.coordinate else "bbla or gbla"
+            raise PatrolError(
+                f"{where}: a {strategy.name} policy reads {needs} observations; the "
+                f"environment gives {base.observation}"
+            )
+        graph = cached_map(str(task["map"]))
+        travel = graph.travel_time(task["weights"], float(task["speed"]))
+        if graph.n_nodes != base.graph.n_nodes or not np.array_equal(travel, base.g.travel):
+            raise PatrolError(
+                f"{where}: map: trained on {task['map']} ({task['weights']} weights, speed "
+                f"{task['speed']}); the environment's map {base.graph.name} differs"
+            )
+        if int(task["agents"]) != base.n_agents:
+            raise PatrolError(
+                f"{where}: agents: trained with {task['agents']}, the environment has "
+                f"{base.n_agents}"
+            )
+        start = task.get("start", "random")
+        sim = Simulation(graph, strategy, base.n_agents, np.random.default_rng(0), params=params,
+                         weights=task["weights"], speed=float(task["speed"]),
+                         start=start if isinstance(start, str) else list(start))  # fmt: skip
+        training.load_policy(sim, path)
+        self.env = base
+        self.strategy = strategy
+        self.q = np.ascontiguousarray(sim.ss.q)
+        self.q_offset = sim.ss.segment(Q_OFFSET, graph.n_nodes).copy()
+        self.offsets = np.asarray(base.g.offsets)
+
+    def _decide(self, a: int, observation: np.ndarray, rng: np.random.Generator) -> int:
+        """Agent ``a``'s greedy action index in the state its observation shows."""
+        rng.random()  # u: the evaluation draws it too (epsilon 0: it never explores)
+        v_draw = rng.random()
+        node, came, hi, lo = (int(x) for x in observation[:4])
+        k = int(self.offsets[node + 1] - self.offsets[node])
+        came = min(came, k)  # the environment's "none" is max_degree, the tables' is k
+        local = (came * k + hi) * k + lo
+        announced = int(observation[4]) if observation.size > 4 else 0
+        if self.intentions:
+            local = (local << k) | announced
+        row = int(self.q_offset[node]) + local * k
+        values = self.q[a, row : row + k]
+        free = [i for i in range(k) if not (self.coordinate and (announced >> i) & 1)]
+        candidates = free or list(range(k))  # avoid_announced, unless every one is announced
+        best = max(values[i] for i in candidates)
+        tied = [i for i in candidates if values[i] == best]
+        return tied[min(int(v_draw * len(tied)), len(tied) - 1)]
+
+    def actions(self, observations: dict[str, dict]) -> dict[str, int]:
+        """Actions of every observed agent: decisions in the cycle's order, no-ops for the rest."""
+        env = self.env
+        out = dict.fromkeys(observations, env.noop)
+        rng = env.np_random
+        for name in env.deciding_agents:
+            o = observations.get(name)
+            if o is not None and o["action_mask"][: env.noop].any():
+                out[name] = self._decide(env._index[name], o["observation"], rng)
+        return out
+
+
+def _run_spec(path: Path) -> dict:
+    """A run directory's resolved spec (``spec.yaml``, written by the runner)."""
+    import yaml
+
+    if not path.exists():
+        raise PatrolError(f"{path}: no run spec (a run directory of patrol train or patrol run)")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise PatrolError(f"{path}: not YAML ({e})") from None
+    if not isinstance(data, dict) or not {"strategy", "map", "agents"} <= data.keys():
+        raise PatrolError(f"{path}: not a run spec (strategy, map, agents expected)")
+    return data
+
+
+def policy(
+    env: ParallelEnv, name: str | os.PathLike, params: dict | None = None
+) -> StrategyPolicy | LearnerPolicy:
+    """A policy of ``env``: a registered strategy, or the saved learner of a run directory.
+
+    ``name`` is a strategy name (``cr``, ``hc`` ...; create the policy before
+    ``reset``) or a path: a run directory of ``patrol train`` / ``patrol run`` or
+    its ``policy.npz`` (:class:`LearnerPolicy`).
+    """
+    if isinstance(name, os.PathLike) or "/" in name or name.endswith(".npz"):
+        return LearnerPolicy(env, name)
     return StrategyPolicy(env, name, params)
 
 
