@@ -242,8 +242,9 @@ def _run_spec(path: Path) -> dict:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         raise PatrolError(f"{path}: not YAML ({e})") from None
-    if not isinstance(data, dict) or not {"strategy", "map", "agents"} <= data.keys():
-        raise PatrolError(f"{path}: not a run spec (strategy, map, agents expected)")
+    keys = ("strategy", "map", "weights", "speed", "agents")
+    if not isinstance(data, dict) or not set(keys) <= data.keys():
+        raise PatrolError(f"{path}: not a run spec ({', '.join(keys)} expected)")
     return data
 
 
@@ -256,8 +257,9 @@ def policy(
     ``reset``) or a path: a run directory of ``patrol train`` / ``patrol run`` or
     its ``policy.npz`` (:class:`LearnerPolicy`).
     """
-    if isinstance(name, os.PathLike) or "/" in name or name.endswith(".npz"):
-        return LearnerPolicy(env, name)
+    path = Path(name)
+    if isinstance(name, os.PathLike) or "/" in name or path.suffix == ".npz" or path.is_dir():
+        return LearnerPolicy(env, path)
     return StrategyPolicy(env, name, params)
 
 
