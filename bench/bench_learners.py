@@ -5,10 +5,11 @@ and with real weights; Conscientious Reactive on the same map is the reference i
 the same run, and so are issue #10's options (alone and as the ``beyond`` preset),
 which should stay within 1.5x of the plain learner's decisions/s. Each case runs in
 its own process, so its peak RSS is its own; the numba cache is warmed by a short run
-first, not timed. Prints one JSON object per case, then a table. Targets: >= 10 M
+first, not timed. ``--repeat N`` runs every case N times (each in a new process) and
+keeps the fastest. Prints one JSON object per case, then a table. Targets: >= 10 M
 decisions/s (BBLA), >= 5 M (GBLA), <= 300 MB.
 
-    python bench/bench_learners.py [--cycles N]
+    python bench/bench_learners.py [--cycles N] [--repeat N]
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ CASES = [
     ("bbla", "map_b", "real", 25, {"objective": "average"}),
     ("bbla", "map_b", "real", 25, {"state": "levels", "levels": 3}),
     ("bbla", "map_b", "real", 25, {"coordination": "avoid_announced"}),
+    ("bbla", "map_b", "real", 25, {"came": False}),
     ("gbla", "map_b", "real", 25, {"objective": "average"}),
     ("gbla", "map_b", "real", 25, {"state": "levels", "levels": 2}),
     ("gbla", "map_b", "real", 25, {"coordination": "avoid_announced"}),
@@ -84,6 +86,7 @@ def run_case(strategy: str, map_name: str, weights: str, agents: int, cycles: in
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=6_000_000, help="Training cycles per case.")
+    ap.add_argument("--repeat", type=int, default=1, help="Runs per case; the fastest is kept.")
     ap.add_argument("--case", type=int, help=argparse.SUPPRESS)  # child process: one case
     args = ap.parse_args()
     if args.case is not None:
@@ -93,9 +96,14 @@ def main() -> None:
         return
     rows = []
     for i in range(len(CASES)):
-        child = subprocess.run([sys.executable, __file__, "--case", str(i), "--cycles",
-                                str(args.cycles)], capture_output=True, text=True, check=True)
-        row = json.loads(child.stdout.strip().splitlines()[-1])
+        runs = []
+        for _ in range(args.repeat):
+            child = subprocess.run([sys.executable, __file__, "--case", str(i), "--cycles",
+                                    str(args.cycles)], capture_output=True, text=True,
+                                   check=True)
+            runs.append(json.loads(child.stdout.strip().splitlines()[-1]))
+        row = max(runs, key=lambda x: x["decisions_per_s"])
+        row["repeats"] = args.repeat
         rows.append(row)
         print(json.dumps(row), flush=True)
     print(f"\n{'strategy':8} {'weights':7} {'agents':>6} {'cycles':>9} {'wall s':>7} "

@@ -198,10 +198,12 @@ AVERAGE = {"objective": "average", "rho_forget": 0.001}
 LEVELS = {"state": "levels", "levels": 3, "level_scale": 1.5}
 AVOID = {"coordination": "avoid_announced"}
 OPTIONS = {"average": AVERAGE, "levels": LEVELS, "avoid": AVOID,
-           "all": {**AVERAGE, **LEVELS, "levels": 2, **AVOID}}
+           "all": {**AVERAGE, **LEVELS, "levels": 2, **AVOID},
+           "nocame": {"came": False}, "nocame-all": {**AVERAGE, **LEVELS, **AVOID, "came": False}}
 CASES += [(s, r, "all", o) for s in LEARNERS for r, o in (
     ("selfish", "average"), ("team", "average"), ("selfish", "levels"),
-    ("wonderful_life", "avoid"), ("ex_gbla", "all"))]
+    ("wonderful_life", "avoid"), ("ex_gbla", "all"), ("selfish", "nocame"),
+    ("ex_gbla", "nocame-all"))]
 CASES += [("gbla", "selfish", "adjacent", "avoid")]
 CASES = [c if len(c) == 4 else (*c, None) for c in CASES]
 
@@ -466,6 +468,60 @@ def test_levels_state_counts(name):
         assert counts["gbla_states"] == int(((k + 1) * (levels + 1) ** k).sum())
         for s, key in zip(LEARNERS, ("bbla_states", "gbla_states"), strict=True):
             assert make(g, s, 3, state="levels", levels=levels).extra()["states"] == counts[key]
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+@pytest.mark.parametrize("backend", ["kernel", "reference"])
+def test_came_false_drops_the_came_from_feature(name, backend):
+    # line 0-1-2, unit weights, one agent starting on node 2: at t = 0 it must go to node 1
+    # and arrives at t = 1 from node 2, index 1 of node 1's row [0, 2]. Both neighbours are
+    # idle 1, so hi = lo = 0 (ties to the lowest index); nobody else announces (mask 0).
+    # Node 1's local state is (came·k + hi)·k + lo = 4 with came, 0 without; node 1 owns
+    # (k+1)·k·k = 12 states with came and k·k = 4 without (times 2^k for GBLA).
+    bits = 2 if name == "gbla" else 0
+    for came, local, per_node in ((True, 4, 12), (False, 0, 4)):
+        sim = make(load_map("line:3"), name, start=["2"], weights="unit", epsilon=0.0,
+                   came=came, backend=backend)
+        sim.advance(1, measure_from=0)
+        ss = sim.ss
+        q_offset = ss.segment(learners.Q_OFFSET, 3)
+        row = int(q_offset[1]) + (local << bits) * 2
+        assert int(ss.segment(learners.PREV, 1)[0]) - row in (0, 1), came
+        states = learners.states_per_node(np.array([1, 2, 1]), name == "gbla", 0, came)
+        assert int(states[1]) == per_node << bits
+        assert int(ss.cfg[learners.STATES]) == int(states.sum())
+    # Under state: levels the digits alone: at t = 10 node 0 is idle 1 (level 0), node 2
+    # idle 2 (level 1, S = 3 cycles); local = 0 + 1·B, and a node owns B^k states.
+    radix = 4 if name == "gbla" else 3
+    sim = make(load_map("line:3"), name, start=["1"], weights="unit", epsilon=0.0,
+               state="levels", levels=3, came=False)
+    sim.state.last_visit[:] = [9, 0, 8]
+    decide = getattr(learners, f"decide_{name}" + ("_py" if backend == "reference" else ""))
+    e = decide(sim.g, sim.state, sim.ss, np.random.default_rng(0), 0, 10)
+    q_offset = sim.ss.segment(learners.Q_OFFSET, 3)
+    assert int(sim.ss.segment(learners.PREV, 1)[0]) == int(q_offset[1]) + 1 * radix * 2 + int(
+        e - sim.g.offsets[1])
+    assert int(sim.ss.cfg[learners.STATES]) == radix + radix**2 + radix
+
+
+@pytest.mark.parametrize("name", ["map_a", "map_b"])
+def test_came_false_state_counts(name):
+    g = load_map(name)
+    k = g.degree.astype(np.int64)
+    for levels in (0, 2, 3):
+        with_came, without = learners.state_counts(g, levels), learners.state_counts(g, levels,
+                                                                                   came=False)
+        per_node = k * k if levels == 0 else levels**k
+        assert without["bbla_states"] == int(per_node.sum())
+        assert without["bbla_entries"] == int((per_node * k).sum())
+        assert with_came["bbla_states"] == int(((k + 1) * per_node).sum())
+        params = {"state": "levels", "levels": levels} if levels else {}
+        for s, key in zip(LEARNERS, ("bbla_states", "gbla_states"), strict=True):
+            sim = make(g, s, 3, came=False, **params)
+            assert sim.extra()["states"] == without[key]
+            sim.run(3000)
+            assert not sim.ss.segment(learners.CAME, 3).any()  # came stays 0 on every step
+            assert sim.ss.table.shape[1] == 2 * without[key.replace("states", "entries")]
 
 
 @pytest.mark.parametrize("backend", ["kernel", "reference"])

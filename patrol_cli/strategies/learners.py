@@ -128,6 +128,16 @@ Beyond the paper (issue #10; every option defaults to the paper's behaviour)
       order, no joint maximisation over agents), costs one bit test per neighbour, and
       attacks the crowding the paper reports (§5.3) directly. It uses GBLA's messages,
       so with it BBLA announces too (``messages`` counts them).
+    * ``came: false`` — drops feature (ii), the came-from edge, from the state (any
+      ``state:``): a node of degree ``k`` then owns ``k·k`` (paper) or ``B^k``
+      (levels) states instead of ``(k+1)·k·k`` or ``(k+1)·B^k`` (times ``2^k`` with
+      GBLA's bits), ``came`` is 0 in every encoding above. Issue #10's second round:
+      on Map A (degrees up to 7) the 3-level table has 593 k entries per agent, about
+      as many as the ~737 k decisions an agent of a 2-agent run makes in 6 M cycles,
+      so most entries are seen a handful of times; under ``state: levels`` the
+      node just left usually shows as the lowest level anyway, so much of what
+      ``came`` says is already in the state (§6: "other designs of the ... state
+      representation").
     * ``intention_bits: false`` (GBLA only) — the announced intentions drive only the
       coordination, not the state: ``gbla`` is then ``bbla`` with the same options
       (identical runs, tested). This is how a preset whose best base is BBLA is also
@@ -170,8 +180,8 @@ IN_OFFSETS, IN_NEIGHBORS, CFG, DISCOUNT = range(10, 14)
 _HEADER = 14
 # Slots of the CFG segment (slot 6, WLU_SAME_CYCLE, is the lead's; issue #10's follow).
 LEARNING, REWARD, ADJACENT, MESSAGES, STATES, AGENTS, WLU_SAME_CYCLE = range(7)
-OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS = range(7, 12)
-_CFG_SLOTS = 12
+OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS, CAME_ON = range(7, 13)
+_CFG_SLOTS = 13
 AVERAGE = 1  # cfg[OBJECTIVE]: 0 discounted, 1 average (SMDP R-learning)
 AVOID_ANNOUNCED = 1  # cfg[COORDINATION]: 0 none, 1 avoid_announced
 # Slots of the EXTRA block of LearnerState.floats (at cfg[EXTRA]): the level rate, the
@@ -231,6 +241,10 @@ class LearningSchedule(BaseModel):
     coordination: Literal["none", "avoid_announced"] = Field(
         "none", description="avoid_announced: greedy choices skip announced neighbours (§6)."
     )
+    came: bool = Field(
+        True, description="Feature (ii), the came-from edge, in the state; false drops it "
+        "(a node's states / (k+1)).",
+    )
 
     @model_validator(mode="after")
     def _combinations(self) -> LearningSchedule:
@@ -289,7 +303,8 @@ class LearnerState(NamedTuple):
       ``at_node`` (agents on or heading for each node), ``q_offset``, the CSR
       ``offsets``/``neighbors``, ``came_index`` (for CSR edge ``u->v``, ``u``'s index
       in ``v``'s row, or ``deg v``), the reverse CSR, and ``cfg`` (learning on/off,
-      reward model, adjacent broadcast, messages sent, states, agents, WLU reading);
+      reward model, adjacent broadcast, messages sent, states, agents, WLU reading;
+      issue #10's objective, levels, coordination, EXTRA, intention bits, came);
     * ``floats``: epsilon, alpha_offset, alpha_scale, ``1 - wlu_penalty``, the
       agents' discounted returns ``R`` so far, then the discount table
       (``gamma^d``, or ``gamma`` for ``discount: mdp``).
@@ -346,24 +361,27 @@ def level_base(levels: int, intentions: bool) -> int:
     return levels + 1 if intentions else levels
 
 
-def states_per_node(degree: np.ndarray, intentions: bool, levels: int = 0) -> np.ndarray:
+def states_per_node(degree: np.ndarray, intentions: bool, levels: int = 0,
+                    came: bool = True) -> np.ndarray:
     """States of each node.
 
     ``state: paper`` (``levels = 0``): ``(k+1)·k·k`` (BBLA), times ``2^k`` with
     intentions (GBLA). ``state: levels``: ``(k+1)·B^k`` with ``B = L`` (BBLA) or
-    ``L + 1`` (GBLA, the extra value meaning "announced").
+    ``L + 1`` (GBLA, the extra value meaning "announced"). ``came = False`` drops the
+    ``k + 1`` values of the came-from feature.
     """
     k = np.asarray(degree, dtype=np.int64)
+    came_values = k + 1 if came else np.ones_like(k)
     if levels:
-        return (k + 1) * level_base(levels, intentions) ** k
-    n = (k + 1) * k * k
+        return came_values * level_base(levels, intentions) ** k
+    n = came_values * k * k
     return n << k if intentions else n
 
 
-def state_counts(graph: Graph, levels: int = 0) -> dict[str, int]:
+def state_counts(graph: Graph, levels: int = 0, came: bool = True) -> dict[str, int]:
     """Size of one agent's table on ``graph``: states and (state, action) entries."""
     k = graph.degree.astype(np.int64)
-    b, gb = states_per_node(k, False, levels), states_per_node(k, True, levels)
+    b, gb = states_per_node(k, False, levels, came), states_per_node(k, True, levels, came)
     return {
         "bbla_states": int(b.sum()),
         "gbla_states": int(gb.sum()),
@@ -466,25 +484,26 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     if model in REWARD_PRESETS:
         model, penalty = REWARD_PRESETS[model]
         wlu_keep = 1.0 - penalty
-    n_states = states_per_node(degree, intentions, levels)
+    n_states = states_per_node(degree, intentions, levels, p.came)
     entries = n_states * degree
     q_offset = np.concatenate([[0], np.cumsum(entries)[:-1]])
     cfg = [1, REWARDS.index(model), int(p.broadcast == "adjacent"), 0, n_states.sum(), r,
            int(p.wlu == "same_cycle"),
            int(p.objective == "average"), levels, int(p.coordination == "avoid_announced"),
            0,  # EXTRA: filled below
-           int(intentions)]
+           int(intentions), int(p.came)]
     segments = [
         np.full(r, -1),  # PREV
         np.zeros(r),  # DEPART
-        degree[starts],  # CAME: "none" at the start
+        # CAME: "none" at the start; with came: false always 0 (the kernel reads it as is).
+        degree[starts] if p.came else np.zeros(r),
         starts,  # NODE
         np.zeros(n),  # INTENT
         np.bincount(starts, minlength=n),  # AT_NODE
         q_offset,
         offsets,
         neighbors,
-        _came_index(offsets, neighbors),
+        _came_index(offsets, neighbors) if p.came else np.zeros(neighbors.size),
         in_offsets,
         in_neighbors,
         np.array(cfg),
@@ -770,6 +789,8 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
     e = int(sim.edge[agent])
     origin = int(sim.origin[agent])
     came = row_nodes.index(origin) if e >= 0 and origin in row_nodes else k  # k: "none"
+    if not ss.cfg[CAME_ON]:
+        came = 0  # came: false, the feature is dropped
     idleness = [t - int(sim.last_visit[u]) for u in row_nodes]
     levels = int(ss.cfg[LEVELS])
     announced = _announced_py(g, ss, row_nodes)
