@@ -39,6 +39,8 @@ CASES = [
     ("gbla", "map_b", "real", 25, {"coordination": "avoid_announced"}),
     ("bbla", "map_b", "real", 25, {"preset": "beyond"}),
     ("gbla", "map_b", "real", 25, {"preset": "beyond"}),
+    # round two (issue #10): the stage-2 arm of its search
+    ("bbla", "map_b", "real", 25, {"preset": "beyond", "epsilon": 0.05, "rho_forget": 1e-4}),
 ]
 TARGET = {"bbla": 10e6, "gbla": 5e6}
 RSS_LIMIT_MB = 300
