@@ -43,6 +43,8 @@ CASES = [
     ("gbla", "map_b", "real", 25, {"coordination": "avoid_announced"}),
     ("bbla", "map_b", "real", 25, {"preset": "beyond"}),
     ("gbla", "map_b", "real", 25, {"preset": "beyond"}),
+    # round two (issue #10): the stage-2 arm of its search
+    ("bbla", "map_b", "real", 25, {"preset": "beyond", "epsilon": 0.05, "rho_forget": 1e-4}),
 ]
 #: (strategy, map, weights) -> decisions/s
 TARGET = {("bbla", "map_b", "unit"): 16e6, ("gbla", "map_b", "unit"): 12e6,
