@@ -189,8 +189,10 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
         "column. †: a node was left unvisited in some seed's window. *SC prediction*: agents "
         "evenly spaced on the Single-Cycle walk of C cycles; *lower bound*: no strategy can "
         "do better (see `patrol_cli/bounds.py`); *SC period C/r*: Single Cycle's revisit "
-        "interval. The learners, trained per map, are in [LEARNERS.md](LEARNERS.md) "
-        "(`make leaderboard-learners`).",
+        "interval. " + ("The learners, trained per map, are in [LEARNERS.md](LEARNERS.md) "
+                        "(`make leaderboard-learners`)." if (out / "LEARNERS.md").is_file() else
+                        "Learners are not on this board (they need training per map; "
+                        "`make leaderboard-learners` writes LEARNERS.md)."),
         "",
         "## Across maps: rank by median normalized average idleness",
         "",
