@@ -10,7 +10,7 @@ WORKERS ?= 0
 RESUME ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help install lock test lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond quick leaderboard clean
+.PHONY: help install lock test lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-16s\033[0m %s\n", $$1, $$2}'
@@ -75,6 +75,9 @@ reproduce-beyond: install ## Issue #10: the beyond preset, ablation, other maps 
 	$(BIN)/python -m patrol_cli.beyond_report --goal results/beyond/goal \
 		--ablation results/beyond/ablation --maps results/beyond/maps --out results/beyond \
 		--wall $$(( $$(date +%s) - $$start )) --notes docs/beyond-notes.md
+
+reproduce-dynamic: install ## Issue #13: recovery after scripted events on Map B -> results/dynamic/DYNAMIC.md
+	$(BIN)/python -m patrol_cli.dynamic --config configs/dynamic.yaml --workers $(WORKERS) $(RESUME)
 
 clean: ## Remove the venv and caches
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache

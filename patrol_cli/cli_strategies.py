@@ -28,6 +28,8 @@ def strategies_cmd() -> None:
         typer.echo(f"{s.name:8} {s.summary}" + (f"  ({fields})" if fields else ""))
         if s.presets:
             typer.echo(f"{'':8} presets: {', '.join(s.presets)}")
+        events = "all" if s.on_change is not None else "priority only"
+        typer.echo(f"{'':8} priorities: {s.priorities}; events: {events}")
     found = strategies.plugins()
     if found:
         typer.echo(f"\nplugins (entry points {strategies.ENTRY_POINT_GROUP}):")

@@ -27,10 +27,11 @@ import numpy as np
 import yaml
 from pydantic import ValidationError
 
-from patrol_cli import atomic, bounds, strategies
+from patrol_cli import atomic, bounds, recovery, strategies
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph, load_map
 from patrol_cli.sim import Simulation
+from patrol_cli.sim.events import check_events, events_of
 from patrol_cli.spec import Spec, format_params
 
 COMPLETED, RUNNING, FAILED, INTERRUPTED = "COMPLETED", "RUNNING", "FAILED", "INTERRUPTED"
@@ -55,6 +56,14 @@ class RunTask:
     train: dict = field(default_factory=dict, compare=False, hash=False)
     learning: dict = field(default_factory=dict, compare=False, hash=False)
     eval_start: str = "continue"
+    # Issue #13 (defaults: a static world; left out of spec.yaml when at their default).
+    events: tuple = field(default=(), compare=False, hash=False)
+    allow_disconnect: bool = False
+    eval_learning: bool = False
+    eval_epsilon: float | None = None
+    series: bool = False
+    series_every: int = 100
+    steady_windows: int = 10
 
     @property
     def params_str(self) -> str:
@@ -95,7 +104,22 @@ class RunTask:
         d = asdict(self)
         d["params"] = dict(self.params)
         d["start"] = list(self.start) if isinstance(self.start, tuple) else self.start
+        d["events"] = [dict(e) for e in self.events]
+        for name, default in _DYNAMIC_DEFAULTS.items():
+            if d[name] == default:
+                del d[name]  # a static run's spec.yaml stays as it was
         return d
+
+    @property
+    def has_events(self) -> bool:
+        """Whether the run meets scheduled events."""
+        return bool(self.events)
+
+
+_DYNAMIC_DEFAULTS = {
+    "events": [], "allow_disconnect": False, "eval_learning": False, "eval_epsilon": None,
+    "series": False, "series_every": 100, "steady_windows": 10,
+}
 
 
 def _safe(text: str) -> str:
@@ -156,6 +180,13 @@ def _task(
         train=spec.train.model_dump(),
         learning=spec.learning.model_dump(),
         eval_start=spec.eval.start,
+        events=tuple(e.model_dump(exclude_none=True) for e in spec.events),
+        allow_disconnect=spec.allow_disconnect,
+        eval_learning=spec.eval.learning,
+        eval_epsilon=spec.eval.epsilon,
+        series=spec.eval.series,
+        series_every=spec.eval.series_every,
+        steady_windows=spec.eval.steady_windows,
     )
 
 
@@ -169,7 +200,9 @@ def check_tasks(tasks: Iterable[RunTask]) -> None:
     """Fail fast, before anything is written, on bad maps, populations or parameters.
 
     Parameters are checked per run: a sweep can combine values that are valid alone.
+    Events are checked against every map they meet (edges, connectivity, nodes, agents).
     """
+    checked: set[tuple[str, int]] = set()
     for t in tasks:
         strategy = strategies.get(t.strategy)
         params = strategy.resolve_params(dict(t.params))
@@ -189,6 +222,12 @@ def check_tasks(tasks: Iterable[RunTask]) -> None:
                 f"agents: {t.agents} agents on {t.map} ({graph.n_nodes} nodes) cannot start on "
                 "distinct nodes; use start: same or fewer agents"
             )
+        if t.events and (t.map, t.agents) not in checked:
+            checked.add((t.map, t.agents))
+            try:
+                check_events(graph, events_of(t.events), t.agents, t.allow_disconnect)
+            except PatrolError as e:
+                raise PatrolError(f"{t.map}: {e}") from None
 
 
 def eval_rng(task: RunTask) -> np.random.Generator:
@@ -219,6 +258,9 @@ def simulate(
     if strategy.learner:
         params = {**task.learning, **params}
     rng = task.rng()
+    events = events_of(task.events)
+    train_events = [e for e in events if e.phase == "train"] if strategy.learner else []
+    eval_events = [e for e in events if e.phase == "eval"]
 
     def new_simulation(rng: np.random.Generator = rng) -> Simulation:
         return Simulation(
@@ -230,9 +272,13 @@ def simulate(
             weights=task.weights,  # type: ignore[arg-type]
             speed=task.speed,
             start=task.start if isinstance(task.start, str) else list(task.start),
+            events=[*train_events, *eval_events],
+            allow_disconnect=task.allow_disconnect,
         )
 
     sim = new_simulation()
+    if train_events and policy is None:
+        sim.schedule(train_events, origin=0)
     extra: dict = {}
     if strategy.learner:
         from patrol_cli import training
@@ -245,8 +291,16 @@ def simulate(
             # New positions, idleness 0, the trained tables; its own generator (a child of
             # the run's seed), so the trained path and --policy evaluate identically.
             sim = training.fresh_start(sim, new_simulation(eval_rng(task)))
-        training.evaluation_mode(sim)
-    metrics = sim.run(task.eval_cycles, warmup=task.eval_warmup)
+        if task.eval_learning:
+            training.learning_mode(sim, task.eval_epsilon)
+        else:
+            training.evaluation_mode(sim)
+    series_every = task.series_every if (task.series or task.has_events) else None
+    metrics = sim.run(task.eval_cycles, warmup=task.eval_warmup, events=eval_events,
+                      series_every=series_every)
+    if eval_events:
+        extra = {**extra, **recovery.columns(sim.series, eval_events, task.series_every,
+                                             task.steady_windows)}
     if strategy.learner and run_dir is not None and policy is None:
         from patrol_cli import training
 
@@ -318,6 +372,8 @@ def execute(
     if run_dir is not None:
         if sim.last_window is not None:
             _save_npy(run_dir / "agent_node_visits.npy", sim.last_window.agent_node_visits)
+        if sim.series:
+            recovery.write_series(run_dir / recovery.SERIES, sim.series)
         _write_json(run_dir / "metrics.json", record)
         cycles = task.eval_cycles + task.eval_warmup + int(metrics.get("train_cycles", 0) or 0)
         _write_json(

@@ -38,6 +38,96 @@ class EvalSpec(_Model):
     )
 
 
+    learning: bool = Field(
+        False,
+        description="Learners only: keep learning (Q updates, exploration) during evaluation; "
+        "the paper evaluates frozen greedy policies (false). Issue #13.",
+    )
+    epsilon: float | None = Field(
+        None, ge=0, le=1,
+        description="Learners only, with learning: true: exploration during evaluation "
+        "(default: the learning block's epsilon).",
+    )
+    series: bool = Field(
+        False,
+        description="Write series.csv (windowed idleness every series_every cycles); always "
+        "on when the spec has events.",
+    )
+    series_every: int = Field(100, gt=0, description="Cycles per series.csv window.")
+    steady_windows: int = Field(
+        10, gt=0,
+        description="Series windows whose mean is a steady state (before / after an event).",
+    )
+
+
+class AddAgentsSpec(_Model):
+    """``add_agents: {count: k, nodes: [...]}``: where the new agents start."""
+
+    count: int = Field(gt=0, description="How many agents join.")
+    nodes: list[str] | None = Field(
+        None, description="Their start nodes (one per agent); default: drawn uniformly."
+    )
+
+    @field_validator("nodes", mode="before")
+    @classmethod
+    def _ids(cls, v: Any) -> Any:
+        return [str(x) for x in v] if isinstance(v, list) else v
+
+
+class EventSpec(_Model):
+    """One scheduled change (issue #13; rules in patrol_cli/sim/semantics.py)."""
+
+    at: int = Field(ge=0, description="Cycles after the phase's origin (eval: after warm-up).")
+    phase: Literal["train", "eval"] = Field("eval", description="train or eval.")
+    block_edge: list[str] | None = Field(None, description="[u, v]: the edge becomes unavailable.")
+    open_edge: list[str] | None = Field(None, description="[u, v]: the edge is available again.")
+    priority: dict[str, float] | None = Field(None, description="{node: value}: new priorities.")
+    remove_agents: int | list[int] | None = Field(
+        None, description="k (drawn with the run's generator) or a list of agent ids."
+    )
+    add_agents: int | AddAgentsSpec | None = Field(
+        None, description="k (at random nodes) or {count: k, nodes: [...]}."
+    )
+
+    @field_validator("block_edge", "open_edge", mode="before")
+    @classmethod
+    def _edge(cls, v: Any) -> Any:
+        if v is None:
+            return v
+        if not (isinstance(v, list) and len(v) == 2):
+            raise ValueError("expected an edge [u, v]")
+        return [str(x) for x in v]
+
+    @field_validator("priority", mode="before")
+    @classmethod
+    def _nodes(cls, v: Any) -> Any:
+        return {str(k): x for k, x in v.items()} if isinstance(v, dict) else v
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> EventSpec:
+        from patrol_cli.sim.events import KINDS
+
+        given = [k for k in KINDS if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"an event has exactly one of: {', '.join(KINDS)}")
+        if isinstance(self.remove_agents, int) and self.remove_agents < 1:
+            raise ValueError("remove_agents: must be >= 1")
+        if isinstance(self.add_agents, int) and self.add_agents < 1:
+            raise ValueError("add_agents: must be >= 1")
+        if self.priority is not None:
+            for node, value in self.priority.items():
+                if not value > 0:
+                    raise ValueError(f"priority.{node}: must be > 0, got {value!r}")
+        return self
+
+    @property
+    def kind(self) -> str:
+        """The event's kind."""
+        from patrol_cli.sim.events import KINDS
+
+        return next(k for k in KINDS if getattr(self, k) is not None)
+
+
 class TrainSpec(_Model):
     """The training phase of learning strategies (ignored by the others)."""
 
@@ -113,6 +203,14 @@ class Spec(_Model):
         description="Learning parameters to sweep for learners, e.g. {gamma: [0.8, 0.9]}.",
     )
     output: str | None = Field(None, description="Output directory (default results/<name>).")
+    events: list[EventSpec] = Field(
+        default_factory=list,
+        description="Scheduled changes: blocked / reopened edges, priorities, agents removed "
+        "and added (issue #13).",
+    )
+    allow_disconnect: bool = Field(
+        False, description="Blocked edges may disconnect the graph (each node keeps an edge)."
+    )
 
     @field_validator("sweep")
     @classmethod
@@ -178,6 +276,26 @@ class Spec(_Model):
                 raise ValueError(f"strategies.{i} ({s.name}): {_first_error(e)}") from None
             except PatrolError as e:
                 raise ValueError(f"strategies.{i} ({s.name}): {e}") from None
+        return self
+
+    @model_validator(mode="after")
+    def _events_in_phase(self) -> Spec:
+        from patrol_cli import strategies as registry
+
+        for i, e in enumerate(self.events):
+            cycles = self.eval.cycles if e.phase == "eval" else self.train.cycles
+            if e.at >= cycles:
+                raise ValueError(
+                    f"events.{i}.at: {e.at} is past the {e.phase} phase ({cycles} cycles)"
+                )
+            if e.kind == "priority":
+                continue
+            for s in self.strategies:
+                strategy = registry.get(s.name)
+                if strategy.on_change is None:
+                    raise ValueError(
+                        f"events.{i}: strategy {s.name!r} does not support {e.kind} events"
+                    )
         return self
 
     def output_dir(self) -> Path:

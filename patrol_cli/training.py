@@ -130,6 +130,17 @@ def evaluation_mode(sim: Simulation) -> None:
     ss.floats[learners.EPSILON] = 0.0
 
 
+def learning_mode(sim: Simulation, epsilon: float | None = None) -> None:
+    """Learning kept on during evaluation (``eval: {learning: true}``, issue #13).
+
+    Q updates continue and exploration is ``epsilon`` (None: the learning block's).
+    """
+    ss = _learner_state(sim)
+    ss.cfg[learners.LEARNING] = 1
+    if epsilon is not None:
+        ss.floats[learners.EPSILON] = float(epsilon)
+
+
 def fresh_start(trained: Simulation, fresh: Simulation) -> Simulation:
     """``fresh`` (a new simulation of the same run) with ``trained``'s Q-tables and visit counts.
 

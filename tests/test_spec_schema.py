@@ -15,7 +15,9 @@ from patrol_cli.spec import parse_spec
 from patrol_cli.spec_schema import example, json_schema
 
 jsonschema = pytest.importorskip("jsonschema")
-CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"))
+# Every spec in configs/; a study file (configs/dynamic.yaml: scenarios of specs) is not one.
+CONFIGS = sorted(p for p in (Path(__file__).resolve().parents[1] / "configs").glob("*.yaml")
+                 if "scenarios" not in (yaml.safe_load(p.read_text()) or {}))
 
 
 def _validator():

@@ -26,11 +26,12 @@ def is_generator(spec: str) -> bool:
     return _SPEC.match(spec) is not None
 
 
-def generate(spec: str) -> Graph:
+def generate(spec: str, priority: list[float] | None = None) -> Graph:
     """Build the map a generator string names.
 
     Args:
         spec: ``ring:N``, ``line:N`` or ``grid:RxC``.
+        priority: One priority (> 0) per node in index order, or None (every node 1).
 
     Returns:
         The generated graph, named by the normalised spec (``grid:3x4``).
@@ -46,18 +47,19 @@ def generate(spec: str) -> Graph:
         size = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", arg)
         if size is None or int(size[1]) * int(size[2]) < 2 or min(map(int, size.groups())) < 1:
             raise MapError(f"{spec}: expected {_USAGE['grid']}")
-        return grid(int(size[1]), int(size[2]))
+        return grid(int(size[1]), int(size[2]), priority)
     minimum = 3 if kind == "ring" else 2
     if not re.fullmatch(r"\s*\d+\s*", arg) or int(arg) < minimum:
         raise MapError(f"{spec}: expected {_USAGE[kind]}")
-    return ring(int(arg)) if kind == "ring" else line(int(arg))
+    return ring(int(arg), priority) if kind == "ring" else line(int(arg), priority)
 
 
-def ring(n: int) -> Graph:
+def ring(n: int, priority: list[float] | None = None) -> Graph:
     """A cycle of ``n >= 3`` nodes ``0..n-1`` on a circle whose chords have length 1.
 
     Args:
         n: Number of nodes.
+        priority: One priority (> 0) per node, or None (every node 1).
 
     Returns:
         The ring graph.
@@ -80,14 +82,16 @@ def ring(n: int) -> Graph:
         coords=coords,
         description=f"Ring of {n} nodes, unit edges",
         source=f"generated ({spec})",
+        priority=priority,
     )
 
 
-def line(n: int) -> Graph:
+def line(n: int, priority: list[float] | None = None) -> Graph:
     """A path of ``n >= 2`` nodes ``0..n-1`` on the x axis, one unit apart.
 
     Args:
         n: Number of nodes.
+        priority: One priority (> 0) per node, or None (every node 1).
 
     Returns:
         The line graph.
@@ -106,15 +110,17 @@ def line(n: int) -> Graph:
         coords=coords,
         description=f"Line of {n} nodes, unit edges",
         source=f"generated ({spec})",
+        priority=priority,
     )
 
 
-def grid(rows: int, cols: int) -> Graph:
+def grid(rows: int, cols: int, priority: list[float] | None = None) -> Graph:
     """A ``rows x cols`` 4-connected lattice; node ``r_c`` sits at ``(c, rows - 1 - r)``.
 
     Args:
         rows: Number of rows (>= 1).
         cols: Number of columns (>= 1); ``rows * cols >= 2``.
+        priority: One priority (> 0) per node in row-major order, or None (every node 1).
 
     Returns:
         The grid graph, row 0 drawn at the top.
@@ -139,4 +145,5 @@ def grid(rows: int, cols: int) -> Graph:
         coords=coords,
         description=f"Grid of {rows}x{cols} nodes, unit edges",
         source=f"generated ({spec})",
+        priority=priority,
     )

@@ -34,6 +34,8 @@ class Graph:
         coords: ``float64[n, 2]`` positions, or None when the source has none.
         description: One line about the map.
         source: Where the map comes from.
+        priority: ``float64[n]`` node priorities (all > 0), or None when every node has
+            priority 1 (the default; see :attr:`priorities`).
     """
 
     name: str
@@ -45,12 +47,27 @@ class Graph:
     coords: np.ndarray | None = None
     description: str = ""
     source: str = ""
+    priority: np.ndarray | None = None
     _index: dict[str, int] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_index", {v: i for i, v in enumerate(self.node_ids)})
         for arr in (self.offsets, self.neighbors, self.lengths):
             arr.setflags(write=False)
+        if self.priority is not None:
+            self.priority.setflags(write=False)
+
+    @property
+    def priorities(self) -> np.ndarray:
+        """Every node's priority (``float64[n]``; 1 where the map gives none)."""
+        if self.priority is None:
+            return np.ones(self.n_nodes, np.float64)
+        return self.priority
+
+    @property
+    def has_priorities(self) -> bool:
+        """Whether some node's priority is not 1."""
+        return self.priority is not None and bool(np.any(self.priority != 1.0))
 
     @property
     def n_nodes(self) -> int:

@@ -7,9 +7,11 @@
 </graph>
 ```
 
-SimPatrol stores no coordinates. The files list nodes in an arbitrary order
-(a Java hash-set artefact), so nodes are indexed in natural order of their
-ids (``v1, v2, ..., v10``), which is what a reader of the paper expects.
+SimPatrol stores no coordinates. A node's optional ``priority`` attribute is its
+priority (issue #13; absent: 1; it must be a positive number). The files list
+nodes in an arbitrary order (a Java hash-set artefact), so nodes are indexed in
+natural order of their ids (``v1, v2, ..., v10``), which is what a reader of the
+paper expects.
 """
 
 from __future__ import annotations
@@ -65,11 +67,21 @@ def load_simpatrol_xml(path: str | Path) -> Graph:
     label = root.get("label", path.stem)
 
     nodes: list[tuple[str, str]] = []
+    priority: dict[str, object] = {}
     for i, element in enumerate(root.findall("node")):
         node_id = element.get("id")
         if not node_id:
             raise MapError(f"{path}: <node> #{i + 1}: missing attribute 'id'")
         nodes.append((node_id, f"<node> #{i + 1} (id {node_id!r})"))
+        text = element.get("priority")
+        if text is not None:
+            try:
+                priority[node_id] = float(text)
+            except ValueError:
+                raise MapError(
+                    f"{path}: <node> #{i + 1} (id {node_id!r}): priority must be a number, "
+                    f"got {text!r}"
+                ) from None
     # Stable sort: duplicate ids stay in file order, so the message names the second one.
     nodes.sort(key=lambda item: natural_key(item[0]))
 
@@ -117,4 +129,6 @@ def load_simpatrol_xml(path: str | Path) -> Graph:
         description=f"SimPatrol graph {label!r}",
         source=f"SimPatrol XML ({path.name})",
         node_where=[where for _, where in nodes],
+        priority=priority or None,
+        priority_where="<node> priority",
     )

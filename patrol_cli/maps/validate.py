@@ -55,6 +55,8 @@ def build_graph(
     description: str = "",
     source: str = "",
     node_where: Sequence[str] | None = None,
+    priority: dict[str, object] | Sequence[object] | None = None,
+    priority_where: str = "priority",
 ) -> Graph:
     """Validate raw nodes and edges and build the CSR :class:`Graph`.
 
@@ -68,6 +70,9 @@ def build_graph(
         description: One line about the map.
         source: Where the map comes from.
         node_where: Per node, where it was written (for duplicate-id messages).
+        priority: Node priorities: a mapping node id -> value (unlisted nodes 1) or one
+            value per node in index order; None: every node 1.
+        priority_where: How messages name the priority field (``priority``, ``<node> #3``).
 
     Returns:
         The validated graph.
@@ -75,7 +80,8 @@ def build_graph(
     Raises:
         MapError: On an empty or disconnected graph, a duplicate node id, an edge with an
             unknown node, a self-loop, a non-positive or non-finite length, or a duplicate
-            edge with a different length.
+            edge with a different length, or a priority that is not a positive finite number
+            or names an unknown node.
 
     Warns:
         MapWarning: Once per duplicate edge with the same length (it is merged).
@@ -128,6 +134,7 @@ def build_graph(
 
     offsets, neighbors, lengths = _csr(n, seen, directed)
     _check_connected(origin, node_ids, offsets, neighbors, directed)
+    weights = check_priorities(origin, priority, node_ids, index, priority_where)
     return Graph(
         name=name,
         node_ids=tuple(node_ids),
@@ -138,7 +145,43 @@ def build_graph(
         coords=xy,
         description=description,
         source=source,
+        priority=weights,
     )
+
+
+def check_priorities(
+    origin: str,
+    priority: dict[str, object] | Sequence[object] | None,
+    node_ids: Sequence[str],
+    index: dict[str, int],
+    where: str = "priority",
+) -> np.ndarray | None:
+    """Node priorities as ``float64[n]`` (None when absent); one-line errors naming the node.
+
+    A priority must be a positive finite number (``priority <= 0`` is rejected).
+    """
+    if priority is None:
+        return None
+    n = len(node_ids)
+    out = np.ones(n, np.float64)
+    if isinstance(priority, dict):
+        items = [(str(k), v) for k, v in priority.items()]
+    else:
+        values = list(priority)
+        if len(values) != n:
+            raise MapError(f"{origin}: {where}: {len(values)} priorities for {n} nodes")
+        items = list(zip(node_ids, values, strict=True))
+    for node, value in items:
+        if node not in index:
+            raise MapError(f"{origin}: {where}.{node}: unknown node {node!r}")
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not (ok and math.isfinite(value) and value > 0):
+            raise MapError(
+                f"{origin}: {where}.{node}: priority must be a positive finite number, "
+                f"got {value!r}"
+            )
+        out[index[node]] = float(value)
+    return out
 
 
 def _check_coords(

@@ -8,6 +8,7 @@ directed: false          # optional; true = each edge is one-way
 nodes: [v1, v2, v3]      # or a mapping id -> [x, y] when coordinates are known
 edges:                   # [source, target, length]
   - [v1, v4, 9.0]
+priority: {v3: 2, v7: 4} # optional; node id -> priority > 0, unlisted nodes 1
 ```
 
 PyYAML is imported inside the functions so that importing the graph core
@@ -28,7 +29,7 @@ from patrol_cli.errors import MapError
 from patrol_cli.maps.graph import Graph
 from patrol_cli.maps.validate import RawEdge, build_graph
 
-KEYS = ("name", "description", "source", "directed", "nodes", "edges")
+KEYS = ("name", "description", "source", "directed", "nodes", "edges", "priority")
 
 # Ids that read back as the same string when written as a bare YAML integer.
 _CANONICAL_INT = re.compile(r"0|-?[1-9][0-9]*")
@@ -99,6 +100,7 @@ def load_yaml_map(path: str | Path) -> Graph:
         directed = scalar("directed", bool, False)
         node_ids, node_where, coords = _nodes(path, loader, fields["nodes"])
         edges = _edges(path, loader, fields["edges"])
+        priority = _priority(path, loader, fields.get("priority"))
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         at = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -121,7 +123,24 @@ def load_yaml_map(path: str | Path) -> Graph:
         description=description,
         source=source,
         node_where=node_where,
+        priority=priority,
+        priority_where=f"priority at {_line(fields['priority'])}" if "priority" in fields else "",
     )
+
+
+def _priority(path: Path, loader: Any, node: Any) -> dict[str, Any] | None:
+    import yaml
+
+    if node is None:
+        return None
+    if not isinstance(node, yaml.MappingNode):
+        raise MapError(f"{path}: {_line(node)}: priority: expected a mapping node id -> value")
+    out: dict[str, Any] = {}
+    for key_node, value_node in node.value:
+        node_id = _node_id(path, f"priority at {_line(key_node)}",
+                           loader.construct_object(key_node, deep=True))
+        out[node_id] = loader.construct_object(value_node, deep=True)
+    return out
 
 
 def _line(node: Any) -> str:
@@ -210,6 +229,10 @@ def _dumper() -> type:
     return FlowDumper
 
 
+def _number(x: float) -> int | float:
+    return int(x) if x.is_integer() else x
+
+
 class _Flow(list):
     """A list written as ``[a, b, c]``."""
 
@@ -245,6 +268,10 @@ def dump_map(graph: Graph) -> str:
         "nodes": nodes,
         "edges": [_Flow([ids[u], ids[v], length]) for u, v, length in graph.edge_list()],
     }
+    if graph.has_priorities:
+        doc["priority"] = {
+            ids[i]: _number(float(p)) for i, p in enumerate(graph.priorities) if p != 1.0
+        }
     # PyYAML breaks lines only after passing the width, so aim below 100.
     return yaml.dump(doc, Dumper=_dumper(), sort_keys=False, width=88, allow_unicode=True, indent=2)
 

@@ -73,9 +73,24 @@ def depart_agent(neighbors, travel, position, origin, edge, depart_at, arrive_at
     arrive_at[agent] = tn + travel[k]
 
 
+@njit(cache=True)
+def close_nodes(sim, nacc, t_end, measure_from):
+    """Every node's open tail up to ``t_end`` into its own worst idleness (``NodeAcc``)."""
+    if t_end <= measure_from:
+        return
+    last_visit = sim.last_visit
+    node_worst = nacc.node_worst
+    for v in range(last_visit.size):
+        if t_end - last_visit[v] > node_worst[v]:
+            node_worst[v] = t_end - last_visit[v]
+
+
 @njit  # not cache=True: see the module docstring
-def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
+def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """Process every event in ``(sim.t, t_end]``; measure the cycles ``(measure_from, t_end]``.
+
+    ``nacc`` (a :class:`~patrol_cli.sim.state.NodeAcc`) gets each node's own worst
+    idleness and visit intervals, from which the priority-weighted metrics are taken.
 
     The arrays are taken out of their records once, here: a record field read
     inside the loop costs numba an atomic reference-count update. The visit and
@@ -102,6 +117,10 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     interval_sq = acc.interval_sq[0]
     interval_max = acc.interval_max[0]
     decisions = acc.decisions[0]
+    node_worst = nacc.node_worst
+    node_interval_sum = nacc.node_interval_sum
+    node_interval_sq = nacc.node_interval_sq
+    node_interval_max = nacc.node_interval_max
     r = arrive_at.size
     while True:
         # The next arrival cycle and its agents.
@@ -134,13 +153,20 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
                 lo = last if last > measure_from else measure_from
                 node_integral[v] += series(lo + 1, tn - 1, last)
                 if phi > 0:
-                    if tn - 1 > measure_from and tn - 1 - last > worst:
-                        worst = tn - 1 - last
+                    if tn - 1 > measure_from:
+                        if tn - 1 - last > worst:
+                            worst = tn - 1 - last
+                        if tn - 1 - last > node_worst[v]:
+                            node_worst[v] = tn - 1 - last
                     n_intervals += 1
                     interval_sum += phi
                     interval_sq += float(phi) * float(phi)
                     if phi > interval_max:
                         interval_max = phi
+                    node_interval_sum[v] += phi
+                    node_interval_sq[v] += float(phi) * float(phi)
+                    if phi > node_interval_max[v]:
+                        node_interval_max[v] = phi
                 node_visits[v] += 1
                 agent_node_visits[a, v] += 1
             last_visit[v] = tn
@@ -165,6 +191,7 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
     acc.interval_max[0] = interval_max
     acc.decisions[0] = decisions
     close_window(sim, acc, t_end, measure_from)
+    close_nodes(sim, nacc, t_end, measure_from)
 
 
 @njit(cache=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from patrol_cli.sim.state import Acc, KGraph, SimState, randint
+from patrol_cli.sim.state import Acc, KGraph, NodeAcc, SimState, randint
 
 
 def run_segment(
@@ -24,6 +24,7 @@ def run_segment(
     acc: Acc,
     t_end: int,
     measure_from: int,
+    nacc: NodeAcc,
 ) -> None:
     """Step every cycle in ``(sim.t, t_end]``; measure the cycles ``(measure_from, t_end]``."""
     n_agents = sim.position.size
@@ -48,6 +49,9 @@ def run_segment(
                     acc.interval_sum[0] += phi
                     acc.interval_sq[0] += float(phi) ** 2
                     acc.interval_max[0] = max(acc.interval_max[0], phi)
+                    nacc.node_interval_sum[v] += phi
+                    nacc.node_interval_sq[v] += float(phi) ** 2
+                    nacc.node_interval_max[v] = max(nacc.node_interval_max[v], phi)
             sim.last_visit[v] = c
             on_visit(g, sim, ss, a, v, phi, c)
         sim.t[0] = c
@@ -66,4 +70,5 @@ def run_segment(
                 idleness = c - int(sim.last_visit[v])
                 acc.node_integral[v] += idleness
                 acc.worst[0] = max(acc.worst[0], idleness)
+                nacc.node_worst[v] = max(nacc.node_worst[v], idleness)
     sim.t[0] = t_end

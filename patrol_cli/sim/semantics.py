@@ -53,6 +53,58 @@ Event-driven evaluation
     reference (:mod:`patrol_cli.sim.reference`) instead steps every cycle and sums
     every node's idleness explicitly; tests assert both agree exactly.
 
+Priorities (issue #13)
+    Every node has a priority ``p_v > 0`` (default 1; a map's ``priority:`` field, the
+    SimPatrol XML's node ``priority``, a ``priority`` event). The *weighted* idleness of
+    a node is ``p_v · I_v(t)`` with the priority in force at cycle ``t``. The weighted
+    metrics are the plain ones with ``I_v(t)`` replaced by ``p_v · I_v(t)``
+    (M2Bench's node-weighted instantaneous / average / worst idleness, Wang et al.
+    2026): weighted average = mean over the window's cycles and the nodes of
+    ``p_v I_v(t)`` (divided by the number of nodes, not by the sum of priorities, so
+    that with every priority 1 it *is* the average idleness); weighted worst = max over
+    nodes and cycles of ``p_v I_v(t)``; a visit interval ``tau`` at node v counts as
+    ``p_v · tau`` (its priority at the visit) in the weighted interval mean, quadratic
+    mean and max; normalized forms x agents / nodes as eq. (1). With every priority 1
+    each weighted column equals its plain column exactly. Priorities change nothing in
+    the simulation itself; strategies that read them say so (``patrol strategies``).
+
+Events at cycle boundaries (issue #13)
+    An event ``{at: c, phase: train|eval, ...}`` happens *between* cycles: after every
+    arrival, visit and decision of cycle ``T + c`` and before cycle ``T + c + 1``,
+    where ``T`` is the phase's origin (training: cycle 0 of training; evaluation: the
+    last cycle before the measured window, i.e. after warm-up). Events of one cycle are
+    applied in the order the spec lists them. A run with events is advanced segment by
+    segment, the same compiled loop (or the reference) up to the event's cycle, the
+    event applied in Python, then the next segment: no second simulator.
+
+    * ``block_edge: [u, v]`` — from cycle ``T+c+1`` on no decision can take u→v (nor
+      v→u on an undirected map). An agent already on it finishes its walk and arrives
+      as scheduled. Blocking an edge whose loss disconnects the open graph is a spec
+      error unless ``allow_disconnect: true``; leaving a node with no open out-edge is
+      always an error (agents never wait on a node).
+    * ``open_edge: [u, v]`` — the edge is available again from cycle ``T+c+1``.
+    * ``priority: {node: value}`` — the nodes' priorities from cycle ``T+c+1`` on.
+    * ``remove_agents: k`` (or a list of agent ids) — the agents leave the patrol at
+      once. Which ones: the listed ids, or ``k`` distinct active agents drawn with the
+      run's generator (a partial Fisher-Yates over the active ids in increasing order,
+      ``randint`` as below). A removed agent's pending arrival is cancelled: it makes no
+      further visit or decision (its slot stays, parked, so array layouts never change;
+      its id is never reused).
+    * ``add_agents: k`` (optionally ``at: [node, ...]`` via ``{count: k, nodes: [...]}``)
+      — ``k`` new agents with the next unused ids. They stand on the given nodes, or on
+      nodes drawn uniformly (``randint(n)`` each, with the run's generator, in id
+      order), and arrive there at cycle ``T+c+1``: that arrival is their first visit
+      and they decide in that cycle's ordinary order, like every agent at ``t = 0``.
+
+    Normalized metrics (eq. 1) use the population at the start of the run.
+    The graph a strategy decides on is the *open* graph: reactive strategies read it
+    as it is; strategies with plans (Single Cycle, the coordinators' shortest-path
+    tables) re-plan on it when an edge closes or opens (cost counted in the run's wall
+    time); the learners keep their state layout and their blocked actions are masked
+    (never chosen, never the max of ``Q(s', .)``). Randomness of events comes from the
+    run's generator, drawn at the event in the order above, so the compiled loop and
+    the reference stay in lock-step.
+
 Randomness
     Only the run's ``numpy.random.Generator``, made from the run's seed. Both
     loops draw from it in the same order: ``u = rng.random()`` and

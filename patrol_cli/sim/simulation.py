@@ -4,10 +4,16 @@ This is the validating wrapper around the compiled loop: it builds the arrays,
 draws the start positions, lets the strategy prepare its state, and runs the
 kernel (or the reference loop) segment by segment. Everything above it (runner,
 environment, animation) goes through this class.
+
+Scheduled events (issue #13, :mod:`patrol_cli.sim.events`) are applied here, between
+segments: :meth:`Simulation.advance` runs the loop up to an event's cycle, applies it
+in Python and runs on; the windows measured across the cut are merged exactly (sums
+and maxima of the same tallies), so one simulator serves static and dynamic runs.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
@@ -16,9 +22,27 @@ from pydantic import BaseModel
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Graph, Weights
 from patrol_cli.sim import kernel, reference
-from patrol_cli.sim.metrics import Metrics, window_metrics
-from patrol_cli.sim.state import Acc, kgraph, new_acc, new_state, start_nodes
-from patrol_cli.strategies.base import Setup, Strategy
+from patrol_cli.sim.events import (
+    PARKED,
+    Event,
+    added_agents,
+    check_open,
+    edge_indices,
+    open_csr,
+)
+from patrol_cli.sim.metrics import Metrics, WeightedSums, window_metrics
+from patrol_cli.sim.state import (
+    Acc,
+    KGraph,
+    NodeAcc,
+    kgraph,
+    new_acc,
+    new_node_acc,
+    new_state,
+    randint,
+    start_nodes,
+)
+from patrol_cli.strategies.base import Change, Setup, Strategy
 
 Backend = Literal["kernel", "reference"]
 
@@ -37,6 +61,10 @@ class Simulation:
         speed: Length units per cycle.
         start: ``random`` (distinct nodes), ``same`` (one drawn node) or node ids.
         backend: ``kernel`` (compiled) or ``reference`` (plain Python, per cycle).
+        events: Every event the run may meet (both phases); only their ``add_agents``
+            counts matter here (the agent slots are allocated once, the extra ones parked
+            until added). Schedule them with :meth:`schedule`.
+        allow_disconnect: Blocked edges may disconnect the graph.
     """
 
     def __init__(
@@ -51,6 +79,8 @@ class Simulation:
         speed: float = 1.0,
         start: str | list[str] = "random",
         backend: Backend = "kernel",
+        events: Sequence[Event] = (),
+        allow_disconnect: bool = False,
     ) -> None:
         self.graph = graph
         self.strategy = strategy
@@ -58,47 +88,123 @@ class Simulation:
         self.params = params if params is not None else strategy.make_params()
         self.backend = backend
         self.g = kgraph(graph.offsets, graph.neighbors, graph.travel_time(weights, speed))
+        self.g_full = self.g  # the map's CSR; self.g is the open graph reactive strategies see
         if isinstance(start, str):
             starts = start_nodes(graph.n_nodes, agents, start, rng)
         else:
             starts = start_nodes(graph.n_nodes, agents, _indices(graph, start), rng)
+        extra = added_agents(events)
+        if extra:
+            starts = np.concatenate([starts, np.zeros(extra, np.int64)])
         self.state = new_state(graph.n_nodes, starts)
-        self.ss = strategy.prepare(Setup(graph, self.g, self.state, self.params, rng))
+        self.active = np.ones(starts.size, bool)
+        self.active[agents:] = False
+        self.start_agents = agents
+        self.next_slot = agents
+        self.priority = graph.priorities.astype(np.float64)
+        self.edge_open = np.ones(graph.neighbors.size, bool)
+        self.allow_disconnect = allow_disconnect
+        self.csr_index = np.arange(graph.neighbors.size, dtype=np.int64)
+        if extra:
+            self.state.arrive_at[agents:] = PARKED
+        self.ss = strategy.prepare(
+            Setup(graph, self.g, self.state, self.params, rng, active_agents=agents)
+        )
+        if extra:
+            self.state.arrive_at[~self.active] = PARKED  # a prepare that placed every slot
+        self.pending: list[tuple[int, Event]] = []
+        self.applied: list[tuple[int, Event]] = []
         self.last_window: Acc | None = None
+        self.last_weighted: WeightedSums | None = None
+        self.series: list[dict] = []
 
     @property
     def n_agents(self) -> int:
-        """Population size."""
+        """Agent slots (the population, plus the slots of agents added by events)."""
         return int(self.state.position.size)
+
+    @property
+    def n_active(self) -> int:
+        """Agents patrolling now."""
+        return int(self.active.sum())
+
+    @property
+    def has_events(self) -> bool:
+        """Whether events were scheduled or applied."""
+        return bool(self.pending or self.applied)
 
     @property
     def t(self) -> int:
         """The last processed cycle (-1 before the start)."""
         return int(self.state.t[0])
 
+    def schedule(self, events: Sequence[Event], origin: int) -> None:
+        """Schedule events at ``origin + event.at`` (after that cycle; see the semantics).
+
+        An event whose cycle is already processed is applied at the next :meth:`advance`
+        before anything else only when its cycle is the current one; earlier is an error.
+        """
+        for e in events:
+            c = origin + e.at
+            if c < self.t:
+                raise PatrolError(f"{e.where}: cycle {c} is already past (the run is at {self.t})")
+            self.pending.append((c, e))
+        self.pending.sort(key=lambda x: x[0])  # stable: one cycle's events keep spec order
+
     def advance(self, t_end: int, measure_from: int | None = None) -> Acc:
         """Process every event up to cycle ``t_end``, measuring ``(measure_from, t_end]``.
 
         ``measure_from=None`` measures from the current cycle; ``measure_from=t_end``
-        measures nothing (warm-up).
+        measures nothing (warm-up). Scheduled events in ``[sim.t, t_end]`` are applied
+        after their cycle; the window's weighted sums are left in :attr:`last_weighted`.
         """
         if t_end < self.t:
             raise ValueError(f"cannot go back from cycle {self.t} to {t_end}")
         mf = max(self.t, 0) if measure_from is None else measure_from
+        weighted = WeightedSums()
+        total: Acc | None = None
+        while True:
+            self._apply_due()
+            cut = self.pending[0][0] if self.pending and self.pending[0][0] < t_end else t_end
+            acc, nacc = self._segment(cut, max(mf, self.t) if total is not None else mf)
+            weighted.add(acc, nacc, self.priority)
+            total = acc if total is None else _merge(total, acc)
+            if cut == t_end:
+                break
+        self._apply_due()
+        self.last_weighted = weighted
+        return total
+
+    def _segment(self, t_end: int, measure_from: int) -> tuple[Acc, NodeAcc]:
         acc = new_acc(self.graph.n_nodes, self.n_agents)
+        nacc = new_node_acc(self.graph.n_nodes)
         s = self.strategy
         if self.backend == "kernel":
             kernel.run_segment(
-                s.on_visit, s.decide, self.g, self.state, self.ss, self.rng, acc, t_end, mf
+                s.on_visit, s.decide, self._decision_graph(), self.state, self.ss, self.rng,
+                acc, t_end, measure_from, nacc,
             )
         else:
             reference.run_segment(
-                s.on_visit_py, s.decide_py, self.g, self.state, self.ss, self.rng, acc, t_end, mf
+                s.on_visit_py, s.decide_py, self._decision_graph(), self.state, self.ss,
+                self.rng, acc, t_end, measure_from, nacc,
             )
-        return acc
+        return acc, nacc
 
-    def run(self, cycles: int, warmup: int = 0) -> Metrics:
-        """Run ``warmup`` unmeasured cycles, then measure ``cycles`` cycles."""
+    def _decision_graph(self) -> KGraph:
+        # Strategies that mask blocked actions themselves decide on the map's CSR.
+        return self.g_full if self.strategy.masks_edges else self.g
+
+    def run(
+        self, cycles: int, warmup: int = 0, events: Sequence[Event] = (),
+        series_every: int | None = None,
+    ) -> Metrics:
+        """Run ``warmup`` unmeasured cycles, then measure ``cycles`` cycles.
+
+        ``events`` (the evaluation's) are scheduled from the measured window's origin;
+        with ``series_every`` the window is also cut into blocks of that many cycles,
+        whose figures go to :attr:`series` (``series.csv``).
+        """
         if cycles <= 0:
             raise ValueError("cycles must be positive")
         if warmup < 0:
@@ -107,9 +213,136 @@ class Simulation:
             t_end = max(self.t, 0) + warmup
             self.advance(t_end, measure_from=t_end)
         start = max(self.t, 0)
-        acc = self.advance(start + cycles, measure_from=start)
+        if events:
+            self.schedule(events, start)
+        if not series_every:
+            acc = self.advance(start + cycles, measure_from=start)
+            weighted = self.last_weighted
+        else:
+            acc, weighted = None, WeightedSums()
+            t = start
+            while t < start + cycles:
+                t_next = min(t + series_every, start + cycles)
+                part = self.advance(t_next, measure_from=t)
+                self.series.append(self._series_row(t, t_next, start, part, self.last_weighted))
+                weighted.merge(self.last_weighted)
+                acc = part if acc is None else _merge(acc, part)
+                t = t_next
         self.last_window = acc  # kept for per-agent figures (territories)
-        return window_metrics(acc, cycles)
+        self.last_weighted = weighted
+        return window_metrics(acc, cycles, weighted, agents=self.start_agents)
+
+    def _series_row(self, t0: int, t1: int, origin: int, acc: Acc, w: WeightedSums) -> dict:
+        n, cycles = self.graph.n_nodes, t1 - t0
+        return {
+            "cycle": t1 - origin,  # cycles after the window's origin, as an event's ``at``
+            "average_idleness": float(acc.node_integral.sum()) / (n * cycles),
+            "worst_idleness": int(acc.worst[0]),
+            "weighted_average_idleness": w.integral / (n * cycles),
+            "weighted_worst_idleness": w.worst,
+            "agents": self.n_active,
+        }
+
+    # -- events ------------------------------------------------------------------------
+
+    def _apply_due(self) -> None:
+        while self.pending and self.pending[0][0] == self.t:
+            c, e = self.pending.pop(0)
+            self.apply(e)
+            self.applied.append((c, e))
+
+    def apply(self, e: Event) -> None:
+        """Apply one event now, between cycles ``sim.t`` and ``sim.t + 1``."""
+        changed: list[int] = []
+        if e.kind in ("block_edge", "open_edge"):
+            self._need_hook(e)
+            assert e.edge is not None
+            ks = edge_indices(self.graph, e.edge[0], e.edge[1], e.where)
+            self.edge_open[ks] = e.kind == "open_edge"
+            if e.kind == "block_edge":
+                check_open(self.graph, self.edge_open, e.where, self.allow_disconnect)
+            self._rebuild_open_graph()
+        elif e.kind == "priority":
+            for node, value in e.priority.items():
+                self.priority[_indices(self.graph, [node])[0]] = float(value)
+        elif e.kind == "remove_agents":
+            self._need_hook(e)
+            changed = self._remove(e)
+        elif e.kind == "add_agents":
+            self._need_hook(e)
+            changed = self._add(e)
+        else:  # pragma: no cover - Event kinds are validated by the spec
+            raise PatrolError(f"{e.where}: unknown event kind {e.kind!r}")
+        if self.strategy.on_change is not None:
+            self.ss = self.strategy.on_change(Change(
+                graph=self.graph, g=self.g, g_full=self.g_full, sim=self.state, ss=self.ss,
+                params=self.params, rng=self.rng, kind=e.kind, agents=tuple(changed),
+                active=self.active, edge_open=self.edge_open, priority=self.priority,
+                csr_index=self.csr_index,
+            ))
+
+    def _need_hook(self, e: Event) -> None:
+        if self.strategy.on_change is None:
+            raise PatrolError(
+                f"{e.where}: strategy {self.strategy.name!r} does not support {e.kind} events "
+                "(it has no on_change hook)"
+            )
+
+    def _rebuild_open_graph(self, remap: bool = True) -> None:
+        offsets, neighbors, keep = open_csr(self.graph, self.edge_open)
+        old_index = self.csr_index
+        self.g = kgraph(offsets, neighbors, np.asarray(self.g_full.travel)[keep])
+        self.csr_index = keep
+        if self.strategy.masks_edges or not remap:
+            return
+        # sim.edge of agents in transit: the same edge's index in the new open graph (-1: it
+        # was just blocked); nothing but the learners (which use the map's CSR) reads it.
+        new_of_full = np.full(self.graph.neighbors.size, -1, np.int64)
+        new_of_full[keep] = np.arange(keep.size)
+        edge = self.state.edge
+        for a in range(edge.size):
+            if edge[a] >= 0:
+                edge[a] = new_of_full[old_index[edge[a]]]
+
+    def _remove(self, e: Event) -> list[int]:
+        ids = np.flatnonzero(self.active)
+        if e.agents is not None:
+            chosen = list(e.agents)
+        else:
+            # Partial Fisher-Yates over the active ids in increasing order, randint per pick.
+            pool = [int(a) for a in ids]
+            chosen = []
+            for _ in range(e.count):
+                j = randint(self.rng, len(pool))
+                chosen.append(pool.pop(j))
+        for a in chosen:
+            if not self.active[a]:
+                raise PatrolError(f"{e.where}.remove_agents: agent {a} is not in the patrol")
+            self.active[a] = False
+            self.state.arrive_at[a] = PARKED  # its pending arrival is cancelled
+        if not self.active.any():
+            raise PatrolError(f"{e.where}.remove_agents: no agent would be left")
+        return chosen
+
+    def _add(self, e: Event) -> list[int]:
+        n = self.graph.n_nodes
+        if e.nodes is not None:
+            nodes = _indices(self.graph, list(e.nodes))
+        else:
+            nodes = [randint(self.rng, n) for _ in range(e.count)]
+        slots = list(range(self.next_slot, self.next_slot + len(nodes)))
+        if slots and slots[-1] >= self.n_agents:
+            raise PatrolError(f"{e.where}.add_agents: no agent slot left (schedule it in events)")
+        self.next_slot += len(nodes)
+        t = max(self.t, 0)
+        st = self.state
+        for a, v in zip(slots, nodes, strict=True):
+            self.active[a] = True
+            st.position[a] = st.origin[a] = v
+            st.edge[a] = -1
+            st.depart_at[a] = t
+            st.arrive_at[a] = t + 1  # its first visit, then it decides in that cycle's order
+        return slots
 
     def extra(self) -> dict:
         """Per-run figures the strategy reports (e.g. Single Cycle's tour)."""
@@ -124,6 +357,10 @@ class Simulation:
         for k, v in self.ss._asdict().items():
             if isinstance(v, np.ndarray):
                 out[f"strategy.{k}"] = v
+        if self.has_events:
+            out["events.active"] = self.active
+            out["events.priority"] = self.priority
+            out["events.edge_open"] = self.edge_open
         return out
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
@@ -144,6 +381,29 @@ class Simulation:
             pairs.append((dst, src))
         for dst, src in pairs:
             dst[...] = src
+        if self.has_events:
+            # Events up to the saved cycle were applied before it was saved.
+            done = [(c, e) for c, e in self.pending if c <= self.t]
+            self.pending = [(c, e) for c, e in self.pending if c > self.t]
+            self.applied += done
+            self.next_slot = self.start_agents + sum(
+                e.count for _, e in self.applied if e.kind == "add_agents"
+            )
+            self._rebuild_open_graph(remap=False)
+
+
+def _merge(total: Acc, part: Acc) -> Acc:
+    """Two adjacent windows' tallies as one (sums and maxima; exact, all integers)."""
+    total.node_integral[...] += part.node_integral
+    total.node_visits[...] += part.node_visits
+    total.agent_node_visits[...] += part.agent_node_visits
+    total.worst[0] = max(total.worst[0], part.worst[0])
+    total.interval_count[0] += part.interval_count[0]
+    total.interval_sum[0] += part.interval_sum[0]
+    total.interval_sq[0] += part.interval_sq[0]
+    total.interval_max[0] = max(total.interval_max[0], part.interval_max[0])
+    total.decisions[0] += part.decisions[0]
+    return total
 
 
 def _indices(graph: Graph, ids: list[str]) -> list[int]:

@@ -54,6 +54,29 @@ class Acc(NamedTuple):
     decisions: np.ndarray  # int64[1]
 
 
+class NodeAcc(NamedTuple):
+    """Per-node accumulators of one window, for the priority-weighted metrics (issue #13).
+
+    With these and ``Acc.node_integral`` any priority vector weights a window after
+    the fact: weighted figures are sums and maxima over nodes of ``p_v`` x a node's own.
+    """
+
+    node_worst: np.ndarray  # int64[n]: max of I_v(t) over the window's cycles
+    node_interval_sum: np.ndarray  # int64[n]: sum of the visit intervals at v
+    node_interval_sq: np.ndarray  # float64[n]: sum of their squares
+    node_interval_max: np.ndarray  # int64[n]: the longest
+
+
+def new_node_acc(n_nodes: int) -> NodeAcc:
+    """Zeroed per-node accumulators for one window."""
+    return NodeAcc(
+        node_worst=np.zeros(n_nodes, np.int64),
+        node_interval_sum=np.zeros(n_nodes, np.int64),
+        node_interval_sq=np.zeros(n_nodes, np.float64),
+        node_interval_max=np.zeros(n_nodes, np.int64),
+    )
+
+
 def kgraph(offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray) -> KGraph:
     """Pack CSR arrays as contiguous int64 for the kernel."""
     as64 = np.ascontiguousarray

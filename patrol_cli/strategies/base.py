@@ -38,11 +38,54 @@ class Setup:
     sim: SimState
     params: BaseModel
     rng: np.random.Generator
+    active_agents: int | None = None
 
     @property
     def n_agents(self) -> int:
-        """Population size."""
+        """Agent slots: the population, plus the slots of agents added later by events."""
         return int(self.sim.position.size)
+
+    @property
+    def n_active(self) -> int:
+        """Agents patrolling from the start (the first ``n_active`` slots)."""
+        return self.n_agents if self.active_agents is None else int(self.active_agents)
+
+
+@dataclass(frozen=True)
+class Change:
+    """What a strategy's ``on_change`` hook gets after an event (issue #13).
+
+    Attributes:
+        graph: The map.
+        g: The open graph now (CSR of the edges not blocked), what reactive strategies
+            decide on.
+        g_full: The map's CSR (the learners decide on it and mask blocked actions).
+        sim: The simulator state.
+        ss: The strategy's state.
+        params: The strategy's parameters.
+        rng: The run's generator.
+        kind: The event's kind (``block_edge``, ``open_edge``, ``priority``,
+            ``remove_agents``, ``add_agents``).
+        agents: The agents removed or added.
+        active: ``bool[slots]``: the agents patrolling now.
+        edge_open: ``bool[m]``: the map's CSR edges open now.
+        priority: ``float64[n]``: the node priorities now.
+        csr_index: ``int64[m_open]``: the map's CSR index of each edge of ``g``.
+    """
+
+    graph: Graph
+    g: KGraph
+    g_full: KGraph
+    sim: SimState
+    ss: tuple
+    params: BaseModel
+    rng: np.random.Generator
+    kind: str
+    agents: tuple[int, ...]
+    active: np.ndarray
+    edge_open: np.ndarray
+    priority: np.ndarray
+    csr_index: np.ndarray
 
 
 def _noop_visit_py(g, sim, ss, agent, node, phi, t) -> None:
@@ -67,6 +110,13 @@ class Strategy:
         extra: Per-run figures the strategy reports (from ``ss``), e.g. the SC tour.
         presets: Named parameter sets (``{name: hc, preset: machado2002}`` in a spec),
             each a mapping of parameter values; see :meth:`resolve_params`.
+        on_change: ``on_change(change) -> ss`` after every event (issue #13): re-plan on
+            the open graph, release removed agents, set up added ones. None: the strategy
+            supports ``priority`` events only.
+        masks_edges: True when ``decide`` runs on the map's CSR and skips blocked edges
+            itself (the learners: their state layout must not change); otherwise it runs
+            on the open graph.
+        priorities: How the strategy uses node priorities (``patrol strategies``).
     """
 
     name: str
@@ -80,6 +130,9 @@ class Strategy:
     learner: bool = False
     extra: Callable[[tuple], dict] | None = None
     presets: dict[str, dict[str, Any]] = field(default_factory=dict)
+    on_change: Callable[[Change], tuple] | None = None
+    masks_edges: bool = False
+    priorities: str = "ignored (no published priority-aware form)"
 
     def resolve_params(self, values: dict | None = None) -> dict[str, Any]:
         """Expand a ``preset`` key: the preset's values, then the other values over them.
@@ -102,3 +155,8 @@ class Strategy:
     def make_params(self, values: dict | None = None) -> BaseModel:
         """Validate parameter values (after expanding a preset) against the strategy's model."""
         return self.params(**self.resolve_params(values))
+
+
+def keep_state(change: Change) -> tuple:
+    """``on_change`` of a reactive strategy: it reads the open graph as it is, keeps its state."""
+    return change.ss

@@ -17,7 +17,7 @@ from numba import njit
 
 from patrol_cli.sim.kernel import argmax_random_tie
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.strategies.base import NoParams, Setup, Strategy
+from patrol_cli.strategies.base import NoParams, Setup, Strategy, keep_state
 
 
 class ConscientiousState(NamedTuple):
@@ -76,4 +76,5 @@ STRATEGY = Strategy(
     on_visit=on_visit,
     on_visit_py=on_visit_py,
     presets={"machado2002": {}},
+    on_change=keep_state,
 )

@@ -36,8 +36,9 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
 
+from patrol_cli.errors import PatrolError
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import NoParams, Setup, Strategy
+from patrol_cli.strategies.base import Change, NoParams, Setup, Strategy
 from patrol_cli.strategies.heuristic import best_goal, best_goal_py, nearness_table
 
 
@@ -161,6 +162,29 @@ def hc_decide_py(g, sim, ss, rng, agent, t) -> int:
     return _coordinate_py(True, g, sim, ss, rng, agent, t)
 
 
+def replan(change: Change) -> CoordinatorState:
+    """After an event (issue #13): shortest-path tables of the open graph, and new plans.
+
+    On a blocked or reopened edge every agent's path (CSR edges of the old graph) is
+    dropped, so each agent takes a new goal and path at its next decision; goals stay
+    reserved meanwhile. A removed agent's goal is released.
+    """
+    ss: CoordinatorState = change.ss  # type: ignore[assignment]
+    if change.kind in ("block_edge", "open_edge"):
+        g = change.g
+        dist, first = paths.all_pairs(g.offsets, g.neighbors, g.travel)
+        if (dist >= paths.UNREACHABLE).any():
+            raise PatrolError("the coordinator cannot plan on a disconnected open graph")
+        ss.near[...] = nearness_table(dist)
+        ss.first[...] = first
+        ss.path_len[:] = 0
+        ss.cursor[:] = 0
+    elif change.kind == "remove_agents":
+        for a in change.agents:
+            ss.goal[a] = -1
+    return ss
+
+
 CC = Strategy(
     name="cc",
     summary="Cognitive Coordinated: coordinator sends each agent to the idlest free node",
@@ -169,6 +193,7 @@ CC = Strategy(
     decide=cc_decide,
     decide_py=cc_decide_py,
     presets={"machado2002": {}},
+    on_change=replan,
 )
 
 HC = Strategy(
@@ -179,4 +204,5 @@ HC = Strategy(
     decide=hc_decide,
     decide_py=hc_decide_py,
     presets={"almeida2004": {"w_i": 0.2, "w_d": 0.8, "lambda": 1.0}},
+    on_change=replan,
 )

@@ -153,7 +153,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Graph
-from patrol_cli.strategies.base import Setup, Strategy
+from patrol_cli.strategies.base import Change, Setup, Strategy
 
 #: Neighbours a node may have under intention bits or coordination (bits of an int64).
 MAX_MASK_DEGREE = 62
@@ -292,7 +292,9 @@ class LearnerState(NamedTuple):
       reward model, adjacent broadcast, messages sent, states, agents, WLU reading);
     * ``floats``: epsilon, alpha_offset, alpha_scale, ``1 - wlu_penalty``, the
       agents' discounted returns ``R`` so far, then the discount table
-      (``gamma^d``, or ``gamma`` for ``discount: mdp``).
+      (``gamma^d``, or ``gamma`` for ``discount: mdp``), then the EXTRA block (level
+      rate, rho memory, 4 per-agent blocks), then (issue #13) every node's priority,
+      every CSR edge's open flag (1.0 open, 0.0 blocked) and the number of blocked edges.
     """
 
     table: np.ndarray
@@ -334,6 +336,30 @@ class LearnerState(NamedTuple):
     def returns(self) -> np.ndarray:
         """``float64[r]``: the discounted return of each agent's action in progress."""
         return self.floats[RETURN : RETURN + self.n_agents]
+
+    @property
+    def priority(self) -> np.ndarray:
+        """``float64[n]``: the node priorities the reward is weighted by (issue #13)."""
+        x = int(self.cfg[EXTRA]) + X_AGENTS + 4 * self.n_agents
+        return self.floats[x : x + self._n_nodes]
+
+    @property
+    def _n_nodes(self) -> int:
+        return int(self.ints[OFFSETS]) - int(self.ints[Q_OFFSET])  # Q_OFFSET has n entries
+
+    @property
+    def edge_open(self) -> np.ndarray:
+        """``float64[m]``: each CSR edge's open flag (1.0 open, 0.0 blocked; issue #13)."""
+        x = int(self.cfg[EXTRA]) + X_AGENTS + 4 * self.n_agents + self._n_nodes
+        m = int(self.ints[CAME_INDEX]) - int(self.ints[NEIGHBORS])
+        return self.floats[x : x + m]
+
+    @property
+    def blocked(self) -> np.ndarray:
+        """``float64[1]`` view: how many CSR edges are blocked (0: no mask is computed)."""
+        x = int(self.cfg[EXTRA]) + X_AGENTS + 4 * self.n_agents + self._n_nodes
+        m = int(self.ints[CAME_INDEX]) - int(self.ints[NEIGHBORS])
+        return self.floats[x + m : x + m + 1]
 
     @property
     def discount(self) -> np.ndarray:
@@ -480,7 +506,7 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
         degree[starts],  # CAME: "none" at the start
         starts,  # NODE
         np.zeros(n),  # INTENT
-        np.bincount(starts, minlength=n),  # AT_NODE
+        np.bincount(starts[: setup.n_active], minlength=n),  # AT_NODE (slots of later agents: none)
         q_offset,
         offsets,
         neighbors,
@@ -505,9 +531,13 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     extra_block = np.zeros(X_AGENTS + 4 * r)
     extra_block[LEVEL_RATE] = rate
     extra_block[RHO_KEEP] = 1.0 - (p.rho_forget or 0.0)
+    # Issue #13: the reward is priority x idleness; blocked actions are masked.
+    events_block = np.concatenate(
+        [setup.graph.priorities, np.ones(neighbors.size), [0.0]]
+    )
     floats = np.concatenate(
         [[p.epsilon, p.alpha_offset, p.alpha_scale, wlu_keep], np.zeros(r), discount,
-         extra_block]
+         extra_block, events_block]
     )
     return LearnerState(np.zeros((r, 2 * int(entries.sum())), np.float64), ints, floats)
 
@@ -547,10 +577,12 @@ def on_visit(g, sim, ss, agent, node, phi, t):
     model = ints[cfg + REWARD]
     depart = ints[DEPART]
     discount = ints[DISCOUNT]
+    # Issue #13: the visit's reward is priority x idleness (priority 1: the paper's).
+    weight = floats[ints[cfg + EXTRA] + X_AGENTS + 4 * ints[cfg + AGENTS] + node]
     if model == TEAM:
         # TG: every agent's action in progress gets the visit, discounted from its start.
         for b in range(ints[cfg + AGENTS]):
-            floats[RETURN + b] += floats[discount + t - ints[depart + b]] * phi
+            floats[RETURN + b] += floats[discount + t - ints[depart + b]] * phi * weight
         return
     keep = 1.0
     if model == WONDERFUL_LIFE:
@@ -563,7 +595,7 @@ def on_visit(g, sim, ss, agent, node, phi, t):
                     keep = floats[WLU_KEEP]
         elif ints[ints[INTENT] + node] > 0:
             keep = floats[WLU_KEEP]
-    floats[RETURN + agent] += floats[discount + t - ints[depart + agent]] * phi * keep
+    floats[RETURN + agent] += floats[discount + t - ints[depart + agent]] * phi * keep * weight
 
 
 @njit(cache=True, inline="always")
@@ -593,6 +625,14 @@ def _decide(sim, ss, rng, agent, t, intentions):
             if ints[intent + ints[first + i]] > 0:
                 announced |= 1 << i
     full = (1 << k) - 1
+    # Issue #13: blocked edges are masked (no choice, no max Q(s')); the state keeps its layout.
+    open_at = extra_at + X_AGENTS + 4 * ints[cfg + AGENTS] + last_visit.size
+    n_edges = ints[offsets + last_visit.size]
+    if floats[open_at + n_edges] != 0.0:
+        full = 0
+        for i in range(k):
+            if floats[open_at + base + i] != 0.0:
+                full |= 1 << i
     avail = full
     if coordinate:
         # avoid_announced: the greedy choice (and max Q(s')) skips announced neighbours,
@@ -678,12 +718,16 @@ def _decide(sim, ss, rng, agent, t, intentions):
             elif x == best:
                 count += 1
     if explore:
-        count = k
+        count = 0
+        for i in range(k):
+            count += (full >> i) & 1  # k when no edge is blocked
     j = min(np.int64(v_draw * count), count - 1)  # randint's rule, with the drawn v
     a = 0
     for i in range(k):
-        # The j-th candidate: any action when exploring, else the j-th of the tied best.
-        if explore or ((avail >> i) & 1 and table[agent, 2 * (row + i)] == best):
+        # The j-th candidate: any open action when exploring, else the j-th of the tied best.
+        if (explore and (full >> i) & 1) or (
+            not explore and (avail >> i) & 1 and table[agent, 2 * (row + i)] == best
+        ):
             if j == 0:
                 a = i
             j -= 1
@@ -741,9 +785,10 @@ def on_visit_py(g, sim, ss, agent, node, phi, t) -> None:
         return
     model = int(ss.cfg[REWARD])
     returns, discount = ss.returns, ss.discount
+    weight = float(ss.priority[node])
     if model == TEAM:
         for b in range(r):
-            returns[b] += discount[t - sim.depart_at[b]] * phi
+            returns[b] += discount[t - sim.depart_at[b]] * phi * weight
         return
     keep = 1.0
     if model == WONDERFUL_LIFE:
@@ -754,7 +799,7 @@ def on_visit_py(g, sim, ss, agent, node, phi, t) -> None:
             rivals = [1] if intent[node] > 0 else []
         if rivals:
             keep = float(ss.floats[WLU_KEEP])
-    returns[agent] += discount[t - sim.depart_at[agent]] * phi * keep
+    returns[agent] += discount[t - sim.depart_at[agent]] * phi * keep * weight
 
 
 def _announced_py(g, ss, row_nodes: list[int]) -> int:
@@ -789,15 +834,25 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
     return local, int(q_offset[v]) + local * k
 
 
+def open_actions_py(g, ss, agent_node: int) -> list[int]:
+    """The actions whose edge is not blocked (issue #13)."""
+    lo, hi = int(g.offsets[agent_node]), int(g.offsets[agent_node + 1])
+    return [i for i in range(hi - lo) if ss.edge_open[lo + i] != 0.0]
+
+
 def available_py(g, ss, agent_node: int) -> list[int]:
-    """The actions the greedy choice may take: all, or (avoid_announced) the unannounced ones."""
+    """The actions the greedy choice may take.
+
+    The open ones, or (avoid_announced) the open unannounced ones (all open ones when
+    every one is announced).
+    """
     row_nodes = [int(x) for x in g.neighbors[g.offsets[agent_node] : g.offsets[agent_node + 1]]]
-    k = len(row_nodes)
+    opened = open_actions_py(g, ss, agent_node)
     if not ss.cfg[COORDINATION]:
-        return list(range(k))
+        return opened
     announced = _announced_py(g, ss, row_nodes)
-    free = [i for i in range(k) if not announced >> i & 1]
-    return free or list(range(k))
+    free = [i for i in opened if not announced >> i & 1]
+    return free or opened
 
 
 def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
@@ -805,7 +860,6 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
     n, r = sim.last_visit.size, ss.n_agents
     v = int(sim.position[agent])
     base = int(g.offsets[v])
-    k = int(g.offsets[v + 1]) - base
     _, row = observe_py(g, sim, ss, agent, t, intentions)
     avail = available_py(g, ss, v)
     q, visits, cfg = ss.q[agent], ss.visits[agent], ss.cfg
@@ -832,7 +886,7 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
             ss.rho[agent] = ss.floats[sums[0]] / ss.floats[sums[1]]
     explore = float(u) < float(ss.floats[EPSILON])
     if explore:
-        candidates = list(range(k))
+        candidates = open_actions_py(g, ss, v)
     else:
         top = max(float(q[row + i]) for i in avail)
         candidates = [i for i in avail if float(q[row + i]) == top]
@@ -896,6 +950,44 @@ BEYOND = {
     "reward": "ex_gbla",
 }
 
+def on_change(change: Change) -> LearnerState:
+    """After an event (issue #13): what the hooks read of priorities, open edges and agents.
+
+    A removed agent's announcement of its target is withdrawn (it will never arrive);
+    an added agent starts as every agent starts at t = 0: no action in progress, "came
+    from none", its slot's table (zero unless it learned in an earlier phase).
+    """
+    ss: LearnerState = change.ss  # type: ignore[assignment]
+    ss.priority[:] = change.priority
+    ss.edge_open[:] = change.edge_open
+    ss.blocked[0] = float(np.count_nonzero(~change.edge_open))
+    n, r = change.graph.n_nodes, ss.n_agents
+    prev, node = ss.segment(PREV, r), ss.segment(NODE, r)
+    intent, at_node = ss.segment(INTENT, n), ss.segment(AT_NODE, n)
+    if change.kind == "remove_agents":
+        for a in change.agents:
+            if prev[a] >= 0:
+                intent[node[a]] -= 1
+            at_node[node[a]] -= 1
+            prev[a] = -1
+    elif change.kind == "add_agents":
+        degree = np.diff(change.graph.offsets)
+        for a in change.agents:
+            v = int(change.sim.position[a])
+            prev[a] = -1
+            ss.segment(DEPART, r)[a] = int(change.sim.depart_at[a])
+            ss.segment(CAME, r)[a] = degree[v]
+            node[a] = v
+            at_node[v] += 1
+            ss.returns[a] = 0.0
+    return ss
+
+
+_PRIORITIES = (
+    "reward = priority x idleness found (issue #13's form; the paper has no priorities, "
+    "M2Bench's BBLA/GBLA ignore node weights)"
+)
+
 BBLA = Strategy(
     name="bbla",
     summary="Black-Box Learner Agent: SMDP Q-learning on (node, came-from, max/min idleness)",
@@ -908,6 +1000,9 @@ BBLA = Strategy(
     learner=True,
     extra=extra,
     presets={"beyond": BEYOND},
+    on_change=on_change,
+    masks_edges=True,
+    priorities=_PRIORITIES,
 )
 
 GBLA = Strategy(
@@ -922,4 +1017,7 @@ GBLA = Strategy(
     learner=True,
     extra=extra,
     presets={"beyond": {**BEYOND, "intention_bits": False}},
+    on_change=on_change,
+    masks_edges=True,
+    priorities=_PRIORITIES,
 )

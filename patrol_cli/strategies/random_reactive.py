@@ -9,7 +9,7 @@ from numba import njit
 
 from patrol_cli.sim.kernel import randint
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.strategies.base import NoParams, Setup, Strategy
+from patrol_cli.strategies.base import NoParams, Setup, Strategy, keep_state
 
 
 class RandomState(NamedTuple):
@@ -45,4 +45,5 @@ STRATEGY = Strategy(
     prepare=prepare,
     decide=decide,
     decide_py=decide_py,
+    on_change=keep_state,
 )

@@ -24,7 +24,7 @@ from numba import njit
 
 from patrol_cli.sim.state import randint
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import NoParams, Setup, Strategy
+from patrol_cli.strategies.base import Change, NoParams, Setup, Strategy
 
 
 class SingleCycleState(NamedTuple):
@@ -43,10 +43,10 @@ def prepare(setup: Setup) -> SingleCycleState:
     nodes, edges = paths.single_cycle_walk(g.offsets, g.neighbors, g.travel)
     at = np.concatenate([[0], np.cumsum(g.travel[edges])])  # walk time of every step
     c = int(at[-1])
-    r = setup.n_agents
+    r = setup.n_active  # slots of agents added later by events are not placed
     phase = randint(setup.rng, c)
-    cursor = np.zeros(r, np.int64)
-    wait = np.zeros(r, np.int64)
+    cursor = np.zeros(setup.n_agents, np.int64)
+    wait = np.zeros(setup.n_agents, np.int64)
     for a in range(r):
         p = (phase + a * c // r) % c
         j = int(np.searchsorted(at[:-1], p, side="left"))  # first step at or after p
@@ -80,6 +80,33 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
     return int(ss.walk_edges[j])
 
 
+def replan(change: Change) -> SingleCycleState:
+    """After an event (issue #13): on a blocked or reopened edge, the walk of the open graph.
+
+    Each agent joins the new walk where it passes the agent's node (the one it stands
+    on or is heading for) first, and follows it from its next decision. An added agent
+    joins the same way. The agents are not re-spaced: agents never wait after their
+    first arrival, so the spacing after a change is wherever they are.
+    """
+    ss: SingleCycleState = change.ss  # type: ignore[assignment]
+    if change.kind in ("block_edge", "open_edge"):
+        g = change.g
+        nodes, edges = paths.single_cycle_walk(g.offsets, g.neighbors, g.travel)
+        ss = ss._replace(
+            walk_nodes=np.array(nodes), walk_edges=np.array(edges),
+            tour_cycles=np.array([int(np.sum(g.travel[edges]))], np.int64),
+        )
+        joining = np.flatnonzero(change.active)
+    elif change.kind == "add_agents":
+        joining = np.array(change.agents, np.int64)
+    else:
+        return ss
+    for a in joining:
+        hit = np.flatnonzero(ss.walk_nodes == change.sim.position[a])
+        ss.cursor[a] = int(hit[0])
+    return ss
+
+
 def extra(ss: SingleCycleState) -> dict:
     """The walk's length in cycles and in steps."""
     return {"sc_tour_cycles": int(ss.tour_cycles[0]), "sc_tour_steps": int(ss.walk_edges.size)}
@@ -93,4 +120,5 @@ STRATEGY = Strategy(
     decide=decide,
     decide_py=decide_py,
     extra=extra,
+    on_change=replan,
 )

@@ -1,0 +1,98 @@
+r"""Recovery after events: ``series.csv`` and the per-event columns of ``results.csv`` (issue #13).
+
+The evaluation's measured window is cut into blocks of ``w = eval.series_every`` cycles;
+block ``j`` covers cycles ``(j·w, (j+1)·w]`` after the window's origin, and ``series.csv``
+has one row per block: its average and worst idleness, priority-weighted too, and the
+agents patrolling at its end.
+
+For the ``i``-th evaluation event (in cycle order) at cycle ``a_i`` of the window, with
+the next one at ``a_{i+1}`` (or the window's end), and ``x_j`` a block's average idleness:
+
+* the blocks *after* it are those with ``j·w >= a_i`` and ``(j+1)·w <= a_{i+1}``; the
+  blocks *before* it those with ``j·w >= a_{i-1}`` (or 0) and ``(j+1)·w <= a_i``. (Events
+  at multiples of ``w`` leave no block straddling an event; others drop that block.)
+* ``steady_before`` / ``steady_after``: the mean of ``x_j`` over the last ``K`` blocks
+  before / after it (``K = eval.steady_windows``, fewer if there are fewer);
+* ``peak``: the largest ``x_j`` after it;
+* ``recovery_cycles``: ``(j*+1)·w − a_i`` for the first block ``j*`` after the event from
+  which *every* block up to ``a_{i+1}`` stays within 10 % of ``steady_after``
+  (``|x_j − steady_after| <= 0.1 · steady_after``); NaN when even the last block is
+  outside the band (no recovery by the next event). The resolution is one block.
+
+The same four figures of the weighted average idleness carry a ``weighted_`` prefix.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+from patrol_cli import atomic
+from patrol_cli.sim.events import Event
+
+SERIES = "series.csv"
+SERIES_COLUMNS = (
+    "cycle", "average_idleness", "worst_idleness", "weighted_average_idleness",
+    "weighted_worst_idleness", "agents",
+)
+#: The band of "recovered": within this fraction of the post-event steady state.
+BAND = 0.1
+
+
+def write_series(path: Path, rows: Sequence[dict]) -> None:
+    """Write ``series.csv`` atomically."""
+    lines = [",".join(SERIES_COLUMNS)]
+    lines += [",".join(repr(r[c]) if isinstance(r[c], float) else str(r[c])
+                       for c in SERIES_COLUMNS) for r in rows]
+    atomic.write_text(path, "\n".join(lines) + "\n")
+
+
+def figures(values: Sequence[float], ends: Sequence[int], every: int, at: int, prev: int,
+            nxt: int, steady: int) -> dict[str, float]:
+    """``steady_before``, ``peak``, ``recovery_cycles``, ``steady_after`` of one event.
+
+    ``values[j]`` is block ``j``'s figure and ``ends[j]`` its last cycle (``(j+1)·every``).
+    """
+    nan = float("nan")
+    before = [x for x, e in zip(values, ends, strict=True) if e - every >= prev and e <= at]
+    after = [x for x, e in zip(values, ends, strict=True) if e - every >= at and e <= nxt]
+    after_ends = [e for e in ends if e - every >= at and e <= nxt]
+    out = {"steady_before": _mean(before[-steady:]) if before else nan,
+           "peak": max(after) if after else nan, "recovery_cycles": nan,
+           "steady_after": _mean(after[-steady:]) if after else nan}
+    if after:
+        level = out["steady_after"]
+        inside = [abs(x - level) <= BAND * level for x in after]
+        j = len(after)
+        while j > 0 and inside[j - 1]:
+            j -= 1
+        if j < len(after):
+            out["recovery_cycles"] = float(after_ends[j] - at)
+    return out
+
+
+def columns(rows: Sequence[dict], events: Sequence[Event], every: int,
+            steady: int) -> dict[str, object]:
+    """The per-event columns ``event<i>_*`` of one run's ``results.csv`` row (i from 1)."""
+    order = sorted(range(len(events)), key=lambda i: events[i].at)  # stable
+    ends = [int(r["cycle"]) for r in rows]
+    end = ends[-1] if ends else 0
+    out: dict[str, object] = {}
+    for rank, i in enumerate(order):
+        e = events[i]
+        prev = events[order[rank - 1]].at if rank > 0 else 0
+        nxt = events[order[rank + 1]].at if rank + 1 < len(order) else end
+        key = f"event{rank + 1}_"
+        out[key + "kind"] = e.kind
+        out[key + "at"] = e.at
+        for prefix, column in (("", "average_idleness"),
+                               ("weighted_", "weighted_average_idleness")):
+            values = [float(r[column]) for r in rows]
+            for name, x in figures(values, ends, every, e.at, prev, nxt, steady).items():
+                out[key + prefix + name] = x
+    return out
+
+
+def _mean(xs: Sequence[float]) -> float:
+    return math.fsum(xs) / len(xs)

@@ -1,0 +1,272 @@
+"""Priorities and events (issue #13): known answers, kernel == reference, recovery figures."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from patrol_cli import recovery, strategies
+from patrol_cli.errors import MapError, PatrolError, SpecError
+from patrol_cli.maps import load_map
+from patrol_cli.maps.generators import generate
+from patrol_cli.maps.yaml_format import dump_map, load_yaml_map
+from patrol_cli.sim import Simulation
+from patrol_cli.sim.events import PARKED, Event, check_events, events_of
+from patrol_cli.spec import parse_spec
+
+DYNAMIC = ["random", "cr", "hc", "sc", "bbla", "gbla"]
+
+
+def sim(graph, name, agents=2, seed=0, params=None, **kw):
+    s = strategies.get(name)
+    return Simulation(graph, s, agents, np.random.default_rng(seed),
+                      params=s.make_params(params), **kw)
+
+
+# --- priorities in maps ------------------------------------------------------------------------
+
+
+def test_yaml_priority_round_trip(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("nodes: [a, b, c]\nedges: [[a, b, 1], [b, c, 2]]\npriority: {b: 3, c: 0.5}\n")
+    g = load_yaml_map(path)
+    assert g.priorities.tolist() == [1.0, 3.0, 0.5]
+    again = tmp_path / "q.yaml"
+    again.write_text(dump_map(g))
+    assert load_yaml_map(again).priorities.tolist() == [1.0, 3.0, 0.5]
+    plain = load_map("ring:5")
+    assert plain.priority is None and "priority" not in dump_map(plain)
+
+
+@pytest.mark.parametrize(("text", "needle"), [
+    ("{b: 0}", "priority at line 3.b: priority must be a positive finite number, got 0"),
+    ("{b: -2}", "got -2"),
+    ("{z: 2}", "unknown node 'z'"),
+    ("{b: high}", "got 'high'"),
+    ("[1, 2]", "priority: expected a mapping node id -> value"),
+])
+def test_yaml_bad_priority_is_one_line_naming_file_and_field(tmp_path, text, needle):
+    path = tmp_path / "p.yaml"
+    path.write_text(f"nodes: [a, b]\nedges: [[a, b, 1]]\npriority: {text}\n")
+    with pytest.raises(MapError) as e:
+        load_yaml_map(path)
+    assert str(path) in str(e.value) and needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_simpatrol_node_priority(tmp_path):
+    path = tmp_path / "s.xml"
+    path.write_text('<graph label="t"><node id="v1" priority="2"/><node id="v2"/>'
+                    '<edge id="e1" source="v1" target="v2" length="1"/></graph>')
+    assert load_map(path).priorities.tolist() == [2.0, 1.0]
+    path.write_text('<graph label="t"><node id="v1" priority="0"/><node id="v2"/>'
+                    '<edge id="e1" source="v1" target="v2" length="1"/></graph>')
+    with pytest.raises(MapError, match=r"s\.xml: <node> priority\.v1: priority must be"):
+        load_map(path)
+
+
+def test_generator_priority_list():
+    assert generate("ring:3", priority=[1, 2, 4]).priorities.tolist() == [1.0, 2.0, 4.0]
+    with pytest.raises(MapError, match="2 priorities for 3 nodes"):
+        generate("line:3", priority=[1, 2])
+
+
+def test_bad_priority_map_exits_2_with_one_line(tmp_path):
+    from typer.testing import CliRunner
+
+    from patrol_cli.cli import app
+
+    path = tmp_path / "p.yaml"
+    path.write_text("nodes: [a, b]\nedges: [[a, b, 1]]\npriority: {a: 0}\n")
+    result = CliRunner().invoke(app, ["maps", "show", str(path)])
+    assert result.exit_code == 2
+    assert "priority" in result.output and str(path) in result.output
+
+
+# --- weighted metrics: known answers -----------------------------------------------------------
+
+
+def test_weighted_metrics_equal_plain_ones_when_every_priority_is_1():
+    for name in ("cr", "hc", "gbla"):
+        m = sim(load_map("map_a"), name, agents=4, seed=3).run(3000, warmup=200)
+        assert m.weighted_average_idleness == m.average_idleness
+        assert m.weighted_worst_idleness == m.worst_idleness
+        assert m.normalized_weighted_average_idleness == m.normalized_average_idleness
+        assert m.normalized_weighted_worst_idleness == m.normalized_worst_idleness
+        assert m.weighted_interval_mean == m.interval_mean
+        assert m.weighted_interval_qmean == m.interval_qmean
+        assert m.weighted_interval_max == m.interval_max
+
+
+@pytest.mark.parametrize("backend", ["kernel", "reference"])
+def test_weighted_metrics_of_one_agent_on_two_nodes(backend):
+    # One agent bounces between two nodes: each is visited every 2 cycles, idleness 0, 1.
+    g = generate("line:2", priority=[1.0, 3.0])
+    m = sim(g, "random", agents=1, backend=backend).run(1000, warmup=10)
+    assert m.average_idleness == 0.5 and m.worst_idleness == 1
+    assert m.weighted_average_idleness == (0.5 + 1.5) / 2
+    assert m.weighted_worst_idleness == 3.0
+    assert m.weighted_interval_mean == 4.0  # intervals 2 x 1 and 2 x 3, alternating
+    assert m.weighted_interval_max == 6.0
+    assert m.weighted_interval_qmean == math.sqrt((4 + 36) / 2)
+
+
+def test_priority_event_weights_only_the_cycles_after_it():
+    g = load_map("line:2")
+    ev = [Event(at=500, phase="eval", kind="priority", priority={"1": 3.0})]
+    m = sim(g, "random", agents=1).run(1000, warmup=10, events=ev)
+    # Node 1 has mean idleness 0.5 throughout; priority 3 for half the window.
+    assert m.weighted_average_idleness == (0.5 + (0.5 * 500 + 1.5 * 500) / 1000) / 2
+
+
+def test_learner_reward_is_priority_times_idleness():
+    # Scaling every reward by 2 scales Q-learning's tables by exactly 2 (zero start).
+    base = load_map("ring:6")
+    doubled = generate("ring:6", priority=[2.0] * 6)
+    one, two = (sim(g, "bbla", agents=2, seed=4) for g in (base, doubled))
+    one.advance(5000)
+    two.advance(5000)
+    assert np.array_equal(two.ss.q, 2.0 * one.ss.q) and one.ss.q.any()
+
+
+# --- events: the simulator ---------------------------------------------------------------------
+
+
+EVENTS = {
+    "block_edge": {"at": 300, "block_edge": ["v1", "v4"]},
+    "open_edge": {"at": 700, "open_edge": ["v1", "v4"]},
+    "priority": {"at": 400, "priority": {"v2": 4, "v7": 4}},
+    "remove_agents": {"at": 500, "remove_agents": 2},
+    "add_agents": {"at": 600, "add_agents": 3},
+    "remove_listed": {"at": 800, "remove_agents": [5]},  # one of those added at 600
+    "add_at": {"at": 900, "add_agents": {"count": 1, "nodes": ["v3"]}},
+}
+
+
+def _run(name, backend, events, series=100):
+    g = load_map("map_a")
+    s = sim(g, name, agents=4, seed=7, backend=backend, events=events)
+    m = s.run(1200, warmup=50, events=events, series_every=series)
+    return s, m
+
+
+@pytest.mark.parametrize("name", DYNAMIC)
+def test_kernel_equals_reference_through_every_event_kind(name):
+    events = events_of(list(EVENTS.values()))
+    ks, km = _run(name, "kernel", events)
+    rs, rm = _run(name, "reference", events)
+    assert km == rm
+    assert ks.series == rs.series
+    for key, value in ks.state_arrays().items():
+        if "scratch" not in key:  # work space, not state
+            assert np.array_equal(value, rs.state_arrays()[key]), key
+    assert ks.n_active == 4 - 2 + 3 - 1 + 1
+
+
+@pytest.mark.parametrize("name", DYNAMIC)
+def test_a_run_cut_into_series_windows_is_the_same_run(name):
+    plain = sim(load_map("map_a"), name, agents=3, seed=2).run(2000, warmup=100)
+    cut = sim(load_map("map_a"), name, agents=3, seed=2).run(2000, warmup=100, series_every=70)
+    assert plain == cut
+
+
+@pytest.mark.parametrize("name", DYNAMIC)
+def test_no_agent_takes_a_blocked_edge(name):
+    g = load_map("map_a")
+    u, v = g.index_of("v1"), g.index_of("v4")
+    ev = events_of([{"at": 0, "block_edge": ["v1", "v4"]}])
+    s = sim(g, name, agents=4, seed=1, events=ev, params={"epsilon": 1.0}
+            if strategies.get(name).learner else None)
+    s.schedule(ev, origin=20)
+    for t in range(1, 1500):
+        s.advance(t)
+        moved = s.state.depart_at > 20
+        pairs = set(zip(s.state.origin[moved].tolist(), s.state.position[moved].tolist(),
+                        strict=True))
+        assert (u, v) not in pairs and (v, u) not in pairs, t
+
+
+def test_removed_agents_never_visit_again_and_added_ones_start_at_their_node():
+    g = load_map("map_a")
+    ev = events_of([{"at": 100, "remove_agents": [1, 2]},
+                    {"at": 200, "add_agents": {"count": 2, "nodes": ["v5", "v9"]}}])
+    s = sim(g, "cr", agents=3, seed=0, events=ev)
+    s.schedule(ev, origin=0)
+    s.advance(100)
+    assert (s.state.arrive_at[[1, 2]] == PARKED).all()
+    after = s.advance(200, measure_from=100)
+    assert after.agent_node_visits[[1, 2]].sum() == 0 and after.agent_node_visits[0].sum() > 0
+    assert s.state.arrive_at[3] == s.state.arrive_at[4] == 201
+    s.advance(201)
+    assert s.state.last_visit[g.index_of("v5")] == 201
+    assert s.state.last_visit[g.index_of("v9")] == 201
+    assert s.n_active == 3
+
+
+def test_sc_replans_on_the_open_graph():
+    g = load_map("map_a")
+    ev = events_of([{"at": 10, "block_edge": ["v1", "v4"]}])
+    s = sim(g, "sc", agents=2, seed=0, events=ev)
+    before = s.extra()["sc_tour_cycles"]
+    s.run(2000, events=ev)
+    assert s.extra()["sc_tour_cycles"] >= before
+    u, v = g.index_of("v1"), g.index_of("v4")
+    # The walk's edges index the open graph s.g; none of them is v1 -- v4.
+    walked = {(int(np.searchsorted(s.g.offsets, k, side="right") - 1), int(s.g.neighbors[k]))
+              for k in s.ss.walk_edges.tolist()}
+    assert (u, v) not in walked and (v, u) not in walked
+    assert set(s.ss.walk_nodes.tolist()) == set(range(g.n_nodes))
+
+
+# --- events: checks ------------------------------------------------------------------------
+
+
+def test_blocking_a_bridge_is_a_spec_error_unless_allowed():
+    g = load_map("line:4")
+    ev = events_of([{"at": 5, "block_edge": [1, 2]}])
+    with pytest.raises(PatrolError, match=r"events\.0: blocking disconnects map line:4"):
+        check_events(g, ev, 2)
+    check_events(g, ev, 2, allow_disconnect=True)
+    with pytest.raises(PatrolError, match="node '0' would have no open edge left"):
+        check_events(g, events_of([{"at": 5, "block_edge": [0, 1]}]), 2, allow_disconnect=True)
+
+
+@pytest.mark.parametrize(("event", "needle"), [
+    ({"at": 99999, "remove_agents": 1}, "events.0.at: 99999 is past the eval phase"),
+    ({"at": 5, "remove_agents": 1, "add_agents": 1}, "exactly one of"),
+    ({"at": 5, "priority": {"v1": 0}}, "priority.v1: must be > 0"),
+    ({"at": 5, "block_edge": ["v1"]}, "expected an edge [u, v]"),
+])
+def test_bad_events_are_spec_errors(event, needle):
+    data = {"name": "x", "maps": ["map_a"], "strategies": ["cr"], "agents": [2],
+            "eval": {"cycles": 1000}, "events": [event]}
+    with pytest.raises(SpecError) as e:
+        parse_spec(data, "x.yaml")
+    assert needle in str(e.value) and str(e.value).startswith("x.yaml: ")
+
+
+def test_a_strategy_without_on_change_refuses_structural_events():
+    data = {"name": "x", "maps": ["map_a"], "strategies": ["dtag"], "agents": [2],
+            "eval": {"cycles": 1000}, "events": [{"at": 5, "remove_agents": 1}]}
+    with pytest.raises(SpecError, match="strategy 'dtag' does not support remove_agents"):
+        parse_spec(data, "x.yaml")
+    data["events"] = [{"at": 5, "priority": {"v1": 2}}]
+    parse_spec(data, "x.yaml")
+
+
+# --- recovery figures ----------------------------------------------------------------------
+
+
+def test_recovery_figures_by_hand():
+    # Blocks of 10 cycles; event at 40; after it: 30, 20, 12, 11, 10, 11 (steady = mean of last 3).
+    values = [10, 10, 10, 10, 30, 20, 12, 11, 10, 11]
+    ends = [10 * (j + 1) for j in range(10)]
+    f = recovery.figures(values, ends, 10, at=40, prev=0, nxt=100, steady=3)
+    assert f["steady_before"] == 10 and f["peak"] == 30
+    assert f["steady_after"] == pytest.approx(32 / 3)
+    # The band is 10.67 +- 1.07: 12 is outside, every block from the next 11 on inside.
+    assert f["recovery_cycles"] == 80 - 40
+    never = recovery.figures([10, 10, 30, 10, 30], [10, 20, 30, 40, 50], 10, at=20, prev=0,
+                             nxt=50, steady=3)
+    assert math.isnan(never["recovery_cycles"])
