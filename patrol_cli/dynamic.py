@@ -136,7 +136,8 @@ def recovery_table(df: pd.DataFrame, weighted: bool) -> list[str]:
     return lines
 
 
-def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | None) -> Path:
+def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | None,
+          config: str = "configs/dynamic.yaml") -> Path:
     """DYNAMIC.md and the timelines (``timeline_<scenario>.png``) into ``out``."""
     from patrol_cli.timeline import timeline
 
@@ -145,7 +146,7 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
         "# A changing world: recovery after scripted events (issue #13)",
         "",
         f"Generated {datetime.now(timezone.utc):%Y-%m-%d %H:%M UTC} by `make reproduce-dynamic` "
-        f"from `configs/dynamic.yaml`; machine {platform.node()}, {os.cpu_count()} cores"
+        f"from `{config}`; machine {platform.node()}, {os.cpu_count()} cores"
         + (f"; wall time {wall_s:.0f} s." if wall_s is not None else "."),
         "",
         f"Map {', '.join(base['maps'])}, {', '.join(map(str, base['agents']))} agents, "
@@ -206,7 +207,7 @@ def main() -> None:
     if not a.report_only:
         run(study, a.config, out, a.workers, a.resume)
     wall = a.wall if a.report_only else time.perf_counter() - start
-    print(write(study, out, wall, Path(a.notes)))
+    print(write(study, out, wall, Path(a.notes), a.config))
 
 
 if __name__ == "__main__":

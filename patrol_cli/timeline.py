@@ -32,7 +32,7 @@ def timeline(df: pd.DataFrame, value: str = "average_idleness",
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig, ax = plt.subplots(figsize=(8, 4.8))
     order = list(arms) if arms is not None else list(dict.fromkeys(df["arm"]))
     for arm in order:
         part = df[df["arm"] == arm]
@@ -49,7 +49,7 @@ def timeline(df: pd.DataFrame, value: str = "average_idleness",
     ax.set_xlabel("cycle of the evaluation (window end)")
     ax.set_ylabel(value.replace("_", " "))
     ax.set_title(title)
-    ax.legend(fontsize=8, ncol=2)
+    ax.legend(fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.16))
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
