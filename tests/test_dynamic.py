@@ -16,7 +16,7 @@ from patrol_cli.sim import Simulation
 from patrol_cli.sim.events import PARKED, Event, check_events, events_of
 from patrol_cli.spec import parse_spec
 
-DYNAMIC = ["random", "cr", "hc", "sc", "bbla", "gbla"]
+DYNAMIC = ["random", "cr", "hcr", "hc", "sc", "bbla", "gbla"]
 
 
 def sim(graph, name, agents=2, seed=0, params=None, **kw):

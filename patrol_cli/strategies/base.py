@@ -132,7 +132,7 @@ class Strategy:
     presets: dict[str, dict[str, Any]] = field(default_factory=dict)
     on_change: Callable[[Change], tuple] | None = None
     masks_edges: bool = False
-    priorities: str = "ignored (no published priority-aware form)"
+    priorities: str = "ignored (no published priority-aware form found)"
 
     def resolve_params(self, values: dict | None = None) -> dict[str, Any]:
         """Expand a ``preset`` key: the preset's values, then the other values over them.

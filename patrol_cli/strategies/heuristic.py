@@ -51,7 +51,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from patrol_cli.sim.kernel import argmax_random_tie
 from patrol_cli.sim.state import randint as randint_py
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import Setup, Strategy
+from patrol_cli.strategies.base import Setup, Strategy, keep_state
 
 
 class HcrParams(BaseModel):
@@ -180,6 +180,7 @@ HCR = Strategy(
     on_visit=remember_visit,
     on_visit_py=remember_visit_py,
     presets={"almeida2004": {"w_i": 1.0, "w_d": 1.0}},
+    on_change=keep_state,  # reactive: reads the open graph's neighbours and travel times
 )
 
 
