@@ -85,9 +85,9 @@ Events at cycle boundaries (issue #13)
     * ``open_edge: [u, v]`` — the edge is available again from cycle ``T+c+1``.
     * ``priority: {node: value}`` — the nodes' priorities from cycle ``T+c+1`` on.
     * ``remove_agents: k`` (or a list of agent ids) — the agents leave the patrol at
-      once. Which ones: the listed ids, or ``k`` distinct active agents drawn with the
-      run's generator (a partial Fisher-Yates over the active ids in increasing order,
-      ``randint`` as below). A removed agent's pending arrival is cancelled: it makes no
+      once. Which ones: the listed ids, or ``k`` successive picks without replacement
+      from the active ids in increasing order (``randint(len(pool))`` each with the run's
+      generator, the picked id leaving the pool). A removed agent's pending arrival is cancelled: it makes no
       further visit or decision (its slot stays, parked, so array layouts never change;
       its id is never reused).
     * ``add_agents: k`` (optionally ``at: [node, ...]`` via ``{count: k, nodes: [...]}``)
