@@ -49,7 +49,7 @@ from patrol_cli.runner import RunTask, cached_map, read_completed
 NO_EFFECT = frozenset({"train.checkpoint_every", "train.keep_checkpoints"})
 #: Fields outside ``train``/``learning`` that only act on learners (never compared for
 #: a strategy that does not learn).
-LEARNERS_ONLY = frozenset({"eval.start"})
+LEARNERS_ONLY = frozenset({"eval.start", "eval.learning", "eval.epsilon"})
 
 
 
