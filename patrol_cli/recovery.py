@@ -3,7 +3,7 @@ r"""Recovery after events: ``series.csv`` and the per-event columns of ``results
 The evaluation's measured window is cut into blocks of ``w = eval.series_every`` cycles;
 block ``j`` covers cycles ``(j·w, (j+1)·w]`` after the window's origin, and ``series.csv``
 has one row per block: its average and worst idleness, priority-weighted too, and the
-agents patrolling at its end.
+agents that patrolled its last cycle (an event at that cycle counts from the next block).
 
 For the ``i``-th evaluation event (in cycle order) at cycle ``a_i`` of the window, with
 the next one at ``a_{i+1}`` (or the window's end), and ``x_j`` a block's average idleness:

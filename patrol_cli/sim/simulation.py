@@ -117,6 +117,7 @@ class Simulation:
         self.last_window: Acc | None = None
         self.last_weighted: WeightedSums | None = None
         self.series: list[dict] = []
+        self.last_active = agents
 
     @property
     def n_agents(self) -> int:
@@ -171,6 +172,7 @@ class Simulation:
             total = acc if total is None else _merge(total, acc)
             if cut == t_end:
                 break
+        self.last_active = self.n_active  # who patrolled the window's last cycle
         self._apply_due()
         self.last_weighted = weighted
         return total
@@ -240,7 +242,7 @@ class Simulation:
             "worst_idleness": int(acc.worst[0]),
             "weighted_average_idleness": w.integral / (n * cycles),
             "weighted_worst_idleness": w.worst,
-            "agents": self.n_active,
+            "agents": self.last_active,
         }
 
     # -- events ------------------------------------------------------------------------
