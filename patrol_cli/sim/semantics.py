@@ -86,11 +86,11 @@ Events at cycle boundaries (issue #13)
     * ``priority: {node: value}`` — the nodes' priorities from cycle ``T+c+1`` on.
     * ``remove_agents: k`` (or a list of agent ids) — the agents leave the patrol at
       once. Which ones: the listed ids, or ``k`` successive picks without replacement
-      from the active ids in increasing order (``randint(len(pool))`` each with the run's
-      generator, the picked id leaving the pool). A removed agent's pending arrival is cancelled: it makes no
-      further visit or decision (its slot stays, parked, so array layouts never change;
-      its id is never reused).
-    * ``add_agents: k`` (optionally ``at: [node, ...]`` via ``{count: k, nodes: [...]}``)
+      from the active ids in increasing order (``randint(len(pool))`` each with the
+      run's generator, the picked id leaving the pool). A removed agent's pending arrival
+      is cancelled: it makes no further visit or decision (its slot stays, parked, so
+      array layouts never change; its id is never reused).
+    * ``add_agents: k`` (or ``{count: k, nodes: [...]}``)
       — ``k`` new agents with the next unused ids. They stand on the given nodes, or on
       nodes drawn uniformly (``randint(n)`` each, with the run's generator, in id
       order), and arrive there at cycle ``T+c+1``: that arrival is their first visit
