@@ -36,9 +36,10 @@ import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
 
+from patrol_cli.errors import PatrolError
 from patrol_cli.sim.kernel import calendar, event_loop, noop_visit
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import NoParams, Setup, Strategy
+from patrol_cli.strategies.base import Change, NoParams, Setup, Strategy
 from patrol_cli.strategies.heuristic import best_goal, best_goal_py, nearness_table
 
 
@@ -150,27 +151,31 @@ def _hc_decide(g, sim, ss, rng, agent, t):
 # LLVM does not inline the goal choice into kernel.run_segment, and the call passed every
 # field of the records as an argument at each decision.
 @njit(cache=True)
-def run_cc(g, sim, ss, rng, acc, t_end, measure_from):
+def run_cc(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """:func:`patrol_cli.sim.kernel.event_loop` with cc's decision inlined."""
     mask, cal = calendar(sim.arrive_at, g.travel)
-    _run_cc(g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
+    _run_cc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 @njit(cache=True)
-def run_hc(g, sim, ss, rng, acc, t_end, measure_from):
+def run_hc(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """:func:`patrol_cli.sim.kernel.event_loop` with hc's decision inlined."""
     mask, cal = calendar(sim.arrive_at, g.travel)
-    _run_hc(g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
+    _run_hc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 @njit(cache=True, _nrt=False)
-def _run_cc(g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
-    event_loop(noop_visit, _cc_decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
+def _run_cc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal):
+    event_loop(
+        noop_visit, _cc_decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal
+    )
 
 
 @njit(cache=True, _nrt=False)
-def _run_hc(g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
-    event_loop(noop_visit, _hc_decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
+def _run_hc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal):
+    event_loop(
+        noop_visit, _hc_decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal
+    )
 
 
 def _coordinate_py(heuristic: bool, g, sim, ss, rng, agent: int, t: int) -> int:
@@ -199,6 +204,29 @@ def hc_decide_py(g, sim, ss, rng, agent, t) -> int:
     return _coordinate_py(True, g, sim, ss, rng, agent, t)
 
 
+def replan(change: Change) -> CoordinatorState:
+    """After an event (issue #13): shortest-path tables of the open graph, and new plans.
+
+    On a blocked or reopened edge every agent's path (CSR edges of the old graph) is
+    dropped, so each agent takes a new goal and path at its next decision; goals stay
+    reserved meanwhile. A removed agent's goal is released.
+    """
+    ss: CoordinatorState = change.ss  # type: ignore[assignment]
+    if change.kind in ("block_edge", "open_edge"):
+        g = change.g
+        dist, first = paths.all_pairs(g.offsets, g.neighbors, g.travel)
+        if (dist >= paths.UNREACHABLE).any():
+            raise PatrolError("the coordinator cannot plan on a disconnected open graph")
+        ss.near[...] = nearness_table(dist)
+        ss.first[...] = first
+        ss.path_len[:] = 0
+        ss.cursor[:] = 0
+    elif change.kind == "remove_agents":
+        for a in change.agents:
+            ss.goal[a] = -1
+    return ss
+
+
 CC = Strategy(
     name="cc",
     summary="Cognitive Coordinated: coordinator sends each agent to the idlest free node",
@@ -208,6 +236,7 @@ CC = Strategy(
     decide_py=cc_decide_py,
     presets={"machado2002": {}},
     run_segment=run_cc,
+    on_change=replan,
 )
 
 HC = Strategy(
@@ -219,4 +248,5 @@ HC = Strategy(
     decide_py=hc_decide_py,
     presets={"almeida2004": {"w_i": 0.2, "w_d": 0.8, "lambda": 1.0}},
     run_segment=run_hc,
+    on_change=replan,
 )
