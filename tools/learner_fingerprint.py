@@ -94,6 +94,39 @@ def _tables(ss) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ss.q, ss.visits, ss.segment(learners.PREV, ss.n_agents)
 
 
+def _unweighted(metrics: dict) -> dict:
+    """The metrics without issue #13's weighted columns, which equal their plain ones here.
+
+    The cases have every priority 1, so each ``weighted_X`` column must be exactly its
+    column ``X`` (checked, not assumed); the fingerprints of 569d929 predate the columns.
+    """
+    out = {}
+    for k, v in metrics.items():
+        if "weighted_" in k:
+            plain = metrics[k.replace("weighted_", "")]
+            if not (v == plain or (v != v and plain != plain)):  # NaN == NaN here
+                raise SystemExit(f"{k} = {v!r} but the plain column is {plain!r}")
+            continue
+        out[k] = v
+    return out
+
+
+def _floats_before_events(ss) -> np.ndarray:
+    """A learner's floats without issue #13's block (priorities, open flags, blocked count).
+
+    Without events or priorities the block is all 1 but the count 0 (checked): the
+    fingerprints of 569d929 predate it.
+    """
+    priority = getattr(ss, "priority", None)
+    if priority is None:
+        return ss.floats
+    edge_open, blocked = ss.edge_open, ss.blocked
+    if not ((priority == 1.0).all() and (edge_open == 1.0).all() and blocked[0] == 0.0):
+        raise SystemExit("a case without events has a non-trivial issue #13 block")
+    n = priority.size + edge_open.size + 1
+    return ss.floats[: ss.floats.size - n]
+
+
 def fingerprint(name: str, map_name: str, weights: str, agents: int, params: dict,
                 cycles: int, seed: int = 7) -> dict:
     """Train (learners) and evaluate one case; hashes and figures of what it produced."""
@@ -111,13 +144,13 @@ def fingerprint(name: str, map_name: str, weights: str, agents: int, params: dic
         training.evaluation_mode(sim)
     m = sim.run(5_000, warmup=500)
     out["metrics"] = {k: (v if not isinstance(v, float) else repr(v))
-                      for k, v in m.as_dict().items()}
+                      for k, v in _unweighted(m.as_dict()).items()}
     out["extra"] = json.loads(json.dumps(sim.extra(), default=str))
     sim_arrays = [v for k, v in sorted(sim.state_arrays().items()) if k.startswith("sim.")]
     out["sim"] = _sha(*sim_arrays)
     if s.learner:
         q, visits, prev = _tables(sim.ss)
-        out["final"] = _sha(q, visits, prev, sim.ss.floats)
+        out["final"] = _sha(q, visits, prev, _floats_before_events(sim.ss))
     out["next_draws"] = repr(sim.rng.random(3).tolist())
     return out
 

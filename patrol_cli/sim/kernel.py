@@ -28,6 +28,8 @@ import numpy as np
 from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
+from patrol_cli.sim.state import PARKED
+
 
 @njit(cache=True, inline="always")
 def randint(rng, k):
@@ -83,16 +85,25 @@ def calendar(arrive_at, travel):
 
     The bucket of cycle c is ``c & mask``: the number of buckets is a power of two
     (a modulo by any other number is an integer division, ~20 ns, at every decision).
+    A parked agent (``arrive_at >= PARKED``: not in the patrol, issue #13) gets no bit:
+    it never arrives.
     """
-    lo = arrive_at.min()
-    span = max(travel.max(), arrive_at.max() - lo) + 1
+    lo = PARKED
+    hi = -PARKED
+    for a in range(arrive_at.size):
+        x = arrive_at[a]
+        if x < PARKED:
+            lo = min(lo, x)
+            hi = max(hi, x)
+    span = max(travel.max(), hi - lo) + 1
     size = 1
     while size < span:
         size *= 2
     words = (arrive_at.size + 63) >> 6
     cal = np.zeros((size, words), np.uint64)
     for a in range(arrive_at.size):
-        cal[arrive_at[a] & (size - 1), a >> 6] |= np.uint64(1) << np.uint64(a & 63)
+        if arrive_at[a] < PARKED:
+            cal[arrive_at[a] & (size - 1), a >> 6] |= np.uint64(1) << np.uint64(a & 63)
     return size - 1, cal
 
 
@@ -104,19 +115,31 @@ def _empty(cal, b, words):
     return True
 
 
+@njit(cache=True)
+def close_nodes(sim, nacc, t_end, measure_from):
+    """Every node's open tail up to ``t_end`` into its own worst idleness (``NodeAcc``)."""
+    if t_end <= measure_from:
+        return
+    last_visit = sim.last_visit
+    node_worst = nacc.node_worst
+    for v in range(last_visit.size):
+        if t_end - last_visit[v] > node_worst[v]:
+            node_worst[v] = t_end - last_visit[v]
+
+
 @njit  # not cache=True: see the module docstring
-def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from):
+def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """Process every event in ``(sim.t, t_end]``; measure the cycles ``(measure_from, t_end]``.
 
     The loop itself is :func:`event_loop`, inlined here with the hooks passed in;
     numba calls them as functions (LLVM inlines a small hook, not a large one).
     """
     mask, cal = calendar(sim.arrive_at, g.travel)
-    event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal)
+    event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 @njit(inline="always")
-def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask, cal):
+def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal):
     """The event loop of :func:`run_segment`, inlined into its callers.
 
     A strategy whose hooks are too large for LLVM to inline has the loop compiled
@@ -127,6 +150,9 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask
     caller compiled without reference counting (``_nrt=False``) also drops the atomic
     count updates of every record field the inlined hooks read. It allocates
     nothing: ``mask, cal`` is the caller's :func:`calendar` of the pending arrivals.
+
+    ``nacc`` (a :class:`~patrol_cli.sim.state.NodeAcc`) gets each node's own worst
+    idleness and visit intervals, from which the priority-weighted metrics are taken.
 
     The arrays are taken out of their records once, here: a record field read
     inside the loop costs numba an atomic reference-count update. The visit and
@@ -155,6 +181,10 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask
     decisions = acc.decisions[0]
     n_order = sim.n_order
     sim_t = sim.t
+    node_worst = nacc.node_worst
+    node_interval_sum = nacc.node_interval_sum
+    node_interval_sq = nacc.node_interval_sq
+    node_interval_max = nacc.node_interval_max
     r = arrive_at.size
     # The pending arrivals as a calendar: bucket ``c & mask`` holds, one bit per agent,
     # the agents arriving at cycle c. Every pending arrival is less than ``mask + 1``
@@ -199,13 +229,20 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask
                 lo = last if last > measure_from else measure_from
                 node_integral[v] += series(lo + 1, tn - 1, last)
                 if phi > 0:
-                    if tn - 1 > measure_from and tn - 1 - last > worst:
-                        worst = tn - 1 - last
+                    if tn - 1 > measure_from:
+                        if tn - 1 - last > worst:
+                            worst = tn - 1 - last
+                        if tn - 1 - last > node_worst[v]:
+                            node_worst[v] = tn - 1 - last
                     n_intervals += 1
                     interval_sum += phi
                     interval_sq += float(phi) * float(phi)
                     if phi > interval_max:
                         interval_max = phi
+                    node_interval_sum[v] += phi
+                    node_interval_sq[v] += float(phi) * float(phi)
+                    if phi > node_interval_max[v]:
+                        node_interval_max[v] = phi
                 node_visits[v] += 1
                 agent_node_visits[a, v] += 1
             last_visit[v] = tn
@@ -232,6 +269,7 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, mask
     acc.interval_max[0] = interval_max
     acc.decisions[0] = decisions
     close_window(sim, acc, t_end, measure_from)
+    close_nodes(sim, nacc, t_end, measure_from)
 
 
 @njit(cache=True)
