@@ -1273,6 +1273,10 @@ def on_change(change: Change) -> LearnerState:
     from none", its slot's table (zero unless it learned in an earlier phase).
     """
     ss: LearnerState = change.ss  # type: ignore[assignment]
+    if change.kind in ("remove_agents", "add_agents") and ss.cfg[REWARD] == REWARDS.index("team"):
+        # The team reward sums over every agent slot, parked ones included, whose
+        # discount offset then runs past the table: refused until that is fixed.
+        raise PatrolError(f"reward: team does not support {change.kind} events yet")
     ss.priority[:] = change.priority
     ss.edge_open[:] = change.edge_open
     ss.blocked[0] = float(np.count_nonzero(~change.edge_open))
