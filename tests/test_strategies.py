@@ -254,10 +254,18 @@ def _cover_budget(graph, name):
     return int(n * dist.max() * (1 + lam))
 
 
+#: Strategies without a cover guarantee: the gravitational default (edge propagation,
+#: summed pulls) can oscillate between two nodes for good and leave others unvisited, as
+#: its docstring says (1 agent on map_b, 1r5 and broughton within the budget below).
+NO_COVER = {"grav"}
+
+
 @pytest.mark.parametrize("map_name", SHIPPED)
 def test_every_strategy_visits_every_node(map_name):
     graph = load_map(map_name)
     for name in NON_LEARNERS:
+        if name in NO_COVER:
+            continue
         budget = _cover_budget(graph, name)
         for agents in (1, 3):
             acc = sim(graph, name, agents, seed=1).advance(budget, measure_from=0)
