@@ -18,6 +18,8 @@ import numpy as np
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Graph
+from patrol_cli.maps.validate import _reach as reach_from
+from patrol_cli.maps.validate import _transpose as transpose
 from patrol_cli.sim.state import PARKED as PARKED  # re-exported (events park agents)
 
 Phase = Literal["train", "eval"]
@@ -94,7 +96,7 @@ def check_open(graph: Graph, edge_open: np.ndarray, where: str, allow_disconnect
     if allow_disconnect:
         return
     offsets, neighbors = open_csr(graph, edge_open)[:2]
-    reach = _reach(0, offsets, neighbors)
+    reach = reach_from(0, offsets, neighbors)
     if not reach.all():
         lost = [graph.node_ids[i] for i in np.flatnonzero(~reach)[:5]]
         raise PatrolError(
@@ -103,29 +105,12 @@ def check_open(graph: Graph, edge_open: np.ndarray, where: str, allow_disconnect
         )
     if graph.directed:
         # Strongly connected: every node also reaches node 0.
-        src = np.repeat(np.arange(n), np.diff(offsets))
-        order = np.lexsort((src, neighbors))
-        t_off = np.zeros(n + 1, np.int64)
-        np.cumsum(np.bincount(neighbors, minlength=n), out=t_off[1:])
-        back = _reach(0, t_off, src[order])
+        back = reach_from(0, *transpose(offsets, neighbors))
         if not back.all():
             raise PatrolError(
                 f"{where}: blocking leaves map {graph.name} not strongly connected; "
                 "set allow_disconnect: true to allow it"
             )
-
-
-def _reach(start: int, offsets: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
-    seen = np.zeros(offsets.size - 1, dtype=bool)
-    seen[start] = True
-    stack = [start]
-    while stack:
-        u = stack.pop()
-        for w in neighbors[offsets[u] : offsets[u + 1]]:
-            if not seen[w]:
-                seen[w] = True
-                stack.append(int(w))
-    return seen
 
 
 def open_csr(graph: Graph, edge_open: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
