@@ -6,6 +6,8 @@ STAMP  := $(VENV)/.installed
 # Pinned, hashed versions of every dependency (make lock); pyproject.toml keeps the ranges.
 LOCK   := requirements.lock
 WORKERS ?= 0
+# make test runs the suite on this many pytest-xdist workers (auto: one per core)
+TEST_WORKERS ?= auto
 # make reproduce-paper RESUME=--resume continues an interrupted reproduction
 RESUME ?=
 
@@ -38,7 +40,7 @@ typecheck: install ## mypy (advisory)
 
 test: install ## ruff + the test suite
 	$(BIN)/ruff check patrol_cli tests bench tools
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n $(TEST_WORKERS)
 
 demo: install ## Evaluate the baselines on Maps A and B and print the table
 	$(BIN)/patrol eval configs/demo.yaml --workers $(WORKERS)
