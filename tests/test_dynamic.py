@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -15,8 +16,9 @@ from patrol_cli.maps.yaml_format import dump_map, load_yaml_map
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.events import PARKED, Event, check_events, events_of
 from patrol_cli.spec import parse_spec
+from patrol_cli.strategies.single_cycle import respace_waits
 
-DYNAMIC = ["random", "cr", "hcr", "hc", "sc", "bbla", "gbla"]
+DYNAMIC = ["random", "cr", "hcr", "hc", "sc", "cgg", "msp", "bbla", "gbla"]
 
 
 def sim(graph, name, agents=2, seed=0, params=None, **kw):
@@ -217,6 +219,116 @@ def test_sc_replans_on_the_open_graph():
               for k in s.ss.walk_edges.tolist()}
     assert (u, v) not in walked and (v, u) not in walked
     assert set(s.ss.walk_nodes.tolist()) == set(range(g.n_nodes))
+
+
+def _evenly_spaced(places, c):
+    """Whether ``places`` (mod c) are ``lambda + floor(i c / r)`` for the r slots, some lambda."""
+    r = len(places)
+    slots = np.arange(r) * c // r
+    have = sorted((np.asarray(places) % c).tolist())
+    return any(sorted(((slots + lam) % c).tolist()) == have
+               for lam in range(c))
+
+
+def test_sc_respace_waits_are_the_least_total_wait_of_every_even_spacing():
+    # Brute force over every offset and every assignment of agents to slots.
+    rng = np.random.default_rng(5)
+    for _ in range(150):
+        r = int(rng.integers(1, 6))
+        c = int(rng.integers(r, 13))
+        x = rng.integers(0, c, r)
+        ids = rng.permutation(10)[:r]
+        w = respace_waits(x, ids, c)
+        assert ((w >= 0) & (w < c)).all()
+        assert _evenly_spaced(x - w, c), (x, c, w)
+        slots = np.arange(r) * c // r
+        brute = min(sum((int(x[a]) - lam - int(slots[perm[a]])) % c for a in range(r))
+                    for lam in range(c) for perm in itertools.permutations(range(r)))
+        assert w.sum() == brute, (x, c, w)
+
+
+def _ring_sc(name, n, agents, ev, **kw):
+    s = sim(generate(f"ring:{n}"), name, agents=agents, seed=3, weights="unit", events=ev, **kw)
+    s.schedule(ev, origin=0)
+    return s
+
+
+def test_sc_removing_one_of_four_on_a_ring_of_12_waits_2_1_0_then_every_interval_is_4():
+    # Hand-worked: C = 12, agent a at walk place phase + 3a, no waits at t = 0. Removing
+    # agent 3 leaves places 0, 3, 6 (from agent 0's) and a hole at 9. Leader agent 2
+    # (place 6, slot 0) waits 0, agent 1 waits 1 (to 2), agent 0 waits 2 (to -2 = 10):
+    # places 2, 6, 10, gaps 4 (total wait 3; every other leader and slot waits more).
+    ev = events_of([{"at": 40, "remove_agents": [3]}])
+    s = _ring_sc("sc", 12, 4, ev)
+    assert s.ss.wait.tolist() == [0, 0, 0, 0]
+    s.advance(40)  # the event is applied after cycle 40's moves (due at 41, unit edges)
+    assert s.ss.wait.tolist() == [2, 1, 0, 0]
+    assert s.state.arrive_at[:3].tolist() == [41 + 2, 41 + 1, 41 + 0]
+    acc = s.advance(400, measure_from=60)  # the waits are over by cycle 43
+    assert acc.interval_max[0] == 4 and acc.interval_sum[0] == 4 * acc.interval_count[0]
+    assert acc.worst[0] == 3
+    # cgg only re-plans: the same removal leaves a gap of 6 for ever.
+    same = {"start": [str(v) for v in (0, 3, 6, 9)]}
+    c = _ring_sc("cgg", 12, 4, ev, **same)
+    c.advance(40)
+    assert c.ss.wait.tolist() == [0, 0, 0, 0]
+    acc = c.advance(400, measure_from=60)
+    assert acc.interval_max[0] == 6 and acc.worst[0] == 5
+
+
+@pytest.mark.parametrize(("n", "r", "events", "after"), [
+    (10, 4, [{"at": 23, "remove_agents": 1}], 3),
+    (10, 4, [{"at": 23, "remove_agents": 2}], 2),
+    (13, 5, [{"at": 7, "remove_agents": 3}], 2),
+    (13, 6, [{"at": 31, "remove_agents": [0, 4]}, {"at": 50, "remove_agents": 1}], 3),
+    (12, 2, [{"at": 17, "add_agents": 2}], 4),
+    (13, 3, [{"at": 9, "add_agents": {"count": 2, "nodes": ["0", "0"]}}], 5),
+    (11, 5, [{"at": 30, "remove_agents": 3}, {"at": 70, "add_agents": 4}], 6),
+])
+def test_sc_after_attrition_or_reinforcement_a_ring_is_patrolled_every_ceil_n_over_r(
+        n, r, events, after):
+    # Steady state on a ring of n unit edges with r' agents evenly spaced: every node's
+    # visit interval is floor(n/r') or ceil(n/r'), so the worst idleness is ceil(n/r') - 1.
+    ev = events_of(events)
+    s = _ring_sc("sc", n, r, ev)
+    last = max(e.at for e in ev)
+    s.advance(last)
+    assert s.n_active == after
+    acc = s.advance(last + 20 * n, measure_from=last + 2 * n)  # waits < n cycles
+    assert acc.interval_max[0] == math.ceil(n / after)
+    assert acc.worst[0] == math.ceil(n / after) - 1
+    assert acc.node_visits.min() > 0
+
+
+def test_sc_after_every_event_kind_the_virtual_places_are_evenly_spaced():
+    # Map A, real travel times: right after each structural event every active agent's
+    # virtual place (walk time of its next step minus its pending arrival, mod C) is
+    # lambda + floor(i C / r) for the r slots.
+    g = load_map("map_a")
+    ev = events_of(list(EVENTS.values()))
+    s = sim(g, "sc", agents=4, seed=7, events=ev)
+    s.schedule(ev, origin=50)
+    for c, e in sorted((50 + e.at, e) for e in ev if e.structural):
+        s.advance(c)
+        ids = np.flatnonzero(s.active)
+        walk_time = np.concatenate([[0], np.cumsum(s.g.travel[s.ss.walk_edges])])
+        big_c, r = int(s.ss.tour_cycles[0]), ids.size
+        x = walk_time[s.ss.cursor[ids]] - s.state.arrive_at[ids]
+        assert r == s.n_active and _evenly_spaced(x, big_c), (e.kind, x % big_c)
+        assert (s.state.arrive_at[ids] > c).all()
+
+
+def test_msp_after_a_removal_partitions_among_the_survivors_and_covers_every_node():
+    g = load_map("map_a")
+    ev = events_of([{"at": 200, "remove_agents": [1]}])
+    s = sim(g, "msp", agents=4, seed=1, events=ev)
+    s.schedule(ev, origin=0)
+    s.advance(200)
+    ids = np.flatnonzero(s.active)
+    assert ids.tolist() == [0, 2, 3] and np.unique(s.ss.region).size == 3
+    assert sorted(s.ss.agent_region[ids].tolist()) == [0, 1, 2] and s.ss.plan_len[1] == 0
+    acc = s.advance(2000, measure_from=700)
+    assert acc.node_visits.min() > 0 and acc.agent_node_visits[1].sum() == 0
 
 
 # --- events: checks ------------------------------------------------------------------------

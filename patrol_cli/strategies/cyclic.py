@@ -20,6 +20,13 @@ cycle); here it is the shorter TSP walk of the metric closure, which exists on e
 connected map. An agent whose start node the walk passes more than once starts from
 the first pass (the walk's order from node 0). Agents start moving at cycle 0 (no
 waits, unlike ``sc``).
+
+Events (issue #13): on a blocked or reopened edge the walk is recomputed on the open
+graph and every agent joins it at the first pass through its node (the one it stands
+on or is heading for); an added agent joins the walk at its node; removed agents
+leave gaps. The agents are re-planned, never re-spaced (no waits): the gaps stay
+whatever the events make them, as the starts make them at t = 0
+(:func:`patrol_cli.strategies.single_cycle.rejoin`; ``sc`` re-spaces as well).
 """
 
 from __future__ import annotations
@@ -53,4 +60,5 @@ STRATEGY = Strategy(
     decide=single_cycle.decide,
     decide_py=single_cycle.decide_py,
     extra=single_cycle.extra,
+    on_change=single_cycle.rejoin,
 )

@@ -26,6 +26,13 @@ parts on Map A with 25 agents; ``msp_regions`` in a run's metrics counts the par
 made); an agent without a part then shares the route of the region with the most
 nodes per agent (it joins that region's walk like any other agent).
 Directed maps are partitioned on their undirected version.
+
+Events (issue #13): after every structural event (an edge blocked or reopened, agents
+removed or added) the open graph is partitioned again among the agents patrolling
+now, exactly as at t = 0 (r the number of active agents, their nodes as the starts):
+each agent finishes the edge it is on and then approaches its new region. The cost
+of the re-partitioning runs between two segments of the loop, inside the run's timed
+wall time.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ import pymetis
 from numba import njit
 
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import NoParams, Setup, Strategy
+from patrol_cli.strategies.base import Change, NoParams, Setup, Strategy
 
 #: Fixed METIS seed: the partition is a property of (map, team size).
 METIS_SEED = 2010
@@ -141,31 +148,36 @@ def regions_and_routes(offsets, neighbors, travel, parts: int):
     return _PLANS[key]
 
 
-def prepare(setup: Setup) -> MspState:
-    """Partition, route every region, match agents to regions, plan each approach."""
-    g, sim = setup.g, setup.sim
-    r = setup.n_agents
+def plan(g, position: np.ndarray, active: np.ndarray) -> MspState:
+    """Partition ``g`` among the active agents, route every region, match, plan approaches.
+
+    ``position``: every slot's node (where an active agent's plan starts); ``active``:
+    ``bool[slots]``. A parked slot gets an empty plan (it never decides).
+    """
+    slots = position.size
+    ids = np.flatnonzero(active)
+    r = ids.size
     region, routes, dist, first = regions_and_routes(g.offsets, g.neighbors, g.travel, r)
     route_nodes = [[int(g.offsets.searchsorted(k, side="right") - 1) for k in e] for e in routes]
-    starts = sim.position.copy()
+    starts = position.copy()
     # Greedy matching: closest (agent, region) pair first, ties to the lower indices.
-    pairs = sorted((int(dist[starts[a]][route_nodes[p]].min()), a, p)
-                   for a in range(r) for p in range(r) if routes[p])
-    agent_region = np.full(r, -1, np.int64)
+    pairs = sorted((int(dist[starts[a]][route_nodes[p]].min()), int(a), p)
+                   for a in ids for p in range(r) if routes[p])
+    agent_region = np.full(slots, -1, np.int64)
     taken = set()
     for _, a, p in pairs:
         if agent_region[a] < 0 and p not in taken:
             agent_region[a] = p
             taken.add(p)
     sizes = np.bincount(region, minlength=r)
-    for a in range(r):  # agents left without a part (METIS left it empty)
+    for a in ids:  # agents left without a part (METIS left it empty)
         if agent_region[a] < 0:
             crowd = np.bincount(agent_region[agent_region >= 0], minlength=r)
             share = np.where(sizes > 0, sizes / np.maximum(crowd + 1, 1), -1.0)
             agent_region[a] = int(np.argmax(share))
-    plans = []
-    prefix = np.zeros(r, np.int64)
-    for a in range(r):
+    plans: list[list[int]] = [[] for _ in range(slots)]
+    prefix = np.zeros(slots, np.int64)
+    for a in ids:
         p = int(agent_region[a])
         nodes = route_nodes[p]
         j = int(np.argmin(dist[starts[a]][nodes]))  # nearest node of the route, first pass
@@ -176,15 +188,34 @@ def prepare(setup: Setup) -> MspState:
             approach.append(k)
             u = int(g.neighbors[k])
         prefix[a] = len(approach)
-        plans.append(approach + routes[p][j:] + routes[p][:j])
+        plans[a] = approach + routes[p][j:] + routes[p][:j]
     width = max(len(x) for x in plans)
-    plan = np.zeros((r, width), np.int64)
+    table = np.zeros((slots, width), np.int64)
     for a, x in enumerate(plans):
-        plan[a, : len(x)] = x
+        table[a, : len(x)] = x
     return MspState(
-        plan=plan, prefix_len=prefix, plan_len=np.array([len(x) for x in plans], np.int64),
-        cursor=np.zeros(r, np.int64), region=region.copy(), agent_region=agent_region,
+        plan=table, prefix_len=prefix, plan_len=np.array([len(x) for x in plans], np.int64),
+        cursor=np.zeros(slots, np.int64), region=region.copy(), agent_region=agent_region,
     )
+
+
+def prepare(setup: Setup) -> MspState:
+    """Partition among the agents patrolling at t = 0 and plan from their start nodes."""
+    active = np.zeros(setup.n_agents, bool)
+    active[: setup.n_active] = True  # slots of agents added later by events get no plan
+    return plan(setup.g, setup.sim.position, active)
+
+
+def replan(change: Change) -> MspState:
+    """After a structural event (issue #13): re-partition the open graph among the agents now.
+
+    Every active agent's new plan starts at its node (the one it stands on or is
+    heading for), so it finishes its current edge and then approaches its new region.
+    A ``priority`` event changes nothing.
+    """
+    if change.kind == "priority":
+        return change.ss  # type: ignore[return-value]
+    return plan(change.g, change.sim.position, change.active)
 
 
 @njit(cache=True)
@@ -219,4 +250,5 @@ STRATEGY = Strategy(
     decide=decide,
     decide_py=decide_py,
     extra=extra,
+    on_change=replan,
 )

@@ -12,7 +12,40 @@ there ``w_a = q_a − p_a`` cycles before the run starts: its first arrival (the
 of its start node) is at cycle ``w_a`` instead of 0 (``sim.arrive_at[a] = w_a``).
 From then on each agent moves along the walk, always in the same direction, exactly
 as if it had been at ``p_a`` at t = 0, so the spacing ⌊C/r⌋ or ⌈C/r⌉ is kept for
-ever. Agents never wait after their first arrival.
+ever. Between events agents never wait after their first arrival.
+
+Re-spacing after an event (issue #13). After every structural event (an edge blocked
+or reopened, agents removed or added) the r agents patrolling now are spaced evenly
+again, for the new r (and the new walk), with the same device as at t = 0: waits.
+
+1. *Join.* On a blocked or reopened edge the walk is recomputed on the open graph
+   (length C). Every active agent a joins the walk at the first pass ``j_a`` of its
+   node ``v_a = sim.position[a]`` (the node it is heading for, or an added agent's
+   node), which it reaches at its pending arrival ``T_a = sim.arrive_at[a]``
+   (``> t``, the event's cycle). Its next step is then ``j_a``. With ``s_j`` the walk
+   time of step j, the agent moves exactly as if it had been at walk place
+   ``x_a = (s_{j_a} − T_a) mod C`` at cycle 0 (its *virtual place*).
+2. *Slots.* Even spacing is virtual places ``(λ + o_i) mod C`` for slots
+   ``i = 0 … r−1``, ``o_i = ⌊i·C/r⌋`` (the gaps of the t = 0 placement), and some λ.
+3. *Waits.* An agent can only be held back: waiting w cycles (its arrival at
+   ``v_a`` moved from ``T_a`` to ``T_a + w``, it finishes its edge later; the visit is
+   made on arrival, as always) moves its virtual place to ``x_a − w``. Agent a on slot
+   i waits ``w_a = (x_a − λ − o_i) mod C``, in ``[0, C)``.
+4. *Rule.* λ and the assignment of agents to slots minimise the total wait ``Σ w_a``;
+   among the minima, the smallest largest wait, then the lowest leader id, then the
+   lowest leader slot. The minimum is found among the *order-keeping* assignments: the
+   agents sorted by virtual place (ties by id), a leader ℓ on slot s waits 0
+   (``λ = x_ℓ − o_s``), and the agents after it in that order take slots s+1, s+2, …
+   (mod r). Some agent of a minimum waits 0 (otherwise moving λ up by one lowers every
+   wait), so λ is one of these ``x_ℓ − o_s``; that an order-keeping assignment is among
+   the minima is checked by the tests against a brute force over every λ and every
+   permutation on small cases.
+
+After the longest wait (< C cycles) the agents are ⌊C/r⌋ or ⌈C/r⌉ apart along the walk
+for ever, exactly as after the t = 0 placement; on a ring of n unit edges every node's
+visit interval is then ⌈n/r⌉ at most. The re-planning (walk, join, waits) runs in
+Python between two segments of the loop, inside the run's timed wall time. ``wait``
+adds up every agent's waits (at t = 0 and at every re-spacing).
 """
 
 from __future__ import annotations
@@ -33,7 +66,7 @@ class SingleCycleState(NamedTuple):
     walk_nodes: np.ndarray  # int64[L]: step i leaves walk_nodes[i] ...
     walk_edges: np.ndarray  # int64[L]: ... by CSR edge walk_edges[i]
     cursor: np.ndarray  # int64[r]: the agent's next step
-    wait: np.ndarray  # int64[r]: cycles waited before the first arrival
+    wait: np.ndarray  # int64[r]: cycles waited (before the first arrival, at re-spacings)
     tour_cycles: np.ndarray  # int64[1]: C
 
 
@@ -80,13 +113,83 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
     return int(ss.walk_edges[j])
 
 
-def replan(change: Change) -> SingleCycleState:
-    """After an event (issue #13): on a blocked or reopened edge, the walk of the open graph.
+def join(ss: SingleCycleState, sim, agents) -> None:
+    """Each of ``agents`` takes its next step from the walk's first pass through its node."""
+    first_pass = {}
+    for j in range(ss.walk_nodes.size - 1, -1, -1):  # backwards: the first pass wins
+        first_pass[int(ss.walk_nodes[j])] = j
+    for a in agents:
+        ss.cursor[a] = first_pass[int(sim.position[a])]
 
-    Each agent joins the new walk where it passes the agent's node (the one it stands
-    on or is heading for) first, and follows it from its next decision. An added agent
-    joins the same way. The agents are not re-spaced: agents never wait after their
-    first arrival, so the spacing after a change is wherever they are.
+
+def respace_waits(x: np.ndarray, ids: np.ndarray, c: int) -> np.ndarray:
+    """The waits of the re-spacing rule (module docstring, step 4), one per agent.
+
+    Args:
+        x: ``int64[r]``: every agent's virtual place on the walk, in ``[0, c)``.
+        ids: ``int64[r]``: the agents' ids (ties of places and of leaders).
+        c: The walk's length C in cycles.
+
+    Returns:
+        ``int64[r]``: agent k waits ``w[k]`` cycles, in ``[0, c)``; afterwards the virtual
+        places ``x − w`` are ``(λ + ⌊i·c/r⌋) mod c`` for the slots i, one agent each.
+    """
+    r = x.size
+    order = np.lexsort((ids, x))  # by place, ties by id
+    xs = x[order].astype(np.int64)
+    slot_place = np.arange(r, dtype=np.int64) * c // r
+    i = np.arange(r)
+    best = None
+    for k0 in range(r):  # the leader: the k0-th agent by place
+        follower = xs[(k0 + i) % r] - xs[k0]  # int64[r]
+        for s in range(r):  # the leader's slot
+            w = (follower - (slot_place[(s + i) % r] - slot_place[s])) % c
+            key = (int(w.sum()), int(w.max()), int(ids[order[k0]]), s)
+            if best is None or key < best[0]:
+                best = (key, k0, w)
+    _, k0, w = best
+    out = np.empty(r, np.int64)
+    out[order[(k0 + i) % r]] = w
+    return out
+
+
+def respace(ss: SingleCycleState, g, sim, active: np.ndarray) -> None:
+    """Hold the active agents back so they are evenly spaced on the walk (module docstring).
+
+    Every active agent must have joined the walk (``cursor`` at its node's pass; ``g``
+    the graph whose CSR edges the walk lists); its pending arrival moves later by its
+    wait.
+    """
+    ids = np.flatnonzero(active).astype(np.int64)
+    c = int(ss.tour_cycles[0])
+    at = np.concatenate([[0], np.cumsum(g.travel[ss.walk_edges])])
+    x = (at[ss.cursor[ids]] - sim.arrive_at[ids]) % c
+    w = respace_waits(x, ids, c)
+    sim.arrive_at[ids] += w
+    ss.wait[ids] += w
+
+
+def replan(change: Change) -> SingleCycleState:
+    """After an event (issue #13): re-plan on the open graph and re-space (module docstring).
+
+    On a blocked or reopened edge, the walk of the open graph, which every active agent
+    joins; an added agent joins the walk; then, after every structural event, the active
+    agents are held back until they are evenly spaced for their new number. A
+    ``priority`` event changes nothing.
+    """
+    ss: SingleCycleState = change.ss  # type: ignore[assignment]
+    if change.kind == "priority":
+        return ss
+    ss = rejoin(change)
+    respace(ss, change.g, change.sim, change.active)
+    return ss
+
+
+def rejoin(change: Change) -> SingleCycleState:
+    """The re-planning alone (``cgg``'s ``on_change``): the new walk, joined, no re-spacing.
+
+    On a blocked or reopened edge every active agent joins the walk of the open graph
+    at its node; an added agent joins the walk at its node; a removal changes nothing.
     """
     ss: SingleCycleState = change.ss  # type: ignore[assignment]
     if change.kind in ("block_edge", "open_edge"):
@@ -96,14 +199,9 @@ def replan(change: Change) -> SingleCycleState:
             walk_nodes=np.array(nodes), walk_edges=np.array(edges),
             tour_cycles=np.array([int(np.sum(g.travel[edges]))], np.int64),
         )
-        joining = np.flatnonzero(change.active)
+        join(ss, change.sim, np.flatnonzero(change.active))
     elif change.kind == "add_agents":
-        joining = np.array(change.agents, np.int64)
-    else:
-        return ss
-    for a in joining:
-        hit = np.flatnonzero(ss.walk_nodes == change.sim.position[a])
-        ss.cursor[a] = int(hit[0])
+        join(ss, change.sim, change.agents)
     return ss
 
 
