@@ -12,7 +12,9 @@ Moving
     ``weights: unit`` makes every edge one cycle). Arriving is a visit:
     ``last_visit[v] = t``. Agents never wait on a node: the actions are the
     neighbours (§4.1). (A strategy may hold an agent back only before its first
-    arrival, e.g. Single Cycle's spacing offsets.)
+    arrival, e.g. Single Cycle's spacing offsets, and, after a structural event,
+    before its next arrival: Single Cycle's re-spacing, where the agent finishes its
+    edge later and visits on arrival as always.)
 
 Idleness
     Node idleness ``I_v(t) = t - last_visit[v]``, taken at the end of cycle ``t``,
@@ -98,9 +100,10 @@ Events at cycle boundaries (issue #13)
 
     Normalized metrics (eq. 1) use the population at the start of the run.
     The graph a strategy decides on is the *open* graph: reactive strategies read it
-    as it is; strategies with plans (Single Cycle, the coordinators' shortest-path
-    tables) re-plan on it when an edge closes or opens (cost counted in the run's wall
-    time); the learners keep their state layout and their blocked actions are masked
+    as it is; strategies with plans (Single Cycle and Cyclic, MSP, the coordinators'
+    shortest-path tables) re-plan on it when an edge closes or opens, Single Cycle also
+    re-spaces its agents after every structural event and MSP re-partitions among the
+    agents patrolling now (cost counted in the run's wall time); the learners keep their state layout and their blocked actions are masked
     (never chosen, never the max of ``Q(s', .)``). Randomness of events comes from the
     run's generator, drawn at the event in the order above, so the compiled loop and
     the reference stay in lock-step.
