@@ -331,6 +331,42 @@ def test_msp_after_a_removal_partitions_among_the_survivors_and_covers_every_nod
     assert acc.node_visits.min() > 0 and acc.agent_node_visits[1].sum() == 0
 
 
+@pytest.mark.parametrize("name", ["bbla", "gbla"])
+def test_team_reward_through_removed_and_added_agents_kernel_equals_reference(name):
+    events = events_of(list(EVENTS.values()))
+    runs = []
+    for backend in ("kernel", "reference"):
+        s = sim(load_map("map_a"), name, agents=4, seed=7, backend=backend, events=events,
+                params={"reward": "team", "epsilon": 0.2})
+        runs.append((s, s.run(1200, warmup=50, events=events, series_every=100)))
+    (ks, km), (rs, rm) = runs
+    assert km == rm and ks.series == rs.series
+    for key, value in ks.state_arrays().items():
+        if "scratch" not in key:
+            assert np.array_equal(value, rs.state_arrays()[key]), key
+    assert ks.n_active == 4 - 2 + 3 - 1 + 1 and ks.ss.q.any()
+
+
+@pytest.mark.parametrize("backend", ["kernel", "reference"])
+def test_team_reward_of_a_lone_survivor_is_its_selfish_reward(backend):
+    # Agent 1 leaves after cycle 0 (whose visits find idleness 0, no reward): the team is
+    # agent 0 alone, every visit is its own, so TG credits exactly what SU does; the
+    # parked slot's return and table never move.
+    ev = events_of([{"at": 0, "remove_agents": [1]}])
+    runs = {}
+    for reward in ("team", "selfish"):
+        s = sim(generate("ring:7"), "bbla", agents=2, seed=11, backend=backend, events=ev,
+                params={"reward": reward, "epsilon": 0.3}, start=["0", "3"])
+        s.schedule(ev, origin=0)
+        s.advance(0)
+        parked = (s.ss.returns[1], s.ss.q[1].copy())
+        runs[reward] = (s.advance(3000), s)
+        assert s.ss.returns[1] == parked[0] and np.array_equal(s.ss.q[1], parked[1])
+    (team, ts), (selfish, ss) = runs["team"], runs["selfish"]
+    assert np.array_equal(ts.ss.q, ss.ss.q) and ts.ss.q[0].any()
+    assert np.array_equal(team.node_integral, selfish.node_integral)
+
+
 # --- events: checks ------------------------------------------------------------------------
 
 

@@ -51,7 +51,10 @@ Rewards (§3.4, §4.3, §5.1; ``reward:``)
       cycle is a competitor.
     * ``team`` (TG): the global reward, the sum of ``Phi`` over every visit by any
       agent during the action (cycles ``t0 < t_k <= t1``, all of ``t1``'s visits
-      included), each discounted from its own cycle.
+      included), each discounted from its own cycle. With ``remove_agents`` /
+      ``add_agents`` events (issue #13) the team is the agents patrolling now: a visit
+      is credited to every active agent's action in progress, never to a parked slot
+      (a removed agent, or one not added yet).
 
 SMDP Q-learning (eq. 3, generalised to temporally extended actions, §3.3, §4.2)
     A decision at cycle ``t0`` in state ``s`` with action ``a`` of travel time
@@ -169,6 +172,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Graph
 from patrol_cli.sim.kernel import calendar, event_loop
+from patrol_cli.sim.state import PARKED
 from patrol_cli.strategies.base import Change, Setup, Strategy
 
 #: Neighbours a node may have under intention bits or coordination (bits of an int64).
@@ -644,9 +648,12 @@ def _on_visit(g, sim, ss, agent, node, phi, t):
     # Issue #13: the visit's reward is priority x idleness (priority 1: the paper's).
     weight = floats[ints[cfg + EXTRA] + X_AGENTS + 4 * ints[cfg + AGENTS] + node]
     if model == TEAM:
-        # TG: every agent's action in progress gets the visit, discounted from its start.
+        # TG: every agent's action in progress gets the visit, discounted from its start;
+        # a parked slot (removed, or not yet added: issue #13) has no action in progress.
+        arrive_at = sim.arrive_at
         for b in range(ints[cfg + AGENTS]):
-            floats[RETURN + b] += floats[discount + t - ints[depart + b]] * phi * weight
+            if arrive_at[b] < PARKED:
+                floats[RETURN + b] += floats[discount + t - ints[depart + b]] * phi * weight
         return
     keep = 1.0
     if model == WONDERFUL_LIFE:
@@ -947,7 +954,8 @@ def on_visit_py(g, sim, ss, agent, node, phi, t) -> None:
     weight = float(ss.priority[node])
     if model == TEAM:
         for b in range(r):
-            returns[b] += discount[t - sim.depart_at[b]] * phi * weight
+            if sim.arrive_at[b] < PARKED:  # parked slots (issue #13) are not in the team
+                returns[b] += discount[t - sim.depart_at[b]] * phi * weight
         return
     keep = 1.0
     if model == WONDERFUL_LIFE:
@@ -1273,10 +1281,6 @@ def on_change(change: Change) -> LearnerState:
     from none", its slot's table (zero unless it learned in an earlier phase).
     """
     ss: LearnerState = change.ss  # type: ignore[assignment]
-    if change.kind in ("remove_agents", "add_agents") and ss.cfg[REWARD] == REWARDS.index("team"):
-        # The team reward sums over every agent slot, parked ones included, whose
-        # discount offset then runs past the table: refused until that is fixed.
-        raise PatrolError(f"reward: team does not support {change.kind} events yet")
     ss.priority[:] = change.priority
     ss.edge_open[:] = change.edge_open
     ss.blocked[0] = float(np.count_nonzero(~change.edge_open))
