@@ -367,6 +367,20 @@ def test_team_reward_of_a_lone_survivor_is_its_selfish_reward(backend):
     assert np.array_equal(team.node_integral, selfish.node_integral)
 
 
+@pytest.mark.parametrize("name", ["sc", "cgg", "msp"])
+def test_a_planned_strategy_on_a_graph_cut_by_allow_disconnect_is_one_line_naming_the_event(
+        name):
+    # Without the check, the walk's shortest-path expansion loops for ever on the cut.
+    ev = events_of([{"at": 5, "block_edge": ["0", "1"]}, {"at": 5, "block_edge": ["3", "4"]}])
+    s = sim(generate("ring:6"), name, agents=2, seed=0, events=ev, allow_disconnect=True)
+    with pytest.raises(PatrolError) as e:
+        s.run(100, events=ev)
+    assert str(e.value) == (f"events.1: {name}: the graph is not strongly connected: "
+                            + ("no closed walk visits every node" if name != "msp" else
+                               "msp's approaches and routes need every node reachable from "
+                               "every other"))
+
+
 # --- events: checks ------------------------------------------------------------------------
 
 

@@ -103,7 +103,9 @@ Events at cycle boundaries (issue #13)
     as it is; strategies with plans (Single Cycle and Cyclic, MSP, the coordinators'
     shortest-path tables) re-plan on it when an edge closes or opens, Single Cycle also
     re-spaces its agents after every structural event and MSP re-partitions among the
-    agents patrolling now (cost counted in the run's wall time); the learners keep their state layout and their blocked actions are masked
+    agents patrolling now (cost counted in the run's wall time; a plan that needs a
+    strongly connected graph refuses one cut under ``allow_disconnect``, naming the
+    event); the learners keep their state layout and their blocked actions are masked
     (never chosen, never the max of ``Q(s', .)``). Randomness of events comes from the
     run's generator, drawn at the event in the order above, so the compiled loop and
     the reference stay in lock-step.

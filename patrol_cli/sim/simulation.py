@@ -281,12 +281,15 @@ class Simulation:
         else:  # pragma: no cover - Event kinds are validated by the spec
             raise PatrolError(f"{e.where}: unknown event kind {e.kind!r}")
         if self.strategy.on_change is not None:
-            self.ss = self.strategy.on_change(Change(
-                graph=self.graph, g=self.g, g_full=self.g_full, sim=self.state, ss=self.ss,
-                params=self.params, rng=self.rng, kind=e.kind, agents=tuple(changed),
-                active=self.active, edge_open=self.edge_open, priority=self.priority,
-                csr_index=self.csr_index,
-            ))
+            try:
+                self.ss = self.strategy.on_change(Change(
+                    graph=self.graph, g=self.g, g_full=self.g_full, sim=self.state, ss=self.ss,
+                    params=self.params, rng=self.rng, kind=e.kind, agents=tuple(changed),
+                    active=self.active, edge_open=self.edge_open, priority=self.priority,
+                    csr_index=self.csr_index,
+                ))
+            except PatrolError as err:  # a plan the changed world does not allow
+                raise PatrolError(f"{e.where}: {self.strategy.name}: {err}") from None
 
     def _need_hook(self, e: Event) -> None:
         if self.strategy.on_change is None:

@@ -43,6 +43,7 @@ import numpy as np
 import pymetis
 from numba import njit
 
+from patrol_cli.errors import PatrolError
 from patrol_cli.strategies import paths
 from patrol_cli.strategies.base import Change, NoParams, Setup, Strategy
 
@@ -134,8 +135,11 @@ def regions_and_routes(offsets, neighbors, travel, parts: int):
     key = b"|".join(np.ascontiguousarray(a, np.int64).tobytes()
                     for a in (offsets, neighbors, travel)) + b"|%d" % parts
     if key not in _PLANS:
-        region = partition(offsets, neighbors, parts)
         dist, first = paths.all_pairs(offsets, neighbors, travel)
+        if (dist >= paths.UNREACHABLE).any():  # e.g. an open graph cut by allow_disconnect
+            raise PatrolError("the graph is not strongly connected: msp's approaches and "
+                              "routes need every node reachable from every other")
+        region = partition(offsets, neighbors, parts)
         routes = []
         for p in range(parts):
             nodes = np.flatnonzero(region == p)

@@ -20,6 +20,7 @@ import networkx as nx
 import numpy as np
 from numba import njit
 
+from patrol_cli.errors import PatrolError
 from patrol_cli.sim.kernel import randint
 
 #: Larger than any path of travel times, small enough that a sum of two never overflows.
@@ -515,12 +516,17 @@ def single_cycle_walk(
     """The Single-Cycle closed walk: ``(nodes, edges)``, step i leaves ``nodes[i]`` by ``edges[i]``.
 
     Every node appears at least once; ``travel[edges].sum()`` is the tour length C in
-    cycles. Cached per (offsets, neighbors, travel).
+    cycles. Cached per (offsets, neighbors, travel). A graph that is not strongly
+    connected (an open graph cut under ``allow_disconnect``) is a :class:`PatrolError`.
     """
     arrays = (offsets, neighbors, travel)
     key = b"|".join(np.ascontiguousarray(a, np.int64).tobytes() for a in arrays)
     if key not in _WALKS:
         dist, first = all_pairs(offsets, neighbors, travel)
+        if (dist >= UNREACHABLE).any():  # e.g. an open graph cut by allow_disconnect
+            raise PatrolError(
+                "the graph is not strongly connected: no closed walk visits every node"
+            )
         symmetric = bool(np.array_equal(dist, dist.T))
         order = tsp_tour(dist, symmetric)
         nodes, edges = [], []
