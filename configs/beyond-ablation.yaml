@@ -1,6 +1,6 @@
 # Issue #10's ablation on Map B (real weights, every population): the paper's learners, each
 # option alone on BBLA (the preset's base), GBLA with the preset's options but its intention
-# bits kept, and the preset. Reduced scale (3 seeds, 2 M training cycles) to keep
+# bits kept, the preset, and round two's beyond2 (the preset with epsilon 0.05). Reduced scale (3 seeds, 2 M training cycles) to keep
 # `make reproduce-beyond` within its time budget; the goal run has the full scale.
 name: beyond-ablation
 description: Each option alone and combined, Map B, real weights
@@ -15,6 +15,7 @@ strategies:
   - {name: bbla, reward: ex_gbla}
   - {name: gbla, preset: beyond, intention_bits: true}
   - {name: bbla, preset: beyond}
+  - {name: bbla, preset: beyond2}
   - {name: sc, seeds: [0]}
 agents: [2, 5, 10, 15, 25]
 seeds: [0, 1, 2]

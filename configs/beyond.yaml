@@ -1,13 +1,14 @@
-# Issue #10's goal: the frozen `beyond` preset (patrol_cli/strategies/learners.py BEYOND) on
+# Issue #10's goal: the `beyond2` preset (patrol_cli/strategies/learners.py BEYOND2: `beyond` with
+# epsilon 0.05, the winner of round two's pre-registered screen; it replaced `beyond` here) on
 # Maps A and B with real weights, 2-25 agents, 10 seeds, the paper's 6 M training cycles and
 # 23 k evaluation cycles, against Single Cycle, the tuned Heuristic Coordinator and CR.
 # Committed before the run (design first, results after).
 name: beyond
-description: The beyond preset against SC, HC and CR on Maps A and B (issue #10 goal)
+description: The beyond2 preset against SC, HC and CR on Maps A and B (issue #10 goal)
 maps: [map_b, map_a]
 weights: real
 strategies:
-  - {name: gbla, preset: beyond, seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]}
+  - {name: gbla, preset: beyond2, seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]}
   - sc
   - hc
   - cr

@@ -69,3 +69,14 @@ def test_the_preset_is_part_of_the_run_identity(with_presets):
 def test_strategies_command_lists_presets(with_presets):
     out = CliRunner().invoke(app, ["strategies"]).output
     assert "presets: p" in out
+
+
+def test_beyond2_is_beyond_with_half_the_exploration():
+    # Issue #10, round two: the screen's winner changes exactly one field of the frozen preset.
+    bbla, gbla = strategies.get("bbla"), strategies.get("gbla")
+    one = bbla.resolve_params({"preset": "beyond"})
+    two = bbla.resolve_params({"preset": "beyond2"})
+    assert two == {**one, "epsilon": 0.05} and "epsilon" not in one
+    assert bbla.make_params({"preset": "beyond2"}).epsilon == 0.05
+    assert bbla.make_params({"preset": "beyond"}).epsilon == 0.1
+    assert gbla.resolve_params({"preset": "beyond2"}) == {**two, "intention_bits": False}

@@ -1273,6 +1273,13 @@ BEYOND = {
     "reward": "ex_gbla",
 }
 
+#: Issue #10's ``beyond2``: ``beyond`` with exploration ε = 0.05 instead of Table 1's 0.1,
+#: the winner of round two's pre-registered screen (``tools/beyond_round2.py``; stage 1
+#: ``configs/beyond-explore-r2.yaml``, stage 2 ``configs/beyond-explore-r2b.yaml``, Maps A and
+#: B, seeds 10-12, rule and every arm in ``docs/beyond-notes.md``): distance to the goal
+#: D = 1.013 against ``beyond``'s 2.592. ``beyond`` stays as it was.
+BEYOND2 = {**BEYOND, "epsilon": 0.05}
+
 def on_change(change: Change) -> LearnerState:
     """After an event (issue #13): what the hooks read of priorities, open edges and agents.
 
@@ -1322,7 +1329,7 @@ BBLA = Strategy(
     on_visit_py=on_visit_py,
     learner=True,
     extra=extra,
-    presets={"beyond": BEYOND},
+    presets={"beyond": BEYOND, "beyond2": BEYOND2},
     run_segment=run_bbla,
     on_change=on_change,
     masks_edges=True,
@@ -1340,7 +1347,8 @@ GBLA = Strategy(
     on_visit_py=on_visit_py,
     learner=True,
     extra=extra,
-    presets={"beyond": {**BEYOND, "intention_bits": False}},
+    presets={"beyond": {**BEYOND, "intention_bits": False},
+             "beyond2": {**BEYOND2, "intention_bits": False}},
     run_segment=run_gbla,
     on_change=on_change,
     masks_edges=True,
