@@ -35,6 +35,7 @@ from patrol_cli.sim.state import (
     Acc,
     KGraph,
     NodeAcc,
+    SimState,
     kgraph,
     new_acc,
     new_node_acc,
@@ -87,8 +88,8 @@ class Simulation:
         self.rng = rng
         self.params = params if params is not None else strategy.make_params()
         self.backend = backend
-        self.g = kgraph(graph.offsets, graph.neighbors, graph.travel_time(weights, speed))
-        self.g_full = self.g  # the map's CSR; self.g is the open graph reactive strategies see
+        # The map's CSR; :attr:`g` is the open graph reactive strategies see.
+        self.g_full = kgraph(graph.offsets, graph.neighbors, graph.travel_time(weights, speed))
         if isinstance(start, str):
             starts = start_nodes(graph.n_nodes, agents, start, rng)
         else:
@@ -97,14 +98,10 @@ class Simulation:
         if extra:
             starts = np.concatenate([starts, np.zeros(extra, np.int64)])
         self.state = new_state(graph.n_nodes, starts)
-        self.active = np.ones(starts.size, bool)
-        self.active[agents:] = False
+        # sim.edge indexes the open graph, unless the strategy decides on the map's CSR.
+        self.world = World(graph, self.g_full, self.state, agents, allow_disconnect,
+                           edges_in_open_graph=not strategy.masks_edges)
         self.start_agents = agents
-        self.next_slot = agents
-        self.priority = graph.priorities.astype(np.float64)
-        self.edge_open = np.ones(graph.neighbors.size, bool)
-        self.allow_disconnect = allow_disconnect
-        self.csr_index = np.arange(graph.neighbors.size, dtype=np.int64)
         if extra:
             self.state.arrive_at[agents:] = PARKED
         self.ss = strategy.prepare(
@@ -119,6 +116,33 @@ class Simulation:
         self.series: list[dict] = []
         self.last_active = agents
 
+    # The world's figures, under the names the runner, checkpoints and tests read.
+
+    @property
+    def g(self) -> KGraph:
+        """The open graph (the map's, minus blocked edges)."""
+        return self.world.g
+
+    @property
+    def active(self) -> np.ndarray:
+        """``bool[slots]``: which agents patrol now."""
+        return self.world.active
+
+    @property
+    def priority(self) -> np.ndarray:
+        """``float64[nodes]``: the priorities in force."""
+        return self.world.priority
+
+    @property
+    def edge_open(self) -> np.ndarray:
+        """``bool[edges]`` over the map's CSR: which edges are open."""
+        return self.world.edge_open
+
+    @property
+    def csr_index(self) -> np.ndarray:
+        """The map's CSR index of each edge of the open graph."""
+        return self.world.csr_index
+
     @property
     def n_agents(self) -> int:
         """Agent slots (the population, plus the slots of agents added by events)."""
@@ -127,7 +151,7 @@ class Simulation:
     @property
     def n_active(self) -> int:
         """Agents patrolling now."""
-        return int(self.active.sum())
+        return int(self.world.active.sum())
 
     @property
     def has_events(self) -> bool:
@@ -260,96 +284,7 @@ class Simulation:
 
     def apply(self, e: Event) -> None:
         """Apply one event now, between cycles ``sim.t`` and ``sim.t + 1``."""
-        changed: list[int] = []
-        if e.kind in ("block_edge", "open_edge"):
-            self._need_hook(e)
-            assert e.edge is not None
-            ks = edge_indices(self.graph, e.edge[0], e.edge[1], e.where)
-            self.edge_open[ks] = e.kind == "open_edge"
-            if e.kind == "block_edge":
-                check_open(self.graph, self.edge_open, e.where, self.allow_disconnect)
-            self._rebuild_open_graph()
-        elif e.kind == "priority":
-            for node, value in e.priority.items():
-                self.priority[_indices(self.graph, [node])[0]] = float(value)
-        elif e.kind == "remove_agents":
-            self._need_hook(e)
-            changed = self._remove(e)
-        elif e.kind == "add_agents":
-            self._need_hook(e)
-            changed = self._add(e)
-        else:  # pragma: no cover - Event kinds are validated by the spec
-            raise PatrolError(f"{e.where}: unknown event kind {e.kind!r}")
-        if self.strategy.on_change is not None:
-            self.ss = self.strategy.on_change(Change(
-                graph=self.graph, g=self.g, g_full=self.g_full, sim=self.state, ss=self.ss,
-                params=self.params, rng=self.rng, kind=e.kind, agents=tuple(changed),
-                active=self.active, edge_open=self.edge_open, priority=self.priority,
-                csr_index=self.csr_index,
-            ))
-
-    def _need_hook(self, e: Event) -> None:
-        if self.strategy.on_change is None:
-            raise PatrolError(
-                f"{e.where}: strategy {self.strategy.name!r} does not support {e.kind} events "
-                "(it has no on_change hook)"
-            )
-
-    def _rebuild_open_graph(self, remap: bool = True) -> None:
-        offsets, neighbors, keep = open_csr(self.graph, self.edge_open)
-        old_index = self.csr_index
-        self.g = kgraph(offsets, neighbors, np.asarray(self.g_full.travel)[keep])
-        self.csr_index = keep
-        if self.strategy.masks_edges or not remap:
-            return
-        # sim.edge of agents in transit: the same edge's index in the new open graph (-1: it
-        # was just blocked); nothing but the learners (which use the map's CSR) reads it.
-        new_of_full = np.full(self.graph.neighbors.size, -1, np.int64)
-        new_of_full[keep] = np.arange(keep.size)
-        edge = self.state.edge
-        for a in range(edge.size):
-            if edge[a] >= 0:
-                edge[a] = new_of_full[old_index[edge[a]]]
-
-    def _remove(self, e: Event) -> list[int]:
-        ids = np.flatnonzero(self.active)
-        if e.agents is not None:
-            chosen = list(e.agents)
-        else:
-            # Partial Fisher-Yates over the active ids in increasing order, randint per pick.
-            pool = [int(a) for a in ids]
-            chosen = []
-            for _ in range(e.count):
-                j = randint(self.rng, len(pool))
-                chosen.append(pool.pop(j))
-        for a in chosen:
-            if not self.active[a]:
-                raise PatrolError(f"{e.where}.remove_agents: agent {a} is not in the patrol")
-            self.active[a] = False
-            self.state.arrive_at[a] = PARKED  # its pending arrival is cancelled
-        if not self.active.any():
-            raise PatrolError(f"{e.where}.remove_agents: no agent would be left")
-        return chosen
-
-    def _add(self, e: Event) -> list[int]:
-        n = self.graph.n_nodes
-        if e.nodes is not None:
-            nodes = _indices(self.graph, list(e.nodes))
-        else:
-            nodes = [randint(self.rng, n) for _ in range(e.count)]
-        slots = list(range(self.next_slot, self.next_slot + len(nodes)))
-        if slots and slots[-1] >= self.n_agents:
-            raise PatrolError(f"{e.where}.add_agents: no agent slot left (schedule it in events)")
-        self.next_slot += len(nodes)
-        t = max(self.t, 0)
-        st = self.state
-        for a, v in zip(slots, nodes, strict=True):
-            self.active[a] = True
-            st.position[a] = st.origin[a] = v
-            st.edge[a] = -1
-            st.depart_at[a] = t
-            st.arrive_at[a] = t + 1  # its first visit, then it decides in that cycle's order
-        return slots
+        self.ss, _ = self.world.apply(e, self.rng, self.strategy, self.ss, self.params)
 
     def extra(self) -> dict:
         """Per-run figures the strategy reports (e.g. Single Cycle's tour)."""
@@ -393,10 +328,150 @@ class Simulation:
             done = [(c, e) for c, e in self.pending if c <= self.t]
             self.pending = [(c, e) for c, e in self.pending if c > self.t]
             self.applied += done
-            self.next_slot = self.start_agents + sum(
+            self.world.next_slot = self.start_agents + sum(
                 e.count for _, e in self.applied if e.kind == "add_agents"
             )
-            self._rebuild_open_graph(remap=False)
+            self.world.rebuild_open_graph(remap=False)
+
+
+class World:
+    """What events change in a run, and the one place they are changed (issue #13).
+
+    The open edges (and the open graph built from them), the node priorities and the
+    agents patrolling, over one run's state arrays. :class:`Simulation` applies its
+    events through it, and so does the PettingZoo environment (:mod:`patrol_cli.env`):
+    the rules of :mod:`patrol_cli.sim.semantics` ("Events at cycle boundaries") are
+    written once, here.
+
+    Args:
+        graph: The map.
+        g_full: The map's kernel graph (travel times included).
+        state: The run's state; its slots beyond ``agents`` are parked.
+        agents: The starting population.
+        allow_disconnect: Blocked edges may disconnect the graph.
+        edges_in_open_graph: ``state.edge`` holds CSR indices of the open graph (a
+            strategy deciding on it), remapped when it is rebuilt; False: of the map.
+    """
+
+    def __init__(
+        self, graph: Graph, g_full: KGraph, state: SimState, agents: int,
+        allow_disconnect: bool = False, edges_in_open_graph: bool = True,
+    ) -> None:  # fmt: skip
+        self.graph = graph
+        self.g_full = g_full
+        self.g = g_full
+        self.state = state
+        self.active = np.ones(state.position.size, bool)
+        self.active[agents:] = False
+        self.next_slot = agents
+        self.priority = graph.priorities.astype(np.float64)
+        self.edge_open = np.ones(graph.neighbors.size, bool)
+        self.allow_disconnect = allow_disconnect
+        self.edges_in_open_graph = edges_in_open_graph
+        self.csr_index = np.arange(graph.neighbors.size, dtype=np.int64)
+
+    def apply(
+        self, e: Event, rng: np.random.Generator, strategy: Strategy | None = None,
+        ss: tuple | None = None, params: BaseModel | None = None,
+    ) -> tuple[tuple | None, list[int]]:  # fmt: skip
+        """Apply one event now, between cycles ``state.t`` and ``state.t + 1``.
+
+        With a ``strategy``, its ``on_change`` hook follows (a structural event needs
+        one). Returns the strategy state after the hook and the agents removed or added.
+        """
+        changed: list[int] = []
+        if e.kind in ("block_edge", "open_edge"):
+            _need_hook(strategy, e)
+            assert e.edge is not None
+            ks = edge_indices(self.graph, e.edge[0], e.edge[1], e.where)
+            self.edge_open[ks] = e.kind == "open_edge"
+            if e.kind == "block_edge":
+                check_open(self.graph, self.edge_open, e.where, self.allow_disconnect)
+            self.rebuild_open_graph()
+        elif e.kind == "priority":
+            for node, value in e.priority.items():
+                self.priority[_indices(self.graph, [node])[0]] = float(value)
+        elif e.kind == "remove_agents":
+            _need_hook(strategy, e)
+            changed = self._remove(e, rng)
+        elif e.kind == "add_agents":
+            _need_hook(strategy, e)
+            changed = self._add(e, rng)
+        else:  # pragma: no cover - Event kinds are validated by the spec
+            raise PatrolError(f"{e.where}: unknown event kind {e.kind!r}")
+        if strategy is not None and strategy.on_change is not None:
+            ss = strategy.on_change(Change(
+                graph=self.graph, g=self.g, g_full=self.g_full, sim=self.state, ss=ss,
+                params=params, rng=rng, kind=e.kind, agents=tuple(changed),
+                active=self.active, edge_open=self.edge_open, priority=self.priority,
+                csr_index=self.csr_index,
+            ))
+        return ss, changed
+
+    def rebuild_open_graph(self, remap: bool = True) -> None:
+        """Build the open graph of :attr:`edge_open` (``remap``: move ``state.edge`` onto it)."""
+        offsets, neighbors, keep = open_csr(self.graph, self.edge_open)
+        old_index = self.csr_index
+        self.g = kgraph(offsets, neighbors, np.asarray(self.g_full.travel)[keep])
+        self.csr_index = keep
+        if not self.edges_in_open_graph or not remap:
+            return
+        # sim.edge of agents in transit: the same edge's index in the new open graph (-1: it
+        # was just blocked); nothing but the learners (which use the map's CSR) reads it.
+        new_of_full = np.full(self.graph.neighbors.size, -1, np.int64)
+        new_of_full[keep] = np.arange(keep.size)
+        edge = self.state.edge
+        for a in range(edge.size):
+            if edge[a] >= 0:
+                edge[a] = new_of_full[old_index[edge[a]]]
+
+    def _remove(self, e: Event, rng: np.random.Generator) -> list[int]:
+        ids = np.flatnonzero(self.active)
+        if e.agents is not None:
+            chosen = list(e.agents)
+        else:
+            # Partial Fisher-Yates over the active ids in increasing order, randint per pick.
+            pool = [int(a) for a in ids]
+            chosen = []
+            for _ in range(e.count):
+                j = randint(rng, len(pool))
+                chosen.append(pool.pop(j))
+        for a in chosen:
+            if not self.active[a]:
+                raise PatrolError(f"{e.where}.remove_agents: agent {a} is not in the patrol")
+            self.active[a] = False
+            self.state.arrive_at[a] = PARKED  # its pending arrival is cancelled
+        if not self.active.any():
+            raise PatrolError(f"{e.where}.remove_agents: no agent would be left")
+        return chosen
+
+    def _add(self, e: Event, rng: np.random.Generator) -> list[int]:
+        n = self.graph.n_nodes
+        if e.nodes is not None:
+            nodes = _indices(self.graph, list(e.nodes))
+        else:
+            nodes = [randint(rng, n) for _ in range(e.count)]
+        slots = list(range(self.next_slot, self.next_slot + len(nodes)))
+        st = self.state
+        if slots and slots[-1] >= st.position.size:
+            raise PatrolError(f"{e.where}.add_agents: no agent slot left (schedule it in events)")
+        self.next_slot += len(nodes)
+        t = max(int(st.t[0]), 0)
+        for a, v in zip(slots, nodes, strict=True):
+            self.active[a] = True
+            st.position[a] = st.origin[a] = v
+            st.edge[a] = -1
+            st.depart_at[a] = t
+            st.arrive_at[a] = t + 1  # its first visit, then it decides in that cycle's order
+        return slots
+
+
+def _need_hook(strategy: Strategy | None, e: Event) -> None:
+    if strategy is not None and strategy.on_change is None:
+        raise PatrolError(
+            f"{e.where}: strategy {strategy.name!r} does not support {e.kind} events "
+            "(it has no on_change hook)"
+        )
 
 
 #: Chunk of :func:`_copy_touching_less`, bytes.
