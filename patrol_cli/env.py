@@ -19,6 +19,7 @@ True
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -31,9 +32,11 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph, load_map
 from patrol_cli.maps.graph import Weights
 from patrol_cli.sim import pcg64, stepping
+from patrol_cli.sim.events import PARKED, Event, added_agents, check_events, events_of
 from patrol_cli.sim.kernel import close_window, noop_visit
-from patrol_cli.sim.metrics import Metrics, window_metrics
-from patrol_cli.sim.state import copy_tuple, kgraph, new_acc, new_state, start_nodes
+from patrol_cli.sim.metrics import Metrics, WeightedSums, window_metrics
+from patrol_cli.sim.simulation import World
+from patrol_cli.sim.state import KGraph, copy_tuple, kgraph, new_acc, new_state, start_nodes
 from patrol_cli.strategies.base import Setup, Strategy
 
 Observation = Literal["bbla", "gbla", "full"]
@@ -46,6 +49,34 @@ _REWARDS = {
 }
 _NO_STRATEGY_STATE = (np.zeros(1, np.int64),)
 _MODES = {"bbla": stepping.BBLA, "gbla": stepping.GBLA, "full": stepping.FULL}
+_NAN = float("nan")
+
+
+def env_events(
+    events: Sequence[dict], graph: Graph, agents: int, max_cycles: int,
+    allow_disconnect: bool = False,
+) -> list[Event]:  # fmt: skip
+    """An environment's ``events=[...]``, validated as a spec's ``events:`` list.
+
+    The same dicts and the same one-line errors (:func:`patrol_cli.spec.parse_events`,
+    :func:`patrol_cli.sim.events.check_events`); every event is an evaluation event
+    (``phase: eval``, the episode's cycle 0 is its origin) before ``max_cycles``.
+    """
+    from patrol_cli.spec import parse_events
+
+    parsed = parse_events(list(events) if isinstance(events, tuple) else events)
+    for i, e in enumerate(parsed):
+        if e.phase != "eval":
+            raise PatrolError(
+                f"events.{i}.phase: the environment has the eval phase only, not {e.phase!r}"
+            )
+        if e.at >= max_cycles:
+            raise PatrolError(
+                f"events.{i}.at: {e.at} is past the episode ({max_cycles} cycles)"
+            )
+    out = events_of([e.model_dump(exclude_none=True) for e in parsed])
+    check_events(graph, out, agents, allow_disconnect)
+    return out
 
 
 def vector_env(*args: Any, **kwargs: Any) -> Any:
@@ -108,6 +139,8 @@ class PatrolEnv(ParallelEnv):
     actions: the node's neighbours for an agent that must decide (agents never
     wait on a node), only the no-op for an agent in transit, whose action is
     ignored. A deciding agent's action must be legal (``ValueError`` otherwise).
+    Actions index the out-edges of the *map* at every cycle; an edge blocked by an
+    event is masked out (issue #13) until it is opened again.
 
     ## Observation Space
     ``Dict(observation=..., action_mask=MultiBinary(max_degree + 1))`` with
@@ -127,7 +160,11 @@ class PatrolEnv(ParallelEnv):
       (``x agents / nodes``), then every agent's node (where it stands, or the
       node it left) and target (node indices), agents listed from the observer on.
 
-    For an agent in transit, (i)-(v) describe its target node.
+    For an agent in transit, (i)-(v) describe its target node. Features (iii)/(iv)
+    range over every neighbour, blocked or not, and idleness is plain (not times
+    priority), as in the learners' state (their layout never changes with events).
+    With ``remove_agents`` / ``add_agents`` events, a ``full`` observation shows ``-1``
+    as the node and target of every slot not in the patrol.
 
     ## Reward
     Accrued between an agent's decisions and paid when it reaches its next node
@@ -140,13 +177,35 @@ class PatrolEnv(ParallelEnv):
       arrives there in the same cycle or is on its way there;
     * ``team`` -- the idleness found by every visit of any agent during the action.
 
+    Every visit's idleness counts times its node's priority in force at the visit
+    (the map's ``priority:``, then ``priority`` events), as the learners' reward
+    (:mod:`patrol_cli.strategies.learners`, issue #13); with every priority 1 that is
+    the paper's reward.
+
     ## Episode End
     No terminal state; every agent is truncated once cycle ``max_cycles`` is
     reached. ``metrics()`` then gives the ``patrol eval`` figures of cycles
     ``(0, max_cycles]``. ``infos[agent]`` holds ``cycle`` (elapsed cycles),
     ``deciding``, ``duration`` (cycles since the agent's last decision),
     ``average_idleness`` and ``worst_idleness`` over the elapsed cycles and
-    ``graph_idleness`` (the current mean node idleness).
+    ``graph_idleness`` (the current mean node idleness), all plain (not weighted).
+    ``metrics()``'s weighted columns are the plain ones when every priority is 1
+    throughout, else NaN: the environment does not measure them (``patrol eval`` does).
+
+    ## Events (issue #13)
+    ``events=[...]`` takes the dicts of a spec's ``events:`` list (``{at: c,
+    block_edge: [u, v]}``, ``open_edge``, ``priority``, ``remove_agents``,
+    ``add_agents``), validated with a spec's one-line errors; they are evaluation
+    events whose origin is the episode's cycle 0, and fire exactly as in
+    :class:`patrol_cli.sim.Simulation` (applied by the same
+    :class:`patrol_cli.sim.simulation.World`): after every arrival, visit and decision
+    of cycle ``c``, i.e. after the departures of the step taken at cycle ``c`` (or the
+    step that jumps over it). A removed agent terminates: it is in that step's dicts
+    with ``terminations[agent] = True`` (its accrued reward paid) and leaves
+    ``agents``. ``possible_agents`` holds a slot for every agent ``add_agents`` adds
+    (``agent_<agents>``, ...); an added agent joins ``agents`` in the step that
+    crosses its event (reward 0 there), arrives at its node at cycle ``c + 1`` and
+    decides then. Metrics normalise by the starting population (eq. 1).
 
     ## Arguments
     Args:
@@ -158,6 +217,8 @@ class PatrolEnv(ParallelEnv):
         max_cycles: Truncation cycle.
         start: ``random`` (distinct nodes), ``same`` (one node) or a list of node ids.
         render_mode: ``None`` or ``rgb_array`` (a frame of :mod:`patrol_cli.reporting.animate`).
+        events: Scheduled changes (a spec's ``events:`` dicts; see Events above).
+        allow_disconnect: Blocked edges may disconnect the graph.
         speed: Length units per cycle.
         gamma: Reward discount per cycle.
         wlu_penalty: Wonderful-life penalty lambda.
@@ -195,6 +256,8 @@ class PatrolEnv(ParallelEnv):
         gamma: float = 1.0,
         wlu_penalty: float = 1.0,
         backend: str = "kernel",
+        events: Sequence[dict] | None = None,
+        allow_disconnect: bool = False,
     ) -> None:
         graph = map if isinstance(map, Graph) else load_map(map)
         if observation not in ("bbla", "gbla", "full"):
@@ -225,6 +288,14 @@ class PatrolEnv(ParallelEnv):
                 self._start = [graph.index_of(str(v)) for v in start]
             except KeyError as e:
                 raise PatrolError(f"start: node {e.args[0]!r} is not in map {graph.name}") from None
+        self.events = env_events(events or [], graph, agents, max_cycles, allow_disconnect)
+        self.allow_disconnect = bool(allow_disconnect)
+        self._agent_events = any(e.kind in ("remove_agents", "add_agents") for e in self.events)
+        # Weighted metrics are the plain ones only while every priority is 1.
+        self._unit_priority = not graph.has_priorities and not any(
+            e.kind == "priority" for e in self.events
+        )
+        slots = int(agents) + added_agents(self.events)
         self.graph = graph
         self.g = kgraph(graph.offsets, graph.neighbors, graph.travel_time(weights, speed))
         self.weights = weights
@@ -234,10 +305,11 @@ class PatrolEnv(ParallelEnv):
         self.render_mode = render_mode
         self.gamma = float(gamma)
         self.wlu_penalty = float(wlu_penalty)
-        self.n_agents = int(agents)
+        self.start_agents = int(agents)
+        self.n_agents = slots  # agent slots: the population and the agents events add
         self.max_degree = graph.max_degree
         self.noop = self.max_degree
-        self.possible_agents = [f"agent_{i}" for i in range(agents)]
+        self.possible_agents = [f"agent_{i}" for i in range(slots)]
         self.agents: list[str] = []
         self._index = {name: i for i, name in enumerate(self.possible_agents)}
         self._obs_space = self._make_observation_space()
@@ -247,21 +319,26 @@ class PatrolEnv(ParallelEnv):
         # draws from it: handing numba a Generator costs ~25 us of typing per call.
         self._rng_row = np.zeros(pcg64.STATE, np.uint64)
         self._row_owns_rng = False
-        self.sim = new_state(graph.n_nodes, np.zeros(agents, np.int64))
-        self.acc = new_acc(graph.n_nodes, agents)
+        self.sim = new_state(graph.n_nodes, np.zeros(slots, np.int64))
+        self.acc = new_acc(graph.n_nodes, slots)
+        self.world = World(graph, self.g, self.sim, agents, allow_disconnect,
+                           edges_in_open_graph=False)
+        self._due: list[tuple[int, Event]] = []
+        self._leaving: dict[int, float] = {}
+        self._joining: list[int] = []
         self.backend = backend
-        self._pending = np.zeros(agents, np.float64)
-        self._found = np.zeros(agents, np.int64)
-        self._deciding = np.zeros(agents, bool)
+        self._pending = np.zeros(slots, np.float64)
+        self._found = np.zeros(slots, np.int64)
+        self._deciding = np.zeros(slots, bool)
         # The compiled step's outputs: scratch the dicts are read from.
-        self._actions = np.zeros(agents, np.int64)
-        self._rewards = np.zeros(agents, np.float64)
-        self._duration = np.zeros(agents, np.int64)
+        self._actions = np.zeros(slots, np.int64)
+        self._rewards = np.zeros(slots, np.float64)
+        self._duration = np.zeros(slots, np.int64)
         self._average = np.zeros(1, np.float64)
         self._worst = np.zeros(1, np.int64)
         self._graph_idleness = np.zeros(1, np.float64)
-        self._no_features = np.zeros((agents, 5 if observation == "gbla" else 4), np.int64)
-        self._no_full = np.zeros((agents, 0), np.float32)
+        self._no_features = np.zeros((slots, 5 if observation == "gbla" else 4), np.int64)
+        self._no_full = np.zeros((slots, 0), np.float32)
         self._closed = False
         self._strategy: Strategy | None = None
         self._strategy_params: Any = None
@@ -299,7 +376,11 @@ class PatrolEnv(ParallelEnv):
         if self.observation == "full":
             idle_high = self._idleness_scale * self.max_cycles
             high = np.concatenate([np.full(n, idle_high), np.full(2 * r, max(n - 1, 1))])
-            inner: spaces.Space = spaces.Box(0.0, high.astype(np.float32), dtype=np.float32)
+            # -1: a slot not in the patrol (agents removed or not yet added by events).
+            low = np.concatenate([np.zeros(n), np.full(2 * r, -1 if self._agent_events else 0)])
+            inner: spaces.Space = spaces.Box(
+                low.astype(np.float32), high.astype(np.float32), dtype=np.float32
+            )
         else:
             nvec = [n, d + 1, d, d] + ([2**d] if self.observation == "gbla" else [])
             inner = spaces.MultiDiscrete(np.array(nvec, np.int64), dtype=np.int64)
@@ -307,7 +388,8 @@ class PatrolEnv(ParallelEnv):
 
     @property
     def _idleness_scale(self) -> float:
-        return self.n_agents / self.graph.n_nodes  # eq. (1): normalize by agents / nodes
+        # eq. (1): normalize by agents / nodes (the starting population, as the metrics)
+        return self.start_agents / self.graph.n_nodes
 
     def observation_space(self, agent: str) -> spaces.Dict:
         """The observation space of ``agent`` (one object, shared by all agents)."""
@@ -326,9 +408,29 @@ class PatrolEnv(ParallelEnv):
         start positions are drawn and its ``on_visit`` sees every visit, as in
         :class:`patrol_cli.sim.Simulation`; its state is ``strategy_state``.
         """
+        for e in self.events:
+            if e.structural and strategy.on_change is None:
+                raise PatrolError(
+                    f"{e.where}: strategy {strategy.name!r} does not support {e.kind} events "
+                    "(it has no on_change hook)"
+                )
         self._strategy = strategy
         self._strategy_params = params if params is not None else strategy.make_params()
         self.strategy_state = None
+
+    @property
+    def decision_graph(self) -> KGraph:
+        """The graph an attached strategy decides on: the open graph, or (one that masks
+        blocked edges itself) the map's; see :meth:`action_of`."""
+        if self._strategy is not None and self._strategy.masks_edges:
+            return self.g
+        return self.world.g
+
+    def action_of(self, agent: int, k: int) -> int:
+        """The action of ``agent`` taking edge ``k`` of :attr:`decision_graph` (a CSR index)."""
+        if self.decision_graph is not self.g:
+            k = int(self.world.csr_index[k])  # the open graph's edge in the map's CSR
+        return k - int(self.g.offsets[self.sim.position[agent]])
 
     # -- the episode ----------------------------------------------------------
 
@@ -353,15 +455,24 @@ class PatrolEnv(ParallelEnv):
         elif seed is not None or self.np_random is None:
             self.np_random = np.random.default_rng(seed)
         rng = self.np_random
-        n = self.graph.n_nodes
-        self.sim = new_state(n, start_nodes(n, self.n_agents, self._start, rng))
+        n, r0 = self.graph.n_nodes, self.start_agents
+        starts = start_nodes(n, r0, self._start, rng)
+        if self.n_agents > r0:  # the slots of agents events add, parked until then
+            starts = np.concatenate([starts, np.zeros(self.n_agents - r0, np.int64)])
+        self.sim = new_state(n, starts)
+        self.sim.arrive_at[r0:] = PARKED
         self.acc = new_acc(n, self.n_agents)
+        self.world = World(self.graph, self.g, self.sim, r0, self.allow_disconnect,
+                           edges_in_open_graph=False)
+        self._due = [(e.at, e) for e in sorted(self.events, key=lambda e: e.at)]
         self._pending[:] = 0.0
         self._closed = False
         if self._strategy is not None:
-            setup = Setup(self.graph, self.g, self.sim, self._strategy_params, rng)
+            setup = Setup(self.graph, self.decision_graph, self.sim, self._strategy_params, rng,
+                          active_agents=r0)
             self.strategy_state = self._strategy.prepare(setup)
-        self.agents = self.possible_agents[:]
+            self.sim.arrive_at[r0:] = PARKED  # a prepare that placed every slot
+        self.agents = self.possible_agents[:r0]
         if self._compiled:
             truncated = self._run_compiled(stepping.env_start, ())
             observations, infos = self._last_observations, self._last_infos
@@ -380,77 +491,120 @@ class PatrolEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """Move the deciding agents, then advance to the next cycle with an arrival.
 
+        Events due before that arrival are applied in between (see Events above).
+
         Args:
             actions: An action for every deciding agent (others are ignored).
 
         Returns:
-            ``observations, rewards, terminations, truncations, infos`` of every live agent.
+            ``observations, rewards, terminations, truncations, infos`` of every agent
+            live before the step, and of those added in it.
 
         Raises:
             ValueError: A deciding agent has no action or an illegal one.
         """
         if not self.agents:
             return {}, {}, {}, {}, {}
-        if self._compiled:
-            return self._step_compiled(actions)
-        sim, g = self.sim, self.g
-        order = sim.order[: sim.n_order[0]]
-        edges = []
-        for a in order:
-            name = self.possible_agents[a]
-            if name not in actions or actions[name] is None:
-                raise ValueError(
-                    f"{name} stands on a node at cycle {sim.t[0]} and must decide "
-                    "(agents never wait on a node)"
-                )
-            action = int(actions[name])
-            v = sim.position[a]
-            if not 0 <= action < g.offsets[v + 1] - g.offsets[v]:
-                raise ValueError(
-                    f"{name}: action {action} is not legal at node "
-                    f"{self.graph.node_ids[v]} (mask {self._mask(a).tolist()})"
-                )
-            edges.append((a, g.offsets[v] + action))
-        for a, k in edges:
-            stepping.depart(g, sim, a, k)
-            self._pending[a] = 0.0
-        truncated = self._next_cycle()
-        if truncated:
-            rewards = {name: float(self._pending[i]) for i, name in enumerate(self.agents)}
+        before = self.agents
+        fast = self._compiled and not self._due  # one compiled call, which checks the actions
+        chosen = self._chosen_actions(actions, check=not fast or not self.world.edge_open.all())
+        if fast:
+            truncated = self._run_compiled(stepping.env_step, (chosen,), before)
         else:
-            paid = np.where(self._deciding, self._pending, 0.0)
-            rewards = {name: float(paid[i]) for i, name in enumerate(self.agents)}
-        observations = self._observations()
-        infos = self._infos()
-        terminations = dict.fromkeys(self.agents, False)
-        truncations = dict.fromkeys(self.agents, truncated)
+            sim, g = self.sim, self.g
+            for a in sim.order[: sim.n_order[0]].tolist():
+                stepping.depart(g, sim, a, int(g.offsets[sim.position[a]]) + int(chosen[a]))
+                self._pending[a] = 0.0
+            self._apply_due()
+            names = before + [self.possible_agents[a] for a in self._joining]
+            if self._compiled:
+                truncated = self._run_compiled(stepping.env_start, (), names)
+            else:
+                truncated = self._next_cycle()
+                self._last_observations = self._observations(names)
+                self._last_infos = self._infos(names)
+                self._rewards[:] = self._pending if truncated else np.where(
+                    self._deciding, self._pending, 0.0)
+        names = list(self._last_observations)
+        rewards = dict(zip(names, self._rewards[self._rows(names)].tolist(), strict=True))
+        terminations = dict.fromkeys(names, False)
+        for a, paid in self._leaving.items():  # removed agents terminate, paid what accrued
+            name = self.possible_agents[a]
+            rewards[name], terminations[name] = paid, True
+        for a in self._joining:  # an added agent has taken no action yet
+            rewards[self.possible_agents[a]] = 0.0
+        truncations = dict.fromkeys(names, truncated)
         if truncated:
             self.agents = []
-        return observations, rewards, terminations, truncations, infos
+            self.np_random  # noqa: B018 -- hand the generator its state back at the end
+        elif self._leaving or self._joining:
+            self.agents = [self.possible_agents[a] for a in np.flatnonzero(self.world.active)]
+        self._leaving, self._joining = {}, []
+        return self._last_observations, rewards, terminations, truncations, self._last_infos
 
-    def _step_compiled(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+    def _chosen_actions(self, actions: dict[str, Any], check: bool) -> np.ndarray:
+        """The deciding agents' actions into ``int64[slots]``; ``check``: legal ones only."""
         chosen = self._actions
-        names = self.possible_agents
-        for a in self.sim.order[: self.sim.n_order[0]].tolist():
+        names, sim, g = self.possible_agents, self.sim, self.g
+        blocked = not self.world.edge_open.all()
+        for a in sim.order[: sim.n_order[0]].tolist():
             action = actions.get(names[a])
             if action is None:
                 raise ValueError(
                     f"{names[a]} stands on a node at cycle {self.t} and must decide "
                     "(agents never wait on a node)"
                 )
+            if not check:
+                chosen[a] = action
+                continue
+            action = int(action)
+            v = sim.position[a]
+            lo = int(g.offsets[v])
+            if not 0 <= action < g.offsets[v + 1] - lo or (
+                blocked and not self.world.edge_open[lo + action]
+            ):
+                raise ValueError(
+                    f"{names[a]}: action {action} is not legal at node "
+                    f"{self.graph.node_ids[v]} (mask {self._mask(a).tolist()})"
+                )
             chosen[a] = action
-        truncated = self._run_compiled(stepping.env_step, (chosen,))
-        agents = self.agents
-        rewards = dict(zip(agents, self._rewards.tolist(), strict=True))
-        terminations = dict.fromkeys(agents, False)
-        truncations = dict.fromkeys(agents, truncated)
-        if truncated:
-            self.agents = []
-            self.np_random  # noqa: B018 -- hand the generator its state back at the end
-        return self._last_observations, rewards, terminations, truncations, self._last_infos
+        return chosen
 
-    def _run_compiled(self, fn: Any, head: tuple) -> bool:
-        """Run ``env_start`` / ``env_step``; build the observation and info dicts of its outputs."""
+    def _apply_due(self) -> None:
+        """Apply the events of the cycles before the next arrival (after the departures).
+
+        Each through :meth:`patrol_cli.sim.simulation.World.apply` with the clock at its
+        cycle, as :meth:`patrol_cli.sim.Simulation.advance` applies them.
+        """
+        sim = self.sim
+        while self._due and self._due[0][0] < min(int(sim.arrive_at.min()), self.max_cycles):
+            c, e = self._due.pop(0)
+            sim.t[0] = max(c, int(sim.t[0]))  # nobody arrives in between: the clock moves on
+            ss, changed = self.world.apply(
+                e, self.np_random, self._strategy, self.strategy_state, self._strategy_params
+            )
+            if self._strategy is not None:
+                self.strategy_state = ss
+            if e.kind == "remove_agents":
+                for a in changed:
+                    self._leaving[a] = float(self._pending[a])
+            elif e.kind == "add_agents":
+                for a in changed:
+                    self._pending[a] = 0.0  # a parked slot shares no team reward
+                    self._joining.append(a)
+
+    def _rows(self, names: list[str]) -> Any:
+        """The slots of ``names`` (a slice when they are every slot, in order)."""
+        if len(names) == self.n_agents:
+            return slice(None)
+        return np.array([self._index[n] for n in names], np.int64)
+
+    def _run_compiled(self, fn: Any, head: tuple, names: list[str] | None = None) -> bool:
+        """Run ``env_start`` / ``env_step``; build the observation and info dicts of its outputs.
+
+        ``names``: the agents the dicts hold (default: the live agents).
+        """
+        names = self.agents if names is None else names
         full = self.observation == "full"
         n_obs = self._obs_space["observation"].shape[0]
         # Fresh arrays each step (an agent's observation stays valid), one per kind.
@@ -462,7 +616,7 @@ class PatrolEnv(ParallelEnv):
             _REWARDS[self.reward], self.gamma, self.wlu_penalty, self._pending, self._found,
             self._deciding, _MODES[self.observation], self.max_degree, self._idleness_scale,
             self._full_high, features, full_obs, mask, self._rewards, self._duration,
-            self._average, self._worst, self._graph_idleness,
+            self._average, self._worst, self._graph_idleness, self.world.priority,
         )  # fmt: skip
         if self._row_owns_rng:
             # Hand the draws back at once: a caller may hold the Generator and draw from it.
@@ -479,10 +633,14 @@ class PatrolEnv(ParallelEnv):
             )
         if code == 1:
             self._closed = True
+        self._mask_blocked(mask)
+        if full:
+            self._hide_absent(full_obs)
         observation = full_obs if full else features
+        rows = self._rows(names)
         self._last_observations = {
             name: {"observation": row, "action_mask": legal}
-            for name, row, legal in zip(self.agents, observation, mask, strict=True)
+            for name, row, legal in zip(names, observation[rows], mask[rows], strict=True)
         }
         cycle, average = int(self.sim.t[0]), float(self._average[0])
         worst, graph = int(self._worst[0]), float(self._graph_idleness[0])
@@ -490,9 +648,31 @@ class PatrolEnv(ParallelEnv):
             name: {"cycle": cycle, "average_idleness": average, "worst_idleness": worst,
                    "graph_idleness": graph, "deciding": deciding, "duration": duration}
             for name, deciding, duration in zip(
-                self.agents, self._deciding.tolist(), self._duration.tolist(), strict=True)
+                names, self._deciding[rows].tolist(), self._duration[rows].tolist(), strict=True)
         }  # fmt: skip
         return code == 1
+
+    def _mask_blocked(self, mask: np.ndarray) -> None:
+        """Clear the blocked edges' actions from the deciding agents' rows of ``mask``."""
+        edge_open = self.world.edge_open
+        if edge_open.all():
+            return
+        offsets = self.g.offsets
+        for a in np.flatnonzero(self._deciding).tolist():
+            v = self.sim.position[a]
+            lo, hi = int(offsets[v]), int(offsets[v + 1])
+            mask[a, : hi - lo] &= edge_open[lo:hi]
+
+    def _hide_absent(self, full_obs: np.ndarray) -> None:
+        """``-1`` for the node and target of every slot not in the patrol (``full`` rows)."""
+        absent = np.flatnonzero(~self.world.active)
+        if not absent.size:
+            return
+        n, r = self.graph.n_nodes, self.n_agents
+        observer = np.arange(r)[:, None]
+        j = (absent[None, :] - observer) % r  # agents are listed from the observer on
+        full_obs[observer, n + j] = -1.0
+        full_obs[observer, n + r + j] = -1.0
 
     @property
     def _full_high(self) -> float:
@@ -504,8 +684,9 @@ class PatrolEnv(ParallelEnv):
         ss = self.strategy_state if self.strategy_state is not None else _NO_STRATEGY_STATE
         on_visit = self._strategy.on_visit if self._strategy is not None else noop_visit
         m = stepping.next_cycle(
-            on_visit, self.g, self.sim, ss, self.np_random, self.acc, 0, self.max_cycles,
-            _REWARDS[self.reward], self.gamma, self.wlu_penalty, self._pending, self._found,
+            on_visit, self.decision_graph, self.sim, ss, self.np_random, self.acc, 0,
+            self.max_cycles, _REWARDS[self.reward], self.gamma, self.wlu_penalty, self._pending,
+            self._found, self.world.priority,
         )  # fmt: skip
         self._deciding[:] = False
         if m == 0 or self.sim.t[0] >= self.max_cycles:
@@ -529,13 +710,18 @@ class PatrolEnv(ParallelEnv):
         return [self.possible_agents[a] for a in self.sim.order[: self.sim.n_order[0]]]
 
     def metrics(self) -> Metrics:
-        """The ``patrol eval`` metrics of the elapsed cycles (the whole episode once truncated)."""
+        """The ``patrol eval`` metrics of the elapsed cycles (the whole episode once truncated).
+
+        Normalised by the starting population; the weighted columns are NaN unless every
+        priority is 1 throughout (see Episode End).
+        """
         if self.t < 1:
             raise ValueError("no cycle has elapsed yet")
         acc = copy_tuple(self.acc)
         if not self._closed:
             close_window(self.sim, acc, self.t, 0)
-        return window_metrics(acc, self.t)
+        weighted = None if self._unit_priority else WeightedSums(_NAN, _NAN, _NAN, _NAN, _NAN)
+        return window_metrics(acc, self.t, weighted, agents=self.start_agents)
 
     def _totals(self) -> tuple[int, int]:
         if self._closed:
@@ -555,12 +741,14 @@ class PatrolEnv(ParallelEnv):
         mask = np.zeros(self.max_degree + 1, np.int8)
         if self._deciding[a]:
             v = self.sim.position[a]
-            mask[: self.g.offsets[v + 1] - self.g.offsets[v]] = 1
+            lo, hi = int(self.g.offsets[v]), int(self.g.offsets[v + 1])
+            mask[: hi - lo] = self.world.edge_open[lo:hi]
         else:
             mask[self.noop] = 1
         return mask
 
-    def _observations(self) -> dict[str, dict]:
+    def _observations(self, names: list[str] | None = None) -> dict[str, dict]:
+        names = self.agents if names is None else names
         sim, t = self.sim, self.t
         if self.observation == "full":
             idleness = (t - sim.last_visit) * self._idleness_scale
@@ -568,9 +756,12 @@ class PatrolEnv(ParallelEnv):
             idleness = np.minimum(idleness, high[0]).astype(np.float32)
             at = np.where(sim.arrive_at > t, sim.origin, sim.position).astype(np.float32)
             target = sim.position.astype(np.float32)
-            rows = {}
-            for a in range(self.n_agents):
-                rows[a] = np.concatenate([idleness, np.roll(at, -a), np.roll(target, -a)])
+            table = np.stack([
+                np.concatenate([idleness, np.roll(at, -a), np.roll(target, -a)])
+                for a in range(self.n_agents)
+            ])
+            self._hide_absent(table)
+            rows = dict(enumerate(table))
         else:
             features = np.zeros((self.n_agents, 5), np.int64)
             _paper_features(
@@ -581,10 +772,11 @@ class PatrolEnv(ParallelEnv):
             rows = {a: features[a, :width].copy() for a in range(self.n_agents)}
         return {
             name: {"observation": rows[i], "action_mask": self._mask(i)}
-            for i, name in enumerate(self.agents)
+            for name, i in ((name, self._index[name]) for name in names)
         }
 
-    def _infos(self) -> dict[str, dict]:
+    def _infos(self, names: list[str] | None = None) -> dict[str, dict]:
+        names = self.agents if names is None else names
         t = self.t
         integral, worst = self._totals()
         shared = {
@@ -596,10 +788,10 @@ class PatrolEnv(ParallelEnv):
         return {
             name: {
                 **shared,
-                "deciding": bool(self._deciding[i]),
-                "duration": int(t - self.sim.depart_at[i]),
+                "deciding": bool(self._deciding[self._index[name]]),
+                "duration": int(t - self.sim.depart_at[self._index[name]]),
             }
-            for i, name in enumerate(self.agents)
+            for name in names
         }
 
     # -- rendering ------------------------------------------------------------
@@ -775,7 +967,7 @@ def _paper_features(offsets, neighbors, position, origin, edge, arrive_at, last_
                 worst = i
         intentions = 0
         for b in range(r):
-            if b != a and arrive_at[b] > t:
+            if b != a and t < arrive_at[b] < PARKED:  # parked agents head nowhere
                 for i in range(deg):
                     if neighbors[lo + i] == position[b]:
                         intentions |= 1 << i

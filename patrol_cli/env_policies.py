@@ -82,11 +82,12 @@ class StrategyPolicy:
         ss = self._state()
         out = dict.fromkeys(env.agents, env.noop)
         scratch = copy_tuple(env.sim)
-        g, t = env.g, env.t
+        # The graph the strategy decides on: the open one after events (issue #13).
+        g, t = env.decision_graph, env.t
         for name in env.deciding_agents:
             a = env._index[name]
             k = int(self.strategy.decide(g, scratch, ss, env.np_random, a, t))
-            out[name] = k - int(g.offsets[scratch.position[a]])
+            out[name] = env.action_of(a, k)
             stepping.depart(g, scratch, a, k)
         return out
 
@@ -101,8 +102,8 @@ class StrategyPolicy:
         a = env._index[agent]
         if not observation["action_mask"][: env.noop].any():
             return env.noop
-        k = int(self.strategy.decide(env.g, env.sim, ss, env.np_random, a, env.t))
-        return k - int(env.g.offsets[env.sim.position[a]])
+        k = int(self.strategy.decide(env.decision_graph, env.sim, ss, env.np_random, a, env.t))
+        return env.action_of(a, k)
 
     def for_agent(self, agent: str) -> AgentPolicy:
         """A controller for one agent, with PettingZoo's ``act(observation) -> action``."""
@@ -153,6 +154,12 @@ class LearnerPolicy:
         base = env.unwrapped
         if not isinstance(base, PatrolEnv):
             raise TypeError(f"a learner policy needs a PatrolEnv, not {type(base).__name__}")
+        if base.events:
+            # Its greedy choice reads no mask: it would take blocked edges.
+            raise PatrolError(
+                "events: a saved learner policy drives an environment without events "
+                "(patrol eval runs a trained learner with events)"
+            )
         path = Path(run_dir)
         run = path.parent if path.is_file() else path
         task = _run_spec(run / "spec.yaml")

@@ -9,7 +9,7 @@ the field path, listing valid choices where there are some.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -336,14 +336,37 @@ def _describe(e: ValidationError) -> str:
     return f"{loc}: {msg}" if loc else msg
 
 
-def _valid_fields(loc: tuple) -> str:
-    model: type[BaseModel] = Spec
+def _valid_fields(loc: tuple, model: type[BaseModel] | None = None) -> str:
+    model = Spec if model is None else model
     for part in loc[:-1]:
         field = model.model_fields.get(str(part))
         ann = getattr(field, "annotation", None) if field else None
+        if get_origin(ann) is list:  # events.0.<field>: the list's item model
+            ann = get_args(ann)[0]
         if isinstance(ann, type) and issubclass(ann, BaseModel):
             model = ann
     return ", ".join(model.model_fields)
+
+
+class _Events(_Model):
+    events: list[EventSpec]
+
+
+def parse_events(events: Any) -> list[EventSpec]:
+    """Validate an ``events:`` list given outside a spec (the environment's).
+
+    Errors are a spec's one line, the field path from ``events`` on
+    (``events.0.block_edge: expected an edge [u, v]``).
+    """
+    try:
+        return _Events.model_validate({"events": events}).events
+    except ValidationError as e:
+        err = e.errors()[0]
+        if err.get("type") == "extra_forbidden":
+            loc = ".".join(str(x) for x in err["loc"])
+            fields = _valid_fields(err["loc"], _Events)
+            raise SpecError(f"{loc}: unknown field; valid fields here: {fields}") from None
+        raise SpecError(_describe(e)) from None
 
 
 def load_spec(path: str | Path) -> Spec:

@@ -228,6 +228,8 @@ class VectorPatrolEnv(VectorEnv):
             "episodes": self._episodes, "final_average_idleness": self._final_average,
             "final_worst_idleness": self._final_worst,
         }  # fmt: skip
+        # The rewards' node priorities (the map's; a batch takes no events).
+        self._priority = one.graph.priorities.astype(np.float64)
         self._no_actions = z((B, r), np.int64)
         self._seeded = False
         #: Called with the indices of environments whose start state is placed,
@@ -337,7 +339,7 @@ class VectorPatrolEnv(VectorEnv):
             self._deciding, _MODES[self.observation], self.max_degree,
             self.single._idleness_scale, self.single._full_high, self._features, self._full,
             self._mask, self._rewards, self._truncations, self._duration, self._average,
-            self._worst, self._graph_idleness,
+            self._worst, self._graph_idleness, self._priority,
         )  # fmt: skip
         if bad < 0:
             ended = self._truncations[:, 0]
@@ -460,7 +462,7 @@ def _place_batch(st, acc, rng, status, start_mode, start_nodes, pending, found):
 @njit(cache=True)
 def _step_batch(g, st, acc, rng, status, actions, start_mode, start_nodes, t_end, reward_model,
                 gamma, wlu_penalty, pending, found, deciding, mode, d, scale, high, features,
-                full, mask, rewards, truncations, duration, average, worst, graph):
+                full, mask, rewards, truncations, duration, average, worst, graph, priority):
     """One step of every environment: live ones move, finished ones start a new episode.
 
     Returns:
@@ -482,7 +484,7 @@ def _step_batch(g, st, acc, rng, status, actions, start_mode, start_nodes, t_end
         if status[b] == LIVE:
             stepping.depart_all(g, sim, actions[b], pending[b])
         over = stepping.advance(g, sim, rng[b], acc_b, t_end, reward_model, gamma, wlu_penalty,
-                                pending[b], found[b], deciding[b])
+                                pending[b], found[b], deciding[b], priority)
         stepping.observe(g, sim, acc_b, over, mode, d, scale, high, pending[b], deciding[b],
                          features[b], full[b], mask[b], rewards[b], duration[b],
                          average[b : b + 1], worst[b : b + 1], graph[b : b + 1])

@@ -24,6 +24,9 @@ environment driven by a strategy reproduces ``patrol eval`` exactly (tested in
   arrives there in the same cycle or has it as its announced target;
 * ``TEAM``: every visit's ``phi``, by any agent, during the agent's action.
 
+Each visit's ``phi`` counts times the node's priority in force (issue #13), as in the
+learners' reward; with every priority 1 (the default) that is the paper's reward.
+
 One environment step, compiled (the PettingZoo environment and every environment
 of a :mod:`patrol_cli.vector_env` batch run these same functions):
 :func:`env_step` = :func:`illegal_action` check, :func:`depart_all`, :func:`advance`
@@ -41,6 +44,7 @@ from numba import njit
 
 from patrol_cli.sim.kernel import close_window, depart_agent, series
 from patrol_cli.sim.pcg64 import randint
+from patrol_cli.sim.state import PARKED
 
 SELFISH, WONDERFUL_LIFE, TEAM = 0, 1, 2
 
@@ -78,7 +82,7 @@ def arrivals(arrive_at, order, rng, t_end):
 @njit(inline="always")  # takes a compiled hook: not cacheable (see patrol_cli.sim.kernel)
 def next_cycle(
     on_visit, g, sim, ss, rng, acc, measure_from, t_end, reward_model, gamma, wlu_penalty, pending,
-    found,
+    found, priority,
 ):
     """Process the next arrival cycle at or before ``t_end``: its order and visits.
 
@@ -99,6 +103,8 @@ def next_cycle(
         wlu_penalty: Wonderful-life penalty lambda.
         pending: ``float64[r]``, every agent's reward accrued since its last decision.
         found: ``int64[r]``, set to the idleness each arriving agent finds (its ``phi``).
+        priority: ``float64[nodes]``, the node priorities in force: a visit's reward is
+            ``priority[v] * phi`` (issue #13; the learners' form, priority 1: the paper's).
 
     Returns:
         How many agents arrived (and must decide); 0 when no arrival is due by
@@ -141,15 +147,16 @@ def next_cycle(
         if on_visit is not None:  # pruned when compiled for None
             on_visit(g, sim, ss, a, v, phi, tn)
         found[a] = phi
-        reward = float(phi)
+        reward = priority[v] * phi
         if reward_model == WONDERFUL_LIFE and phi > 0:
-            # Every other agent is arriving now or in transit: position is its target.
+            # Every other agent is arriving now or in transit (position is its target), or
+            # parked (out of the patrol, issue #13).
             for b in range(r):
-                if b != a and position[b] == v:
+                if b != a and position[b] == v and sim.arrive_at[b] != PARKED:
                     reward *= 1.0 - wlu_penalty
                     break
         if reward_model == TEAM:
-            cycle_phi += phi
+            cycle_phi += reward
         elif gamma == 1.0:  # 1.0 ** k == 1.0: spare the power
             pending[a] += reward
         else:
@@ -223,14 +230,15 @@ def depart_all(g, sim, actions, pending):
 
 
 @njit(cache=True, inline="always")
-def advance(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found, deciding):
+def advance(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found, deciding,
+            priority):
     """:func:`next_cycle` without a strategy, then the episode's end: True once it is over.
 
     On return ``deciding`` marks the agents that must decide now; at the end the
     clock stands at ``t_end`` and the window is closed.
     """
     m = next_cycle(None, g, sim, None, rng, acc, 0, t_end, reward_model, gamma, wlu_penalty,
-                   pending, found)
+                   pending, found, priority)
     for a in range(deciding.size):
         deciding[a] = False
     if m == 0:
@@ -257,7 +265,7 @@ def paper_features(offsets, neighbors, position, origin, edge, arrive_at, last_v
     heading = np.zeros(last_visit.size, np.int64)  # agents in transit to each node
     if with_intentions:
         for b in range(r):
-            if arrive_at[b] > t:
+            if t < arrive_at[b] < PARKED:  # a parked agent (issue #13) is heading nowhere
                 heading[position[b]] += 1
     for a in range(r):
         v = position[a]
@@ -381,7 +389,7 @@ def observe(g, sim, acc, closed, mode, d, scale, high, pending, deciding, featur
 @njit(cache=True)
 def env_step(g, sim, rng, acc, actions, t_end, reward_model, gamma, wlu_penalty, pending, found,
              deciding, mode, d, scale, high, features, full, mask, rewards, duration, average,
-             worst, graph):
+             worst, graph, priority):
     """One semi-Markov step of one environment: departures, the next arrival cycle, outputs.
 
     Returns:
@@ -392,7 +400,7 @@ def env_step(g, sim, rng, acc, actions, t_end, reward_model, gamma, wlu_penalty,
         return -1
     depart_all(g, sim, actions, pending)
     over = advance(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found,
-                   deciding)
+                   deciding, priority)
     observe(g, sim, acc, over, mode, d, scale, high, pending, deciding, features, full, mask,
             rewards, duration, average, worst, graph)
     return 1 if over else 0
@@ -401,13 +409,14 @@ def env_step(g, sim, rng, acc, actions, t_end, reward_model, gamma, wlu_penalty,
 @njit(cache=True)
 def env_start(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found,
               deciding, mode, d, scale, high, features, full, mask, rewards, duration, average,
-             worst, graph):
-    """Cycle 0 of an episode whose start state is set: its arrivals, then the outputs.
+              worst, graph, priority):
+    """The next arrival cycle, then the outputs: cycle 0 of an episode whose start is set,
+    or the rest of a step whose departures (and events, issue #13) were made outside.
 
-    Returns 1 when the episode is already over (nobody arrives by ``t_end``), else 0.
+    Returns 1 when the episode is over (nobody arrives by ``t_end``), else 0.
     """
     over = advance(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found,
-                   deciding)
+                   deciding, priority)
     observe(g, sim, acc, over, mode, d, scale, high, pending, deciding, features, full, mask,
             rewards, duration, average, worst, graph)
     return 1 if over else 0
