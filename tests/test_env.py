@@ -14,11 +14,22 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation, stepping
 from patrol_cli.sim.kernel import close_window
-from patrol_cli.sim.metrics import window_metrics
+from patrol_cli.sim.events import events_of
+from patrol_cli.sim.metrics import Metrics, window_metrics
 from patrol_cli.sim.state import new_acc
 
 MODES = ["bbla", "gbla", "full"]
 MAPS = ["map_a", "map_b"]
+# Every kind of event (issue #13), before cycle 1000 (parallel_api_test's episode); v1 -- v2
+# is an edge of map_a and map_b whose loss keeps them connected.
+EVENTS = [
+    {"at": 40, "block_edge": ["v1", "v2"]},
+    {"at": 90, "priority": {"v4": 3.0, "v7": 0.5}},
+    {"at": 150, "remove_agents": 2},
+    {"at": 220, "add_agents": 3},
+    {"at": 400, "open_edge": ["v1", "v2"]},
+]
+WITH_EVENTS = pytest.mark.parametrize("events", [None, EVENTS], ids=["static", "events"])
 # PettingZoo's generic advice, not defects: Dict observations (with the mask) are
 # not arrays, and an agent in transit at node 0 can observe all zeros.
 PZ_ADVICE = [
@@ -35,17 +46,37 @@ def _pz_advice(fn):
 
 
 @_pz_advice
+@WITH_EVENTS
 @pytest.mark.parametrize("observation", MODES)
 @pytest.mark.parametrize("map_name", MAPS)
-def test_parallel_api(map_name, observation):
-    parallel_api_test(parallel_env(map=map_name, observation=observation), num_cycles=1000)
+def test_parallel_api(map_name, observation, events):
+    env = parallel_env(map=map_name, observation=observation, events=events)
+    parallel_api_test(env, num_cycles=1000)
 
 
 @_pz_advice
+@WITH_EVENTS
 @pytest.mark.parametrize("observation", MODES)
 @pytest.mark.parametrize("map_name", MAPS)
-def test_aec_api(map_name, observation):
-    api_test(parallel_to_aec(parallel_env(map=map_name, observation=observation)), num_cycles=1000)
+def test_aec_api(map_name, observation, events):
+    env = parallel_env(map=map_name, observation=observation, events=events)
+    api_test(parallel_to_aec(env), num_cycles=1000)
+
+
+def test_the_api_tests_meet_every_event():
+    # The episodes of the API tests cross every event: blocked, removed, added, reopened.
+    env = parallel_env(map="map_b", observation="gbla", events=EVENTS, max_cycles=1000)
+    observations, _ = env.reset(seed=0)
+    picker = np.random.default_rng(0)
+    seen, blocked_masked = set(), False
+    while env.agents:
+        observations, _, terminations, *_ = env.step(
+            _random_actions(env, observations, picker))
+        seen |= {name for name, done in terminations.items() if done}
+        seen |= set(env.agents) - set(env.possible_agents[:10])
+        blocked_masked |= not env.world.edge_open.all()
+    assert len(env.possible_agents) == 13
+    assert len(seen) == 5 and blocked_masked and env.world.edge_open.all()
 
 
 def _random_actions(env, observations, rng):
@@ -71,9 +102,13 @@ def _assert_same(a, b, what):
         assert a == b, what
 
 
+@WITH_EVENTS
 @pytest.mark.parametrize("observation", MODES)
-def test_same_seed_same_rollout_at_every_step(observation):
-    envs = [parallel_env(map="map_b", observation=observation, reward="team") for _ in range(2)]
+def test_same_seed_same_rollout_at_every_step(observation, events):
+    # team: its reward is paid to every agent, parked slots' accrual included.
+    reward = "selfish" if events else "team"
+    envs = [parallel_env(map="map_b", observation=observation, reward=reward, events=events)
+            for _ in range(2)]
     obs = [env.reset(seed=42) for env in envs]
     _assert_same(obs[0], obs[1], "reset")
     pickers = [np.random.default_rng(7), np.random.default_rng(7)]
@@ -87,15 +122,28 @@ def test_same_seed_same_rollout_at_every_step(observation):
     assert envs[0].t > 0
 
 
-def test_reset_with_seed_fully_reseeds():
-    env = parallel_env(map="map_a", agents=5, observation="gbla", max_cycles=500)
+@WITH_EVENTS
+def test_reset_with_seed_fully_reseeds(events):
+    def make():
+        return parallel_env(map="map_a", agents=5, observation="gbla", max_cycles=500,
+                            events=events)
+
+    env = make()
     first = env.reset(seed=3)
     picker = np.random.default_rng(0)
     observations = first[0]
-    for _ in range(100):
+    trajectory = []
+    while env.agents:
         observations, *_ = env.step(_random_actions(env, observations, picker))
+        trajectory.append(observations)
     _assert_same(env.reset(seed=3), first, "reset(seed=3) again")
-    fresh = parallel_env(map="map_a", agents=5, observation="gbla", max_cycles=500)
+    # ... and the events fire again: the same episode, step for step.
+    picker = np.random.default_rng(0)
+    observations = first[0]
+    for step, expected in enumerate(trajectory):
+        observations, *_ = env.step(_random_actions(env, observations, picker))
+        _assert_same(observations, expected, f"second episode, step {step}")
+    fresh = make()
     _assert_same(fresh.reset(seed=3), first, "a fresh env")
 
 
@@ -129,6 +177,169 @@ def test_env_driven_by_a_strategy_equals_the_simulation(map_name, weights, agent
     assert infos["agent_0"]["worst_idleness"] == expected.worst_idleness
 
 
+# Every event kind, on map_b / grid:3x3 (v1 -- v2 and 0_0 -- 0_1 keep them connected).
+STRUCTURAL = {
+    "map_b": [{"at": 300, "block_edge": ["v1", "v2"]}, {"at": 800, "remove_agents": 3},
+              {"at": 1200, "add_agents": 2}, {"at": 1200, "add_agents": {"count": 1,
+                                                                       "nodes": ["v9"]}},
+              {"at": 2000, "open_edge": ["v1", "v2"]}],
+    "grid:3x3": [{"at": 0, "block_edge": ["0_0", "0_1"]}, {"at": 5, "remove_agents": [0, 2]},
+                 {"at": 9, "add_agents": 1}, {"at": 50, "open_edge": ["0_0", "0_1"]}],
+}
+PRIORITY = {"map_b": {"at": 500, "priority": {"v5": 4.0}},
+            "grid:3x3": {"at": 3, "priority": {"1_1": 2.0}}}
+WITH_EVENTS_STRATEGIES = sorted(n for n in NON_LEARNERS if strategies.get(n).on_change)
+PLAIN = [k for k in Metrics.__dataclass_fields__ if "weighted" not in k]
+
+
+@pytest.mark.parametrize("backend", ["kernel", "reference"])
+@pytest.mark.parametrize(
+    ("map_name", "weights", "agents", "start"),
+    [
+        ("map_b", "real", 10, "random"),
+        ("grid:3x3", "unit", 4, "same"),  # same-cycle arrivals at one node, many ties
+    ],
+)
+@pytest.mark.parametrize("name", WITH_EVENTS_STRATEGIES)
+def test_env_with_events_driven_by_a_strategy_equals_the_simulation(
+    map_name, weights, agents, start, name, backend
+):
+    # Structural events only: every column, the weighted ones (= plain, priority 1) too.
+    events = STRUCTURAL[map_name]
+    env = parallel_env(map=map_name, agents=agents, weights=weights, start=start,
+                       max_cycles=3000, events=events, backend=backend)
+    metrics, infos = _drive(env, name, seed=11)
+    sim = Simulation(load_map(map_name), strategies.get(name), agents, np.random.default_rng(11),
+                     weights=weights, start=start, events=events_of(events))
+    expected = sim.run(3000, events=events_of(events))
+    assert metrics == expected
+    assert np.array_equal(env.sim.last_visit, sim.state.last_visit)  # (the simulator's
+    # agents arriving at the last cycle also decide there, the truncated env's do not)
+    assert np.array_equal(env.world.active, sim.active)
+    assert env.agents == [] and set(infos) == {
+        env.possible_agents[a] for a in np.flatnonzero(sim.active)}
+    # With a priority event too: the same run; the env leaves the weighted columns out.
+    events = [*events, PRIORITY[map_name]]
+    env = parallel_env(map=map_name, agents=agents, weights=weights, start=start,
+                       max_cycles=3000, events=events, backend=backend)
+    metrics, _ = _drive(env, name, seed=11)
+    assert {k: getattr(metrics, k) for k in PLAIN} == {k: getattr(expected, k) for k in PLAIN}
+    assert np.isnan(metrics.weighted_average_idleness)
+
+
+def test_a_blocked_edge_is_masked_until_it_is_opened():
+    # ring:4, unit: node 0's neighbours are (1, 3), node 1's (0, 2), node 2's (1, 3).
+    env = parallel_env(map="ring:4", agents=1, weights="unit", observation="bbla",
+                       start=["0"], max_cycles=20,
+                       events=[{"at": 0, "block_edge": ["0", "1"]},
+                               {"at": 2, "open_edge": ["1", "0"]}])
+    obs, _ = env.reset(seed=0)
+    assert obs["agent_0"]["action_mask"].tolist() == [1, 1, 0]  # cycle 0: still open
+    obs, *_ = env.step({"agent_0": 0})  # 0 -> 1, then the block (after cycle 0's decisions)
+    assert env.t == 1 and obs["agent_0"]["observation"][0] == 1  # it finished its walk
+    assert obs["agent_0"]["action_mask"].tolist() == [0, 1, 0]  # 1 -> 0 blocked too
+    with pytest.raises(ValueError, match="not legal"):
+        env.step({"agent_0": 0})
+    obs, *_ = env.step({"agent_0": 1})  # 1 -> 2
+    assert env.t == 2 and obs["agent_0"]["action_mask"].tolist() == [1, 1, 0]
+    obs, *_ = env.step({"agent_0": 0})  # 2 -> 1; the edge opens after cycle 2
+    assert env.t == 3 and obs["agent_0"]["action_mask"].tolist() == [1, 1, 0]
+    obs, *_ = env.step({"agent_0": 0})  # 1 -> 0 again
+    assert env.t == 4 and obs["agent_0"]["observation"][0] == 0
+
+
+@pytest.mark.parametrize("reward", ["selfish", "team"])
+def test_the_reward_is_priority_times_idleness(reward):
+    # ring:4, unit, one agent 0 -> 1 -> 2 -> 3 -> 0: it finds idleness 1, 2, 3, 4; node 2's
+    # priority is 3 from cycle 1 on (the visit at cycle 2), node 0's is 0.5 in the map.
+    from dataclasses import replace
+
+    graph = replace(load_map("ring:4"), priority=np.array([0.5, 1.0, 1.0, 1.0]))
+    env = parallel_env(map=graph, agents=1, weights="unit", observation="bbla", start=["0"],
+                       reward=reward, max_cycles=10, events=[{"at": 1, "priority": {"2": 3.0}}])
+    obs, _ = env.reset(seed=0)
+    rewards = []
+    for _ in range(4):
+        v = int(obs["agent_0"]["observation"][0])
+        ahead = list(env.graph.neighbors[env.graph.offsets[v]:env.graph.offsets[v + 1]])
+        obs, reward_of, *_ = env.step({"agent_0": ahead.index((v + 1) % 4)})
+        rewards.append(reward_of["agent_0"])
+    assert rewards == [1.0, 3.0 * 2, 3.0, 0.5 * 4]
+
+
+def test_removed_agents_terminate_and_added_ones_join():
+    # ring:6, unit: agents on 0, 2, 4 all walk clockwise; agent_1 leaves after cycle 0, one
+    # agent joins on node 3 after cycle 1 and arrives there at cycle 2.
+    env = parallel_env(map="ring:6", agents=3, weights="unit", observation="full",
+                       start=["0", "2", "4"], max_cycles=30,
+                       events=[{"at": 0, "remove_agents": [1]},
+                               {"at": 1, "add_agents": {"count": 1, "nodes": ["3"]}}])
+    assert env.possible_agents == ["agent_0", "agent_1", "agent_2", "agent_3"]
+    obs, _ = env.reset(seed=0)
+    assert env.agents == ["agent_0", "agent_1", "agent_2"]
+    space = env.observation_space("agent_0")
+    assert obs["agent_0"]["observation"][6 + 3] == -1  # agent_3's node: not in the patrol
+    assert space.contains(obs["agent_0"])
+
+    def clockwise():
+        out = {}
+        for name in env.deciding_agents:
+            v = int(env.sim.position[env._index[name]])
+            ahead = list(env.graph.neighbors[env.graph.offsets[v]:env.graph.offsets[v + 1]])
+            out[name] = ahead.index((v + 1) % 6)
+        return out
+
+    obs, rewards, terminations, truncations, _ = env.step(clockwise())
+    assert env.t == 1 and set(obs) == {"agent_0", "agent_1", "agent_2"}
+    assert terminations == {"agent_0": False, "agent_1": True, "agent_2": False}
+    assert env.agents == ["agent_0", "agent_2"]
+    assert obs["agent_0"]["observation"][6 + 1] == -1  # agent_1 is gone (listed from agent_0)
+    assert rewards == {"agent_0": 1.0, "agent_1": 0.0, "agent_2": 1.0}
+    obs, rewards, terminations, *_ = env.step(clockwise())
+    assert env.t == 2 and set(obs) == {"agent_0", "agent_2", "agent_3"}
+    assert env.agents == ["agent_0", "agent_2", "agent_3"]
+    assert rewards["agent_3"] == 0.0 and not any(terminations.values())
+    assert sorted(env.deciding_agents) == ["agent_0", "agent_2", "agent_3"]
+    assert obs["agent_3"]["observation"][6] == 3  # it stands on node 3
+    assert space.contains(obs["agent_3"])
+    # agent_0 reaches 2 (idle 2), agent_2 reaches 0 (idle 2), agent_3 visits 3 (idle 2)
+    assert rewards["agent_0"] == 2.0 and rewards["agent_2"] == 2.0
+    obs, rewards, *_ = env.step(clockwise())
+    # cycle 3: agent_0 reaches 3 (agent_3 was there at 2), agent_2 reaches 1 (visited at 1),
+    # agent_3 reaches 4 (visited at 0)
+    assert rewards == {"agent_0": 1.0, "agent_2": 2.0, "agent_3": 3.0}
+
+
+@pytest.mark.parametrize(
+    ("events", "message"),
+    [
+        ([{"at": 5, "block_edge": ["v1"]}], r"^events\.0\.block_edge: expected an edge \[u, v\]$"),
+        ([{"at": 5, "bock_edge": ["v1", "v2"]}], r"^events\.0\.bock_edge: unknown field"),
+        ([{"at": 5, "priority": {"v1": 2}}, {"at": 9, "block_edge": ["v1", "v3"]}],
+         r"^events\.1: map map_b has no edge v1 -- v3$"),
+        ([{"at": 5, "priority": {"nowhere": 2}}], r"^events\.0\.priority: node 'nowhere'"),
+        ([{"at": 5, "phase": "train", "remove_agents": 1}], r"^events\.0\.phase: the env"),
+        ([{"at": 100, "remove_agents": 1}], r"^events\.0\.at: 100 is past the episode"),
+        ([{"at": 5, "remove_agents": 3}], r"^events\.0\.remove_agents: removing 3 of 3"),
+        ("v1", r"^events: Input should be a valid list$"),
+    ],
+    ids=["edge", "field", "no-edge", "node", "phase", "past", "empty", "not-a-list"],
+)
+def test_bad_events_are_one_line_user_errors(events, message):
+    with pytest.raises(PatrolError, match=message):
+        parallel_env(map="map_b", agents=3, max_cycles=100, events=events)
+
+
+def test_a_strategy_without_an_event_hook_is_refused():
+    env = parallel_env(map="map_b", agents=3, max_cycles=100,
+                       events=[{"at": 5, "block_edge": ["v1", "v2"]}])
+    with pytest.raises(PatrolError, match=r"events\.0: strategy 'grav' does not support"):
+        policy(env, "grav")
+    priority_only = parallel_env(map="map_b", agents=3, max_cycles=100,
+                                 events=[{"at": 5, "priority": {"v1": 2}}])
+    policy(priority_only, "grav")  # priorities need no hook
+
+
 @pytest.mark.parametrize("twin", ["compiled", "python"])
 def test_stepping_reproduces_the_reference_loop(twin):
     # next_cycle + decide + depart, cycle by cycle, == reference.run_segment.
@@ -140,9 +351,9 @@ def test_stepping_reproduces_the_reference_loop(twin):
         else (stepping.next_cycle.py_func, stepping.depart.py_func, cr.on_visit_py, cr.decide_py)
     )
     acc = new_acc(graph.n_nodes, 6)
-    pending, found = np.zeros(6), np.zeros(6, np.int64)
+    pending, found, priority = np.zeros(6), np.zeros(6, np.int64), np.ones(graph.n_nodes)
     while next_cycle(on_visit, ours.g, ours.state, ours.ss, ours.rng, acc, 0, 300,
-                     stepping.SELFISH, 1.0, 1.0, pending, found):
+                     stepping.SELFISH, 1.0, 1.0, pending, found, priority):
         for a in ours.state.order[: ours.state.n_order[0]]:
             depart(ours.g, ours.state, a, decide(ours.g, ours.state, ours.ss, ours.rng, a,
                                                  ours.state.t[0]))
