@@ -420,8 +420,10 @@ class PatrolEnv(ParallelEnv):
 
     @property
     def decision_graph(self) -> KGraph:
-        """The graph an attached strategy decides on: the open graph, or (one that masks
-        blocked edges itself) the map's; see :meth:`action_of`."""
+        """The graph an attached strategy decides on (see :meth:`action_of`).
+
+        The open graph; the map's for a strategy that masks blocked edges itself.
+        """
         if self._strategy is not None and self._strategy.masks_edges:
             return self.g
         return self.world.g

@@ -13,8 +13,8 @@ from patrol_cli.env_policies import policy
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation, stepping
-from patrol_cli.sim.kernel import close_window
 from patrol_cli.sim.events import events_of
+from patrol_cli.sim.kernel import close_window
 from patrol_cli.sim.metrics import Metrics, window_metrics
 from patrol_cli.sim.state import new_acc
 

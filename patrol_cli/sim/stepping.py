@@ -410,8 +410,10 @@ def env_step(g, sim, rng, acc, actions, t_end, reward_model, gamma, wlu_penalty,
 def env_start(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found,
               deciding, mode, d, scale, high, features, full, mask, rewards, duration, average,
               worst, graph, priority):
-    """The next arrival cycle, then the outputs: cycle 0 of an episode whose start is set,
-    or the rest of a step whose departures (and events, issue #13) were made outside.
+    """The next arrival cycle, then the outputs.
+
+    Cycle 0 of an episode whose start is set, or the rest of a step whose departures
+    (and events, issue #13) were made outside.
 
     Returns 1 when the episode is over (nobody arrives by ``t_end``), else 0.
     """
