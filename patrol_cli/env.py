@@ -893,7 +893,9 @@ class SequentialDecisions(BaseParallelWrapper):
                 return result
             observations, rewards, terminations, truncations, infos = result
             self._begin(observations, infos)
-            return self._observations(), rewards, terminations, truncations, self._step_infos()
+            # The environment's step: its dicts hold the agents events removed in it too.
+            return (self._observations(everyone=True), rewards, terminations, truncations,
+                    self._step_infos(everyone=True))
         self._announce(name, action)
         agents = self.agents
         return (self._observations(), dict.fromkeys(agents, 0.0), dict.fromkeys(agents, False),
@@ -926,18 +928,21 @@ class SequentialDecisions(BaseParallelWrapper):
                 obs[n + r + (a - b) % r] = w  # the targets block, agents from the observer on
                 self._obs[other] = {**self._obs[other], "observation": obs}
 
-    def _observations(self) -> dict[str, dict]:
+    def _observations(self, everyone: bool = False) -> dict[str, dict]:
         # This cycle's deciders other than the one asked: they decided, or wait their turn.
         waiting = set(self._queue[1:]) | self._chosen.keys()
+        live = set(self._obs) if everyone else set(self.agents)
         return {
             name: {"observation": o["observation"], "action_mask": self._wait.copy()}
             if name in waiting else o
-            for name, o in self._obs.items()
+            for name, o in self._obs.items() if name in live
         }
 
-    def _step_infos(self) -> dict[str, dict]:
+    def _step_infos(self, everyone: bool = False) -> dict[str, dict]:
         asked = self._queue[0] if self._queue else None
-        return {name: {**info, "deciding": name == asked} for name, info in self._infos.items()}
+        live = set(self._infos) if everyone else set(self.agents)
+        return {name: {**info, "deciding": name == asked}
+                for name, info in self._infos.items() if name in live}
 
 
 @njit(cache=True)

@@ -39,8 +39,16 @@ PZ_ADVICE = [
 ]
 
 
+# PettingZoo's warnings that an agent's dicts are missing or outlive it: defects here.
+PZ_DEFECTS = [
+    "error:Live agent was not given:UserWarning",
+    "error:Agent was given:UserWarning",
+    "error:No agents present but not all possible_agents:UserWarning",
+]
+
+
 def _pz_advice(fn):
-    for spec in PZ_ADVICE:
+    for spec in PZ_ADVICE + PZ_DEFECTS:
         fn = pytest.mark.filterwarnings(spec)(fn)
     return fn
 
@@ -52,6 +60,14 @@ def _pz_advice(fn):
 def test_parallel_api(map_name, observation, events):
     env = parallel_env(map=map_name, observation=observation, events=events)
     parallel_api_test(env, num_cycles=1000)
+
+
+@_pz_advice
+@pytest.mark.parametrize("observation", MODES)
+def test_parallel_api_of_sequential_decisions_with_events(observation):
+    env = parallel_env(map="map_b", observation=observation, events=EVENTS,
+                       decisions="sequential")
+    parallel_api_test(env, num_cycles=3000)
 
 
 @_pz_advice
