@@ -84,7 +84,7 @@ reproduce-beyond: install ## Issue #10: the beyond preset, ablation, other maps 
 		--wall $$(( $$(date +%s) - $$start )) --notes docs/beyond-notes.md
 
 reproduce-dynamic: install ## Issue #13: recovery after scripted events on Map B -> results/dynamic/DYNAMIC.md
-	$(BIN)/python -m patrol_cli.dynamic --config configs/dynamic.yaml --workers $(WORKERS) $(RESUME)
+	$(BIN)/python -m patrol_cli.reporting.dynamic --config configs/dynamic.yaml --workers $(WORKERS) $(RESUME)
 
 clean: ## Remove the venv and caches
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache

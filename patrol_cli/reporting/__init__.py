@@ -7,4 +7,6 @@
 - :mod:`.report`: ``REPORT.md`` and the paper's claims; :mod:`.readings`: the readings
   study and ``READINGS.md``; :mod:`.beyond_report`: ``BEYOND.md``;
   :mod:`.leaderboard`: ``LEADERBOARD.md``
+- :mod:`.timeline`: windowed idleness over time with events (``patrol plot timeline``);
+  :mod:`.dynamic`: the dynamic-world study and ``DYNAMIC.md`` (issue #13)
 """

@@ -9,10 +9,10 @@ with ``eval: {learning: true}``). The learners train inside each spec: a run's s
 depends on its map, strategy, parameters, population and seed only, so both specs
 train the same tables. The report, ``DYNAMIC.md``, is computed from the results:
 per scenario a recovery table (median and IQR over seeds of the per-event columns of
-``patrol_cli.recovery``) and a timeline (``patrol_cli.timeline``).
+``patrol_cli.recovery``) and a timeline (``patrol_cli.reporting.timeline``).
 
-    python -m patrol_cli.dynamic --config configs/dynamic.yaml [--workers N] [--resume]
-    python -m patrol_cli.dynamic --config configs/dynamic.yaml --report-only [--wall S]
+    python -m patrol_cli.reporting.dynamic --config configs/dynamic.yaml [--workers N] [--resume]
+    python -m patrol_cli.reporting.dynamic --config configs/dynamic.yaml --report-only [--wall S]
 """
 
 from __future__ import annotations
@@ -140,7 +140,7 @@ def recovery_table(df: pd.DataFrame, weighted: bool) -> list[str]:
 def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | None,
           config: str = "configs/dynamic.yaml") -> Path:
     """DYNAMIC.md and the timelines (``timeline_<scenario>.png``) into ``out``."""
-    from patrol_cli.timeline import timeline
+    from patrol_cli.reporting.timeline import timeline
 
     base = study["base"]
     lines = [
@@ -192,7 +192,7 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
 
 
 def main() -> None:
-    """``python -m patrol_cli.dynamic``: run the study, then write DYNAMIC.md."""
+    """``python -m patrol_cli.reporting.dynamic``: run the study, then write DYNAMIC.md."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/dynamic.yaml")
     ap.add_argument("--out", default=None)
