@@ -3,13 +3,22 @@
 Takes a DataFrame of ``series.csv`` rows (``arm``, ``seed``, ``cycle`` and a value
 column) and returns a Figure: the median over seeds per window, the interquartile
 range as a band, every event as a vertical line. Writing the file is the caller's.
+:func:`load_runs` gathers those rows from output directories (``patrol plot timeline``);
+:mod:`patrol_cli.reporting.dynamic` from its study's directories.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import pandas as pd
+
+from patrol_cli.errors import PatrolError
+
+#: The ``series.csv`` columns a timeline can draw.
+VALUES = ("average_idleness", "worst_idleness", "weighted_average_idleness",
+          "weighted_worst_idleness", "agents")
 
 
 def timeline(df: pd.DataFrame, value: str = "average_idleness",
@@ -53,3 +62,61 @@ def timeline(df: pd.DataFrame, value: str = "average_idleness",
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+def load_runs(dirs: Sequence[Path]) -> tuple[pd.DataFrame, list[tuple[int, str]]]:
+    """Every run's ``series.csv`` of some output directories, and their evaluation events.
+
+    An arm is a strategy (with its parameters), and its map, weights, population and
+    directory where the runs differ in them; its seeds are its runs. Events come from
+    each run's resolved ``spec.yaml`` (``(at, kind)`` of the ``eval`` ones, deduplicated).
+
+    Raises:
+        PatrolError: A directory without ``results.csv`` or runs, a run without
+            ``series.csv`` (one line naming the file).
+    """
+    import yaml
+
+    from patrol_cli.recovery import SERIES
+    from patrol_cli.reporting import results
+
+    tables = []
+    for d in dirs:
+        csv = Path(d) / "results.csv"
+        if not csv.is_file():
+            raise PatrolError(f"{d}: no results.csv (an output directory of patrol eval or run)")
+        df = results.read_csv(csv)
+        if df.empty:
+            raise PatrolError(f"{csv}: no completed runs to plot")
+        df["directory"] = Path(d).name or str(d)
+        df["source"] = str(d)
+        tables.append(df)
+    runs = pd.concat(tables, ignore_index=True)
+    label = runs["strategy"] + runs["params"].map(lambda p: f"[{p}]" if p else "")
+    for column, fmt in (("map", "{}"), ("weights", "{}"), ("agents", "{} agents"),
+                        ("directory", "({})")):
+        if runs[column].nunique() > 1:
+            label = label + " " + runs[column].map(fmt.format)
+    runs["arm"] = label
+    parts, events = [], {}
+    for run in runs.itertuples():
+        run_dir = Path(run.source) / str(run.run_id)
+        path = run_dir / SERIES
+        if not path.is_file():
+            raise PatrolError(
+                f"{path}: no such file; a run writes it when its spec has events or "
+                "eval: {series: true}"
+            )
+        series = pd.read_csv(path)
+        missing = [c for c in ("cycle", *VALUES) if c not in series.columns]
+        if missing:
+            raise PatrolError(f"{path}: not a series.csv (no column {missing[0]!r})")
+        series["arm"], series["seed"] = run.arm, run.seed
+        parts.append(series)
+        spec = run_dir / "spec.yaml"
+        if spec.is_file():
+            for e in (yaml.safe_load(spec.read_text()) or {}).get("events", []):
+                if e.get("phase", "eval") == "eval":
+                    kind = next(k for k in e if k not in ("at", "phase"))
+                    events[(int(e["at"]), kind)] = None
+    return pd.concat(parts, ignore_index=True), sorted(events)
