@@ -8,7 +8,9 @@ Each step is one compiled call (:func:`patrol_cli.sim.stepping.env_step`) that
 moves the deciders, runs the next arrival cycle and writes every agent's
 observation, mask, reward and info into arrays; Python only wraps them in
 PettingZoo's dicts. :func:`vector_env` steps many patrols in one call
-(:mod:`patrol_cli.vector_env`).
+(:mod:`patrol_cli.vector_env`). Scheduled events (``events=[...]``, issue #13) are
+applied between a step's departures and its next arrival cycle by the simulator's
+own :class:`patrol_cli.sim.simulation.World`.
 
 >>> from patrol_cli.env import parallel_env
 >>> env = parallel_env(map="ring:6", agents=2, observation="bbla", max_cycles=50)
@@ -324,6 +326,7 @@ class PatrolEnv(ParallelEnv):
         self.world = World(graph, self.g, self.sim, agents, allow_disconnect,
                            edges_in_open_graph=False)
         self._due: list[tuple[int, Event]] = []
+        self._blocked = self._absent = False
         self._leaving: dict[int, float] = {}
         self._joining: list[int] = []
         self.backend = backend
@@ -467,6 +470,8 @@ class PatrolEnv(ParallelEnv):
         self.world = World(self.graph, self.g, self.sim, r0, self.allow_disconnect,
                            edges_in_open_graph=False)
         self._due = [(e.at, e) for e in sorted(self.events, key=lambda e: e.at)]
+        self._blocked = False  # some edge is blocked: masks and actions are checked in Python
+        self._absent = r0 < self.n_agents  # some slot is not in the patrol
         self._pending[:] = 0.0
         self._closed = False
         if self._strategy is not None:
@@ -509,7 +514,7 @@ class PatrolEnv(ParallelEnv):
             return {}, {}, {}, {}, {}
         before = self.agents
         fast = self._compiled and not self._due  # one compiled call, which checks the actions
-        chosen = self._chosen_actions(actions, check=not fast or not self.world.edge_open.all())
+        chosen = self._chosen_actions(actions, check=not fast or self._blocked)
         if fast:
             truncated = self._run_compiled(stepping.env_step, (chosen,), before)
         else:
@@ -548,7 +553,7 @@ class PatrolEnv(ParallelEnv):
         """The deciding agents' actions into ``int64[slots]``; ``check``: legal ones only."""
         chosen = self._actions
         names, sim, g = self.possible_agents, self.sim, self.g
-        blocked = not self.world.edge_open.all()
+        blocked = self._blocked
         for a in sim.order[: sim.n_order[0]].tolist():
             action = actions.get(names[a])
             if action is None:
@@ -594,6 +599,8 @@ class PatrolEnv(ParallelEnv):
                 for a in changed:
                     self._pending[a] = 0.0  # a parked slot shares no team reward
                     self._joining.append(a)
+            self._blocked = not self.world.edge_open.all()
+            self._absent = not self.world.active.all()
 
     def _rows(self, names: list[str]) -> Any:
         """The slots of ``names`` (a slice when they are every slot, in order)."""
@@ -656,9 +663,9 @@ class PatrolEnv(ParallelEnv):
 
     def _mask_blocked(self, mask: np.ndarray) -> None:
         """Clear the blocked edges' actions from the deciding agents' rows of ``mask``."""
-        edge_open = self.world.edge_open
-        if edge_open.all():
+        if not self._blocked:
             return
+        edge_open = self.world.edge_open
         offsets = self.g.offsets
         for a in np.flatnonzero(self._deciding).tolist():
             v = self.sim.position[a]
@@ -667,9 +674,9 @@ class PatrolEnv(ParallelEnv):
 
     def _hide_absent(self, full_obs: np.ndarray) -> None:
         """``-1`` for the node and target of every slot not in the patrol (``full`` rows)."""
-        absent = np.flatnonzero(~self.world.active)
-        if not absent.size:
+        if not self._absent:
             return
+        absent = np.flatnonzero(~self.world.active)
         n, r = self.graph.n_nodes, self.n_agents
         observer = np.arange(r)[:, None]
         j = (absent[None, :] - observer) % r  # agents are listed from the observer on

@@ -9,6 +9,8 @@ Scheduled events (issue #13, :mod:`patrol_cli.sim.events`) are applied here, bet
 segments: :meth:`Simulation.advance` runs the loop up to an event's cycle, applies it
 in Python and runs on; the windows measured across the cut are merged exactly (sums
 and maxima of the same tallies), so one simulator serves static and dynamic runs.
+:class:`World` holds what events change and applies them; the PettingZoo environment
+applies its events through a World of its own, so both follow one set of rules.
 """
 
 from __future__ import annotations
