@@ -479,7 +479,12 @@ class PatrolEnv(ParallelEnv):
                           active_agents=r0)
             self.strategy_state = self._strategy.prepare(setup)
             self.sim.arrive_at[r0:] = PARKED  # a prepare that placed every slot
-        self.agents = self.possible_agents[:r0]
+        # Events of the cycles before the first arrival (Single Cycle's agents may wait
+        # before it), as Simulation.advance applies them: an agent removed or added there
+        # is simply not or already in the patrol when the episode starts.
+        self._apply_due()
+        self.agents = [self.possible_agents[a] for a in np.flatnonzero(self.world.active)]
+        self._leaving, self._joining = {}, []
         if self._compiled:
             truncated = self._run_compiled(stepping.env_start, ())
             observations, infos = self._last_observations, self._last_infos

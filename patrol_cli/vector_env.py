@@ -126,6 +126,8 @@ class VectorPatrolEnv(VectorEnv):
         gamma: Reward discount per cycle.
         wlu_penalty: Wonderful-life penalty lambda.
         copy: Return copies of the output arrays.
+        events: Not supported (a one-line error); :func:`patrol_cli.env.parallel_env` takes
+            events.
     """
 
     metadata = {"autoreset_mode": _NEXT_STEP, "name": "patrol_vector_v0"}
@@ -146,7 +148,11 @@ class VectorPatrolEnv(VectorEnv):
         gamma: float = 1.0,
         wlu_penalty: float = 1.0,
         copy: bool = False,
+        events: object = None,
     ) -> None:
+        if events is not None:
+            raise PatrolError("vector_env: events are not supported (parallel_env(events=...) "
+                              "takes a spec's events list)")
         if num_envs < 1:
             raise PatrolError("num_envs: must be positive")
         # One environment validates the arguments and owns the spaces and the graph.

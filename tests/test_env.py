@@ -525,3 +525,25 @@ def test_a_held_generator_is_the_env_generator_between_steps():
         runs.append(draws)
     assert runs[0] == runs[1]
     assert len(set(runs[0])) == len(runs[0])  # no draw repeats an env draw
+
+
+@pytest.mark.parametrize("backend", ["kernel", "reference"])
+@pytest.mark.parametrize("name", ["sc", "cr"])
+def test_events_before_the_first_arrival_apply_before_it(name, backend):
+    # On real weights Single Cycle's agents wait before their first arrival (its prepare),
+    # so events of the first cycles come before anyone arrives: the env applies them at
+    # reset, as Simulation.advance does (cr: everyone arrives at cycle 0, the usual path).
+    events = [{"at": 0, "block_edge": ["v1", "v2"]}, {"at": 0, "add_agents": 1},
+              {"at": 1, "remove_agents": [1]}, {"at": 700, "open_edge": ["v1", "v2"]}]
+    env = parallel_env(map="map_b", agents=3, weights="real", max_cycles=3000,
+                       events=events, backend=backend)
+    metrics, _ = _drive(env, name, seed=0)
+    sim = Simulation(load_map("map_b"), strategies.get(name), 3, np.random.default_rng(0),
+                     weights="real", events=events_of(events))
+    expected = sim.run(3000, events=events_of(events))
+    if name == "sc":  # the case this test is for: nobody arrives before cycle 2
+        first = Simulation(load_map("map_b"), strategies.get(name), 3,
+                           np.random.default_rng(0), weights="real", events=events_of(events))
+        assert int(first.state.arrive_at[:3].min()) >= 2
+    assert metrics == expected
+    assert np.array_equal(env.world.active, sim.active)

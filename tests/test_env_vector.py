@@ -261,3 +261,8 @@ def test_bad_arguments_are_user_errors():
         vector_env(map="ring:5", num_envs=0)
     with pytest.raises(PatrolError, match="observation"):
         vector_env(map="ring:5", observation="pixels")
+
+
+def test_events_are_refused_by_name():
+    with pytest.raises(PatrolError, match="vector_env: events are not supported"):
+        vector_env(map="ring:4", agents=1, num_envs=1, events=[{"at": 5, "remove_agents": 1}])

@@ -2,7 +2,8 @@ r"""Single Cycle (``sc``, Chevaleyre 2004): every agent on one closed walk, even
 
 The walk is :func:`patrol_cli.strategies.paths.single_cycle_walk`: a TSP tour of the
 shortest-path metric closure, each leg expanded into its shortest path, so it may
-pass a node more than once. Its length C (cycles) is fixed per (map, weights, speed).
+pass a node more than once. Its length C (cycles) is fixed per (map, weights, speed) and
+the open graph: a blocked or reopened edge re-plans it (below).
 
 Placement. With a phase φ drawn once from the run's generator (``randint(C)``),
 agent a's place on the walk at t = 0 is ``p_a = (φ + ⌊a·C/r⌋) mod C`` cycles from
@@ -19,10 +20,12 @@ or reopened, agents removed or added) the r agents patrolling now are spaced eve
 again, for the new r (and the new walk), with the same device as at t = 0: waits.
 
 1. *Join.* On a blocked or reopened edge the walk is recomputed on the open graph
-   (length C). Every active agent a joins the walk at the first pass ``j_a`` of its
-   node ``v_a = sim.position[a]`` (the node it is heading for, or an added agent's
-   node), which it reaches at its pending arrival ``T_a = sim.arrive_at[a]``
-   (``> t``, the event's cycle). Its next step is then ``j_a``. With ``s_j`` the walk
+   (length C) and every active agent a joins it at the first pass ``j_a`` of its
+   node ``v_a = sim.position[a]`` (the node it is heading for); an added agent joins
+   at the first pass of its node; after agents are removed or added, the others keep
+   their next step ``j_a`` (which may be a later pass of ``v_a``). The agent reaches
+   ``v_a`` at its pending arrival ``T_a = sim.arrive_at[a]`` (``> t``, the event's
+   cycle). Its next step is then ``j_a``. With ``s_j`` the walk
    time of step j, the agent moves exactly as if it had been at walk place
    ``x_a = (s_{j_a} − T_a) mod C`` at cycle 0 (its *virtual place*).
 2. *Slots.* Even spacing is virtual places ``(λ + o_i) mod C`` for slots
