@@ -457,3 +457,21 @@ def test_a_run_with_events_writes_series_and_recovery_columns(tmp_path):
     assert saved["events"] == [{"at": 1000, "phase": "eval", "remove_agents": 1}]
     static = runner.expand(parse_spec({**data, "events": []}, "s.yaml"))[0].resolved()
     assert not {"events", "series", "series_every", "eval_learning"} & set(static)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("base: {}\nscenarios: {a: {title: x}}\n", "scenarios.a.events: expected a list of events"),
+        ("base: {}\nscenarios: []\n", "scenarios: expected a mapping of named scenarios"),
+        ("scenarios: {a: {events: []}}\n", "missing key 'base'"),
+    ],
+)
+def test_a_bad_study_file_is_one_line(tmp_path, text, message):
+    from patrol_cli.reporting.dynamic import load_study
+
+    path = tmp_path / "study.yaml"
+    path.write_text(text)
+    with pytest.raises(PatrolError) as err:
+        load_study(path)
+    assert str(err.value) == f"{path}: {message}"

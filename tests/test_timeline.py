@@ -94,3 +94,20 @@ def test_bad_timeline_input_is_one_line_exit_2(runs, tmp_path, args, message):
     assert res.exit_code == 2, res.output
     lines = res.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0]
+
+
+def test_an_empty_series_or_a_broken_spec_is_one_line_exit_2(runs, tmp_path):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(runs, copy)
+    run_dir = next(p for p in sorted(copy.iterdir()) if (p / "series.csv").is_file())
+    (run_dir / "series.csv").write_text("")
+    res = CliRunner().invoke(app, ["plot", "timeline", str(copy)])
+    assert res.exit_code == 2 and res.output.strip().splitlines() == [
+        f"error: {run_dir / 'series.csv'}: not a series.csv (No columns to parse from file)"]
+    shutil.copyfile(runs / run_dir.name / "series.csv", run_dir / "series.csv")
+    (run_dir / "spec.yaml").write_text("events:\n  - {at: 5}\n")
+    res = CliRunner().invoke(app, ["plot", "timeline", str(copy)])
+    assert res.exit_code == 2 and res.output.strip().splitlines() == [
+        f"error: {run_dir / 'spec.yaml'}: events.0: expected {{at: CYCLE, <kind>: ...}}"]

@@ -47,6 +47,11 @@ def load_study(path: str | Path) -> dict[str, Any]:
     for key in ("base", "scenarios"):
         if not isinstance(study, dict) or key not in study:
             raise PatrolError(f"{path}: missing key {key!r}")
+    if not isinstance(study["scenarios"], dict) or not study["scenarios"]:
+        raise PatrolError(f"{path}: scenarios: expected a mapping of named scenarios")
+    for name, scenario in study["scenarios"].items():
+        if not isinstance(scenario, dict) or not isinstance(scenario.get("events"), list):
+            raise PatrolError(f"{path}: scenarios.{name}.events: expected a list of events")
     return study
 
 
@@ -95,11 +100,21 @@ def _frame(out: Path, name: str) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
+def _read_series(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path)
+    except FileNotFoundError:
+        raise PatrolError(f"{path}: no such file; rerun the study (--resume keeps the "
+                          "finished runs)") from None
+    except (pd.errors.EmptyDataError, pd.errors.ParserError) as e:
+        raise PatrolError(f"{path}: not a series.csv ({str(e).splitlines()[0]})") from None
+
+
 def _series(out: Path, name: str, df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for _, r in df.iterrows():
         path = out / name / r["mode"] / r["run_id"] / "series.csv"
-        s = pd.read_csv(path)
+        s = _read_series(path)
         s["arm"] = r["arm"]
         s["seed"] = r["seed"]
         rows.append(s)

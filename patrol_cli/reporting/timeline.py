@@ -107,7 +107,10 @@ def load_runs(dirs: Sequence[Path]) -> tuple[pd.DataFrame, list[tuple[int, str]]
                 f"{path}: no such file; a run writes it when its spec has events or "
                 "eval: {series: true}"
             )
-        series = pd.read_csv(path)
+        try:
+            series = pd.read_csv(path)
+        except (pd.errors.EmptyDataError, pd.errors.ParserError) as e:
+            raise PatrolError(f"{path}: not a series.csv ({str(e).splitlines()[0]})") from None
         missing = [c for c in ("cycle", *VALUES) if c not in series.columns]
         if missing:
             raise PatrolError(f"{path}: not a series.csv (no column {missing[0]!r})")
@@ -115,8 +118,15 @@ def load_runs(dirs: Sequence[Path]) -> tuple[pd.DataFrame, list[tuple[int, str]]
         parts.append(series)
         spec = run_dir / "spec.yaml"
         if spec.is_file():
-            for e in (yaml.safe_load(spec.read_text()) or {}).get("events", []):
+            try:
+                written = yaml.safe_load(spec.read_text()) or {}
+            except yaml.YAMLError as e:
+                raise PatrolError(f"{spec}: not a spec ({str(e).splitlines()[0]})") from None
+            for i, e in enumerate(written.get("events", []) if isinstance(written, dict) else []):
+                kind = next((k for k in e if k not in ("at", "phase")), None) \
+                    if isinstance(e, dict) else None
+                if kind is None or "at" not in e:
+                    raise PatrolError(f"{spec}: events.{i}: expected {{at: CYCLE, <kind>: ...}}")
                 if e.get("phase", "eval") == "eval":
-                    kind = next(k for k in e if k not in ("at", "phase"))
                     events[(int(e["at"]), kind)] = None
     return pd.concat(parts, ignore_index=True), sorted(events)
