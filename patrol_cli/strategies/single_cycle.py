@@ -42,7 +42,9 @@ again, for the new r (and the new walk), with the same device as at t = 0: waits
    (mod r). Some agent of a minimum waits 0 (otherwise moving λ up by one lowers every
    wait), so λ is one of these ``x_ℓ − o_s``; that an order-keeping assignment is among
    the minima is checked by the tests against a brute force over every λ and every
-   permutation on small cases.
+   permutation on small cases. Several structural events in one cycle re-space one after
+   the other, each on top of the previous one's waits: the spacing at the end is even,
+   but its total wait is not the least for the combined change.
 
 After the longest wait (< C cycles) the agents are ⌊C/r⌋ or ⌈C/r⌉ apart along the walk
 for ever, exactly as after the t = 0 placement; on a ring of n unit edges every node's
