@@ -77,7 +77,10 @@ Events at cycle boundaries (issue #13)
     last cycle before the measured window, i.e. after warm-up). Events of one cycle are
     applied in the order the spec lists them. A run with events is advanced segment by
     segment, the same compiled loop (or the reference) up to the event's cycle, the
-    event applied in Python, then the next segment: no second simulator.
+    event applied in Python, then the next segment: no second simulator. With
+    ``eval: {start: fresh}`` the evaluation is a new world (every edge open, the map's
+    priorities, the spec's agents) with the trained tables: train-phase events do not
+    carry into it; with ``start: continue`` (the default) they do.
 
     * ``block_edge: [u, v]`` — from cycle ``T+c+1`` on no decision can take u→v (nor
       v→u on an undirected map). An agent already on it finishes its walk and arrives
