@@ -13,7 +13,9 @@ any differing case is printed and the exit status is 1.
 
 ``tools/learner_fingerprint.json`` holds the fingerprints of 569d929 (before #11's
 changes; every later commit of #11 checked identical against it, on the 2-core AMD
-EPYC machine of 2026-12-17 — floating-point results may differ on another CPU).
+EPYC machine of 2026-12-17 — floating-point results may differ on another CPU). On
+2026-12-18 the same 116 matched on an Intel Xeon, after issue #13's merges; the four cases
+of dtap and grav (strategies added after the file was written) were added then.
 
 The cases: BBLA and GBLA on Maps A, B and 1r5, unit and real weights, 1-25 agents,
 every reward model and WLU reading, both broadcasts, discount and gamma readings,
