@@ -32,6 +32,7 @@ import yaml
 from patrol_cli import atomic
 from patrol_cli.errors import PatrolError
 from patrol_cli.reporting import results
+from patrol_cli.sim.events import events_of
 
 ARM_ORDER = ("bbla", "bbla+learning", "gbla", "gbla+learning", "cr", "hc", "sc")
 FIGURES = ("steady_before", "peak", "recovery_cycles", "steady_after")
@@ -100,21 +101,13 @@ def _frame(out: Path, name: str) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
-def _read_series(path: Path) -> pd.DataFrame:
-    try:
-        return pd.read_csv(path)
-    except FileNotFoundError:
-        raise PatrolError(f"{path}: no such file; rerun the study (--resume keeps the "
-                          "finished runs)") from None
-    except (pd.errors.EmptyDataError, pd.errors.ParserError) as e:
-        raise PatrolError(f"{path}: not a series.csv ({str(e).splitlines()[0]})") from None
-
-
 def _series(out: Path, name: str, df: pd.DataFrame) -> pd.DataFrame:
+    from patrol_cli.reporting.timeline import read_series
+
     rows = []
     for _, r in df.iterrows():
         path = out / name / r["mode"] / r["run_id"] / "series.csv"
-        s = _read_series(path)
+        s = read_series(path)
         s["arm"] = r["arm"]
         s["seed"] = r["seed"]
         rows.append(s)
@@ -189,8 +182,7 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
         lines += [f"## {scenario.get('title', name)}", "", scenario.get("description", ""), ""]
         lines += recovery_table(df, weighted)
         series = _series(out, name, df)
-        events = [(int(e["at"]), next(k for k in e if k not in ("at", "phase")))
-                  for e in scenario["events"]]
+        events = [(e.at, e.kind) for e in events_of(scenario["events"])]
         fig = timeline(series, value, events, title=scenario.get("title", name),
                        arms=[a for a in ARM_ORDER if a in set(series["arm"])])
         png = out / f"timeline_{name}.png"

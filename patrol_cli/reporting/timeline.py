@@ -64,6 +64,23 @@ def timeline(df: pd.DataFrame, value: str = "average_idleness",
     return fig
 
 
+def read_series(path: Path) -> pd.DataFrame:
+    """A run's ``series.csv``; a missing, empty or foreign file is one line naming it."""
+    if not path.is_file():
+        raise PatrolError(
+            f"{path}: no such file; a run writes it when its spec has events or "
+            "eval: {series: true}"
+        )
+    try:
+        series = pd.read_csv(path)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError) as e:
+        raise PatrolError(f"{path}: not a series.csv ({str(e).splitlines()[0]})") from None
+    missing = [c for c in ("cycle", *VALUES) if c not in series.columns]
+    if missing:
+        raise PatrolError(f"{path}: not a series.csv (no column {missing[0]!r})")
+    return series
+
+
 def load_runs(dirs: Sequence[Path]) -> tuple[pd.DataFrame, list[tuple[int, str]]]:
     """Every run's ``series.csv`` of some output directories, and their evaluation events.
 
@@ -101,19 +118,7 @@ def load_runs(dirs: Sequence[Path]) -> tuple[pd.DataFrame, list[tuple[int, str]]
     parts, events = [], {}
     for run in runs.itertuples():
         run_dir = Path(run.source) / str(run.run_id)
-        path = run_dir / SERIES
-        if not path.is_file():
-            raise PatrolError(
-                f"{path}: no such file; a run writes it when its spec has events or "
-                "eval: {series: true}"
-            )
-        try:
-            series = pd.read_csv(path)
-        except (pd.errors.EmptyDataError, pd.errors.ParserError) as e:
-            raise PatrolError(f"{path}: not a series.csv ({str(e).splitlines()[0]})") from None
-        missing = [c for c in ("cycle", *VALUES) if c not in series.columns]
-        if missing:
-            raise PatrolError(f"{path}: not a series.csv (no column {missing[0]!r})")
+        series = read_series(run_dir / SERIES)
         series["arm"], series["seed"] = run.arm, run.seed
         parts.append(series)
         spec = run_dir / "spec.yaml"
