@@ -37,7 +37,7 @@ from patrol_cli.sim import pcg64, stepping
 from patrol_cli.sim.events import PARKED, Event, added_agents, check_events, events_of
 from patrol_cli.sim.kernel import close_window, noop_visit
 from patrol_cli.sim.metrics import Metrics, WeightedSums, window_metrics
-from patrol_cli.sim.simulation import World
+from patrol_cli.sim.simulation import World, need_hook
 from patrol_cli.sim.state import KGraph, copy_tuple, kgraph, new_acc, new_state, start_nodes
 from patrol_cli.strategies.base import Setup, Strategy
 
@@ -411,12 +411,9 @@ class PatrolEnv(ParallelEnv):
         start positions are drawn and its ``on_visit`` sees every visit, as in
         :class:`patrol_cli.sim.Simulation`; its state is ``strategy_state``.
         """
-        for e in self.events:
-            if e.structural and strategy.on_change is None:
-                raise PatrolError(
-                    f"{e.where}: strategy {strategy.name!r} does not support {e.kind} events "
-                    "(it has no on_change hook)"
-                )
+        for e in self.events:  # before the episode, not when the event fires
+            if e.structural:
+                need_hook(strategy, e)
         self._strategy = strategy
         self._strategy_params = params if params is not None else strategy.make_params()
         self.strategy_state = None

@@ -383,7 +383,7 @@ class World:
         """
         changed: list[int] = []
         if e.kind in ("block_edge", "open_edge"):
-            _need_hook(strategy, e)
+            need_hook(strategy, e)
             assert e.edge is not None
             ks = edge_indices(self.graph, e.edge[0], e.edge[1], e.where)
             self.edge_open[ks] = e.kind == "open_edge"
@@ -394,10 +394,10 @@ class World:
             for node, value in e.priority.items():
                 self.priority[_indices(self.graph, [node])[0]] = float(value)
         elif e.kind == "remove_agents":
-            _need_hook(strategy, e)
+            need_hook(strategy, e)
             changed = self._remove(e, rng)
         elif e.kind == "add_agents":
-            _need_hook(strategy, e)
+            need_hook(strategy, e)
             changed = self._add(e, rng)
         else:  # pragma: no cover - Event kinds are validated by the spec
             raise PatrolError(f"{e.where}: unknown event kind {e.kind!r}")
@@ -471,7 +471,8 @@ class World:
         return slots
 
 
-def _need_hook(strategy: Strategy | None, e: Event) -> None:
+def need_hook(strategy: Strategy | None, e: Event) -> None:
+    """A structural event ``e`` needs ``strategy``'s ``on_change`` hook (one line if not)."""
     if strategy is not None and strategy.on_change is None:
         raise PatrolError(
             f"{e.where}: strategy {strategy.name!r} does not support {e.kind} events "
