@@ -75,11 +75,16 @@ class SingleCycleState(NamedTuple):
     tour_cycles: np.ndarray  # int64[1]: C
 
 
+def walk_times(g, edges) -> np.ndarray:
+    """``s_j``: the walk time of step j (``s_0 = 0``; the last entry is the length C)."""
+    return np.concatenate([[0], np.cumsum(g.travel[edges])])
+
+
 def prepare(setup: Setup) -> SingleCycleState:
     """Place the agents evenly on the walk (overrides the spec's start positions)."""
     g, sim = setup.g, setup.sim
     nodes, edges = paths.single_cycle_walk(g.offsets, g.neighbors, g.travel)
-    at = np.concatenate([[0], np.cumsum(g.travel[edges])])  # walk time of every step
+    at = walk_times(g, edges)
     c = int(at[-1])
     r = setup.n_active  # slots of agents added later by events are not placed
     phase = randint(setup.rng, c)
@@ -167,7 +172,7 @@ def respace(ss: SingleCycleState, g, sim, active: np.ndarray) -> None:
     """
     ids = np.flatnonzero(active).astype(np.int64)
     c = int(ss.tour_cycles[0])
-    at = np.concatenate([[0], np.cumsum(g.travel[ss.walk_edges])])
+    at = walk_times(g, ss.walk_edges)
     x = (at[ss.cursor[ids]] - sim.arrive_at[ids]) % c
     w = respace_waits(x, ids, c)
     sim.arrive_at[ids] += w
