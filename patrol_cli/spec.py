@@ -324,12 +324,13 @@ def parse_spec(data: Any, source: str = "<spec>") -> Spec:
         raise SpecError(f"{source}: {e}") from None
 
 
-def _describe(e: ValidationError) -> str:
+def _describe(e: ValidationError, model: type[BaseModel] | None = None) -> str:
+    """One line for ``e``; ``model``: the one validated (default :class:`Spec`)."""
     err = e.errors()[0]
     loc = ".".join(str(x) for x in err["loc"])
     kind = err.get("type", "")
     if kind == "extra_forbidden":
-        return f"{loc}: unknown field; valid fields here: {_valid_fields(err['loc'])}"
+        return f"{loc}: unknown field; valid fields here: {_valid_fields(err['loc'], model)}"
     if kind == "literal_error":
         return f"{loc}: {err['msg']}"
     msg = err["msg"].removeprefix("Value error, ")
@@ -361,12 +362,7 @@ def parse_events(events: Any) -> list[EventSpec]:
     try:
         return _Events.model_validate({"events": events}).events
     except ValidationError as e:
-        err = e.errors()[0]
-        if err.get("type") == "extra_forbidden":
-            loc = ".".join(str(x) for x in err["loc"])
-            fields = _valid_fields(err["loc"], _Events)
-            raise SpecError(f"{loc}: unknown field; valid fields here: {fields}") from None
-        raise SpecError(_describe(e)) from None
+        raise SpecError(_describe(e, _Events)) from None
 
 
 def load_spec(path: str | Path) -> Spec:
