@@ -25,18 +25,17 @@ checkpoint unless ``train.keep_checkpoints`` is true.
 
 from __future__ import annotations
 
-import io
 import json
 import time
 import warnings
 import zipfile
+import zlib
 from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
-from patrol_cli import atomic
+from patrol_cli import atomic, sparse_npz
 from patrol_cli.errors import DamagedFileError, PatrolError
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.metrics import window_metrics
@@ -166,124 +165,16 @@ def write_curve(path: Path, curve: list[tuple[int, float, float]]) -> None:
     atomic.write_text(path, "\n".join(lines) + "\n")
 
 
-#: Arrays with more elements than this are stored sparse: Q-tables are mostly
-#: unvisited zeros (GBLA on Map A with 25 agents reserves ~700 MB).
-SPARSE_ABOVE = 100_000
-_SPARSE = "::nonzero"
-
-
-def _nonzero(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(np.flatnonzero(a), a.flat[those])``, one leading-axis slice at a time.
-
-    ``a`` may be a strided view (the Q-table view of the interleaved table): taken
-    whole, flattening it would copy the whole table (hundreds of MB for GBLA on Map
-    A); slice by slice the copy is one agent's row at most.
-    """
-    index_type = np.int32 if a.size < 2**31 else np.int64
-    if a.ndim < 2:
-        idx = np.flatnonzero(a)
-        return idx.astype(index_type), a.reshape(-1)[idx]
-    step = int(np.prod(a.shape[1:]))
-    indices, values = [], []
-    for i in range(a.shape[0]):
-        row = a[i].reshape(-1)
-        idx = np.flatnonzero(row)
-        indices.append((idx + i * step).astype(index_type))
-        values.append(row[idx])
-    return np.concatenate(indices), np.concatenate(values)
-
-
-def _shuffled_gaps(idx: np.ndarray) -> np.ndarray:
-    """Sorted flat indices as their gaps, byte planes first: ``uint8[itemsize, k]``.
-
-    The gaps are small numbers whose high bytes are all zero, so once the bytes are
-    grouped by plane the index compresses about 2x better than as sorted indices.
-    """
-    gaps = np.diff(idx, prepend=idx.dtype.type(0)) if idx.size else idx
-    return np.ascontiguousarray(gaps.view(np.uint8).reshape(-1, idx.dtype.itemsize).T)
-
-
-def _unshuffled_index(planes: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`_shuffled_gaps`."""
-    dtype = np.int32 if planes.shape[0] == 4 else np.int64
-    gaps = np.ascontiguousarray(planes.T).view(dtype).reshape(-1)
-    return np.cumsum(gaps, dtype=dtype)
-
-
-class Sparse(NamedTuple):
-    """An array given by its non-zero entries: ``flat`` ascending, as ``np.flatnonzero``."""
-
-    shape: tuple[int, ...]
-    flat: np.ndarray
-    values: np.ndarray
-
-
-def _npz_bytes(arrays: dict[str, np.ndarray | Sparse]) -> bytes:
-    """A compressed npz of ``arrays``; large ones as (shape, flat indices, values), exactly."""
-    packed: dict[str, np.ndarray] = {}
-    for name, a in arrays.items():
-        if isinstance(a, Sparse):  # already sparse: stored as a large array would be
-            packed[name + _SPARSE + ".shape"] = np.array(a.shape, np.int64)
-            size = int(np.prod(a.shape))
-            idx = a.flat.astype(np.int32 if size < 2**31 else np.int64)
-            packed[name + _SPARSE + ".gaps"] = _shuffled_gaps(idx)
-            packed[name + _SPARSE + ".value"] = a.values
-            continue
-        a = np.asarray(a)
-        if a.size > SPARSE_ABOVE:
-            packed[name + _SPARSE + ".shape"] = np.array(a.shape, np.int64)
-            idx, values = _nonzero(a)
-            packed[name + _SPARSE + ".gaps"] = _shuffled_gaps(idx)
-            packed[name + _SPARSE + ".value"] = values
-        else:
-            packed[name] = a
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **packed)  # type: ignore[arg-type]
-    return buf.getvalue()
-
-
-def _npz_arrays(data) -> dict[str, np.ndarray]:
-    """Read back what :func:`_npz_bytes` wrote."""
-    out: dict[str, np.ndarray] = {}
-    for key in data.files:
-        if _SPARSE not in key:
-            out[key] = data[key]
-        elif key.endswith(".shape"):
-            name = key[: -len(_SPARSE + ".shape")]
-            values = data[name + _SPARSE + ".value"]
-            full = np.zeros(int(np.prod(data[key])), values.dtype)
-            if name + _SPARSE + ".gaps" in data.files:
-                full[_unshuffled_index(data[name + _SPARSE + ".gaps"])] = values
-            else:  # written before the index was stored as gaps
-                full[data[name + _SPARSE + ".index"]] = values
-            out[name] = full.reshape(tuple(data[key]))
-    return out
-
-
-def _npz_sparse(data, name: str) -> Sparse:
-    """One array of a file :func:`_npz_bytes` wrote, as its non-zero entries (no dense copy)."""
-    key = name + _SPARSE
-    if key + ".shape" not in data.files:
-        a = data[name]
-        flat = np.flatnonzero(a)
-        return Sparse(a.shape, flat, a.reshape(-1)[flat])
-    shape = tuple(int(x) for x in data[key + ".shape"])
-    if key + ".gaps" in data.files:
-        flat = _unshuffled_index(data[key + ".gaps"])
-    else:  # written before the index was stored as gaps
-        flat = data[key + ".index"]
-    return Sparse(shape, flat.astype(np.int64), data[key + ".value"])
-
-
 def save_checkpoint(sim: Simulation, path: Path, cycle: int,
                     curve: list[tuple[int, float, float]]) -> None:
-    """Write the whole run state at ``cycle`` to ``path`` atomically."""
-    arrays = dict(sim.state_arrays())
+    """Write the whole run state at ``cycle`` to ``path`` atomically, a table row at a time."""
+    arrays: dict[str, sparse_npz.Member] = dict(sim.state_arrays())
     arrays["cycle"] = np.array(cycle, np.int64)
     arrays["curve"] = np.array(curve, np.float64).reshape(-1, 3)
     arrays["rng"] = np.array(json.dumps(sim.rng.bit_generator.state))
     arrays["identity"] = np.array(json.dumps(_identity(sim)))
-    atomic.write_bytes(path, _npz_bytes(arrays))
+    with atomic.writing(path) as f:
+        sparse_npz.write(f, arrays)
 
 
 def load_checkpoint(sim: Simulation, path: Path) -> tuple[int, list[tuple[int, float, float]]]:
@@ -295,7 +186,7 @@ def load_checkpoint(sim: Simulation, path: Path) -> tuple[int, list[tuple[int, f
     """
     try:
         with np.load(path) as npz:
-            data = _npz_arrays(npz)
+            data = sparse_npz.read(npz)
         identity = json.loads(str(data["identity"]))
         rng_state = json.loads(str(data["rng"]))
         cycle = int(data["cycle"])
@@ -313,7 +204,7 @@ def load_checkpoint(sim: Simulation, path: Path) -> tuple[int, list[tuple[int, f
 
 
 #: What numpy, zipfile and json raise for a truncated or corrupt ``.npz``.
-DAMAGED = (zipfile.BadZipFile, EOFError, ValueError, KeyError, OSError)
+DAMAGED = (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError, OSError)
 
 
 def resume_from(sim: Simulation, checkpoint: Path) -> tuple[int, list[tuple[int, float, float]]]:
@@ -363,26 +254,31 @@ def ranks_cannot_learn(path: Path) -> str:
 
 
 def save_policy(sim: Simulation, run_dir: Path, kind: str = "ranks") -> Path:
-    """Write the agents' policy to ``run_dir/policy.npz``: ranks or Q (``kind``) and n(s, a)."""
+    """Write the agents' policy to ``run_dir/policy.npz``: ranks or Q (``kind``) and n(s, a).
+
+    In the state layout whatever the storage (a compact table's file equals a full
+    one's), one agent at a time: the file costs memory for one agent's entries.
+    """
     ss = _learner_state(sim)
     if kind not in POLICY_KINDS:
         raise PatrolError(f"train.policy: {kind!r} is not one of {', '.join(POLICY_KINDS)}")
     path = Path(run_dir) / POLICY
-    tables: dict[str, np.ndarray | Sparse]
-    names = ("visits",) if kind == "ranks" else ("q", "visits")
-    if ss.compact or kind == "ranks":  # in the state layout, as a full table's would be
-        tables = {name: Sparse(ss.q.shape, *nonzero)
-                  for name, nonzero in learners.sparse_tables(ss, names).items()}
-    else:  # views: _npz_bytes packs them without a whole-table copy
-        tables = {"q": ss.q, "visits": ss.visits}
+    shape = tuple(ss.q.shape)
+
+    def visits(agent: int) -> tuple[np.ndarray, np.ndarray]:
+        entries, counts = learners.sparse_row(ss, agent, "visits")
+        if kind == "ranks" and (not counts.size or counts.max() < 2**32):
+            counts = counts.astype(np.uint32)  # counts: exact as uint32
+        return entries, counts
+
+    tables: dict[str, sparse_npz.Member] = {"visits": sparse_npz.Rows(shape, visits)}
     if kind == "ranks":
-        tables["ranks"] = Sparse(ss.q.shape, *learners.rank_tables(ss))
-        visits = tables["visits"]
-        assert isinstance(visits, Sparse)
-        if visits.values.size and visits.values.max() < 2**32:  # counts: exact as uint32
-            tables["visits"] = visits._replace(values=visits.values.astype(np.uint32))
-    atomic.write_bytes(path, _npz_bytes({
-        **tables, "identity": np.array(json.dumps({**_identity(sim), "policy": kind}))}))
+        tables["ranks"] = sparse_npz.Rows(shape, learners.rank_rows(ss))
+    else:
+        tables["q"] = sparse_npz.Rows(shape, lambda agent: learners.sparse_row(ss, agent, "q"))
+    tables["identity"] = np.array(json.dumps({**_identity(sim), "policy": kind}))
+    with atomic.writing(path) as f:
+        sparse_npz.write(f, tables)
     return path
 
 
@@ -390,8 +286,10 @@ def load_policy(sim: Simulation, path: str | Path, learn: bool = False) -> None:
     """Put a saved policy (``policy.npz``, or a run directory holding one) into ``sim``.
 
     A policy of ranks (``train.policy: ranks``) goes in as the Q-tables: the greedy
-    choices are the same (:func:`learners.rank_tables`). ``learn``: the evaluation
+    choices are the same (:func:`learners.rank_rows`). ``learn``: the evaluation
     learns on (``eval: {learning: true}``), which needs the Q-tables themselves.
+    Read one agent at a time; the whole file is checked first, so a damaged file
+    leaves ``sim`` untouched.
     """
     ss = _learner_state(sim)
     path = Path(path)
@@ -401,30 +299,31 @@ def load_policy(sim: Simulation, path: str | Path, learn: bool = False) -> None:
         raise PatrolError(f"{path}: no saved policy (train the run first)")
     try:
         with np.load(path) as npz:
+            bad = npz.zip.testzip()  # every member's checksum, before anything is loaded
+            if bad is not None:
+                raise zipfile.BadZipFile(f"member {bad} is corrupt")
             identity = json.loads(str(npz["identity"]))
-            ranks = "ranks" + _SPARSE + ".shape" in npz.files
+            stored = sparse_npz.names(npz)
+            ranks = "ranks" in stored
             if ranks and learn:
                 raise PatrolError(ranks_cannot_learn(path))
-            if ss.compact or ranks:  # never a dense copy of a large table
-                q_sparse = _npz_sparse(npz, "ranks" if ranks else "q")
-                v_sparse = _npz_sparse(npz, "visits")
-            else:
-                data = _npz_arrays(npz)
-                q, visits = data["q"], data["visits"]
+            q = sparse_npz.read_rows(npz, "ranks" if ranks else "q")
+            visits = sparse_npz.read_rows(npz, "visits")
+            _check_identity(sim, identity, path)
+            for name, rows in (("q", q), ("visits", visits)):
+                if tuple(rows.shape) != ss.q.shape:
+                    raise DamagedFileError(
+                        f"{path}: {name} is {list(rows.shape)}, not {list(ss.q.shape)}")
+
+            def as_float(read: sparse_npz.RowFn) -> sparse_npz.RowFn:
+                def row(agent: int) -> tuple[np.ndarray, np.ndarray]:
+                    entries, values = read(agent)
+                    return entries, values.astype(np.float64)
+                return row
+
+            learners.load_sparse_tables(ss, as_float(q.row), as_float(visits.row))
     except DAMAGED as e:
         raise DamagedFileError(f"{path}: damaged ({type(e).__name__}: {e})") from None
-    _check_identity(sim, identity, path)
-    if ss.compact or ranks:
-        for name, sp in (("q", q_sparse), ("visits", v_sparse)):
-            if tuple(sp.shape) != ss.q.shape:
-                raise DamagedFileError(
-                    f"{path}: {name} is {list(sp.shape)}, not {list(ss.q.shape)}")
-        learners.load_sparse_tables(
-            ss, (q_sparse.flat, q_sparse.values.astype(np.float64)),
-            (v_sparse.flat, v_sparse.values.astype(np.float64)))
-        return
-    ss.q[...] = q
-    ss.visits[...] = visits
 
 
 def discard_checkpoint(run_dir: Path, train: dict) -> None:

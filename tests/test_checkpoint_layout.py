@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from patrol_cli import strategies, training
+from patrol_cli import sparse_npz, strategies, training
 from patrol_cli.errors import DamagedFileError, PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
@@ -25,7 +25,7 @@ def test_an_older_layout_leaves_the_run_untouched_and_resume_starts_fresh(tmp_pa
     training.train(_sim(), train, tmp_path)
     path = tmp_path / training.CHECKPOINT
     with np.load(path) as npz:
-        arrays = training._npz_arrays(npz)
+        arrays = sparse_npz.read(npz)
     arrays["strategy.ints"] = arrays["strategy.ints"][:-1]  # one slot fewer, as before
     buf = io.BytesIO()
     np.savez(buf, **arrays)

@@ -182,3 +182,93 @@ def test_a_policy_of_ranks_is_smaller(tmp_path, monkeypatch):
         (tmp_path / kind).mkdir()
         size[kind] = training.save_policy(trained, tmp_path / kind, kind).stat().st_size
     assert size["ranks"] < size["tables"] / 2, size
+
+
+# --- files written a row at a time (#11, round four) ------------------------------------------
+
+
+def _trained_policy(tmp_path, monkeypatch, compact=True):
+    trained = make("gbla", {}, compact, monkeypatch)
+    trained.run(6000)
+    training.save_policy(trained, tmp_path, "ranks")
+    return trained
+
+
+def _loaded(monkeypatch, path, compact=True):
+    sim = make("gbla", {}, compact, monkeypatch)
+    training.load_policy(sim, path)
+    return sim
+
+
+def test_a_policy_written_whole_before_still_loads(tmp_path, monkeypatch):
+    """The earlier form: every agent's non-zeros in one member (``::nonzero``)."""
+    import io
+
+    from patrol_cli import sparse_npz
+
+    _trained_policy(tmp_path, monkeypatch)
+    with np.load(tmp_path / training.POLICY) as npz:
+        arrays = {}
+        for name in ("ranks", "visits"):
+            rows = sparse_npz.read_rows(npz, name)
+            size = rows.row_size
+            parts = [rows.row(a) for a in range(rows.n_rows)]
+            flat = np.concatenate([e + a * size for a, (e, _) in enumerate(parts)])
+            arrays[f"{name}::nonzero.shape"] = np.array(rows.shape)
+            arrays[f"{name}::nonzero.gaps"] = sparse_npz.shuffled_gaps(flat.astype(np.int32))
+            arrays[f"{name}::nonzero.value"] = np.concatenate([v for _, v in parts])
+        arrays["identity"] = npz["identity"]
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    (tmp_path / "old").mkdir()
+    (tmp_path / "old" / training.POLICY).write_bytes(buf.getvalue())
+    for c in (False, True):
+        new, old = (_loaded(monkeypatch, p, c) for p in (tmp_path, tmp_path / "old"))
+        for x, y in zip(learners.dense_tables(new.ss), learners.dense_tables(old.ss), strict=True):
+            np.testing.assert_array_equal(x, y)
+        assert np.count_nonzero(learners.dense_tables(new.ss)[1]) > 0
+
+
+def test_a_damaged_policy_is_refused_before_anything_is_loaded(tmp_path, monkeypatch):
+    import zipfile
+
+    from patrol_cli.errors import DamagedFileError
+
+    _trained_policy(tmp_path, monkeypatch)
+    path = tmp_path / training.POLICY
+    with zipfile.ZipFile(path) as z:  # the last agent's visit counts: read last
+        info = z.getinfo("visits::rows.3.value.npy")
+    raw = bytearray(path.read_bytes())
+    start = info.header_offset + 30 + len(info.filename.encode()) + len(info.extra)
+    for i in range(start + 8, start + info.compress_size - 8):
+        raw[i] ^= 0x55  # the compressed bytes of that member
+    path.write_bytes(bytes(raw))
+    sim = make("gbla", {}, True, monkeypatch)
+    sim.run(500)
+    before = [x.copy() for x in sim.ss]
+    with pytest.raises(DamagedFileError, match="damaged"):
+        training.load_policy(sim, path)
+    for f, x, y in zip(sim.ss._fields, sim.ss, before, strict=True):
+        np.testing.assert_array_equal(x, y, err_msg=f)  # untouched, every agent
+
+
+def test_a_compact_table_is_reserved_in_small_pages(monkeypatch):
+    """Not in transparent huge pages: the part in use of a row would round up to 2 MB."""
+    import mmap
+
+    if not hasattr(mmap, "MADV_NOHUGEPAGE"):
+        pytest.skip("no madvise(MADV_NOHUGEPAGE) here")
+    sim = make("gbla", {}, True, monkeypatch)
+    address = sim.ss.table.__array_interface__["data"][0]
+    flags = None
+    with open("/proc/self/smaps") as f:
+        inside = False
+        for line in f:
+            head = line.split()[0]
+            if "-" in head and not head.endswith(":"):
+                lo, hi = (int(x, 16) for x in head.split("-"))
+                inside = lo <= address < hi
+            elif inside and head == "VmFlags:":
+                flags = line.split()[1:]
+                break
+    assert flags is not None and "nh" in flags  # VM_NOHUGEPAGE

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from patrol_cli import strategies, training
+from patrol_cli import sparse_npz, strategies, training
 from patrol_cli.cli import app
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
@@ -356,37 +357,68 @@ def test_cli_train_without_learners_is_a_user_error(tmp_path):
     assert res.exit_code == 2 and "no learning strategy" in res.output
 
 
-def test_large_tables_are_saved_sparse_and_exactly():
-    import io
+def _npz_bytes(arrays) -> bytes:
+    buf = io.BytesIO()
+    sparse_npz.write(buf, arrays)
+    return buf.getvalue()
 
+
+def test_large_tables_are_saved_sparse_and_exactly():
     table = np.zeros((3, 200_000))
     table[1, 17] = -2.5
     table[2, 199_999] = 7.0
-    raw = training._npz_bytes({"t": table, "small": np.arange(4)})
+    raw = _npz_bytes({"t": table, "small": np.arange(4)})
     assert len(raw) < 10_000  # the 4.8 MB of zeros are not written
     with np.load(io.BytesIO(raw)) as npz:
-        back = training._npz_arrays(npz)
+        back = sparse_npz.read(npz)
+        assert sorted(sparse_npz.names(npz)) == ["small", "t"]
+        # Row by row: each row's non-zeros are members of their own.
+        assert npz["t::rows.1.value"].tolist() == [-2.5]
+        assert npz["t::rows.0.value"].size == 0
     np.testing.assert_array_equal(back["t"], table)
     assert back["t"].dtype == table.dtype and back["small"].tolist() == [0, 1, 2, 3]
     # A strided view (the Q-table view of the interleaved table) packs the same way.
     wide = np.zeros((3, 400_000))
     wide[:, 0::2] = table
     wide[0, 1::2] = 1.0  # the other view's entries must not leak in
-    view = training._npz_bytes({"t": wide[:, 0::2]})
+    view = _npz_bytes({"t": wide[:, 0::2]})
     with np.load(io.BytesIO(view)) as npz:
-        np.testing.assert_array_equal(training._npz_arrays(npz)["t"], table)
-        assert npz.zip.getinfo("t::nonzero.gaps.npy").compress_type != 0  # compressed
-    # Files written before (plain sorted index, not compressed) still load.
-    old = io.BytesIO()
+        np.testing.assert_array_equal(sparse_npz.read(npz)["t"], table)
+        assert npz.zip.getinfo("t::rows.2.gaps.npy").compress_type != 0  # compressed
+    # Files written before: the whole array's non-zeros at once, as gaps or as a
+    # plain sorted index (not compressed).
     idx = np.flatnonzero(table).astype(np.int32)
-    np.savez(old, **{"t::nonzero.shape": np.array(table.shape), "t::nonzero.index": idx,
-                     "t::nonzero.value": table.reshape(-1)[idx]})
-    with np.load(io.BytesIO(old.getvalue())) as npz:
-        np.testing.assert_array_equal(training._npz_arrays(npz)["t"], table)
-    # An all-zero table and a table whose first entry is set.
-    for t in (np.zeros((2, 100_001)), np.eye(400)):
-        with np.load(io.BytesIO(training._npz_bytes({"t": t}))) as npz:
-            np.testing.assert_array_equal(training._npz_arrays(npz)["t"], t)
+    for index in ({"t::nonzero.gaps": sparse_npz.shuffled_gaps(idx)}, {"t::nonzero.index": idx}):
+        old = io.BytesIO()
+        np.savez(old, **{"t::nonzero.shape": np.array(table.shape), **index,
+                         "t::nonzero.value": table.reshape(-1)[idx]})
+        with np.load(io.BytesIO(old.getvalue())) as npz:
+            np.testing.assert_array_equal(sparse_npz.read(npz)["t"], table)
+            rows = sparse_npz.read_rows(npz, "t")
+            assert [rows.row(i)[0].tolist() for i in range(3)] == [[], [17], [199_999]]
+    # An all-zero table, a table whose first entry is set, a large 1-D array.
+    line = np.zeros(300_000, np.int32)
+    line[[0, 7, 299_999]] = [5, -1, 2]
+    for t in (np.zeros((2, 100_001)), np.eye(400), line):
+        with np.load(io.BytesIO(_npz_bytes({"t": t}))) as npz:
+            back = sparse_npz.read(npz)["t"]
+            np.testing.assert_array_equal(back, t)
+            assert back.dtype == t.dtype
+
+
+def test_rows_given_by_a_function_are_written_as_given():
+    calls = []
+
+    def row(i):
+        calls.append(i)
+        return np.array([i, 10 + i]), np.array([i + 0.5, -1.0])
+
+    raw = _npz_bytes({"t": sparse_npz.Rows((4, 200), row)})
+    assert calls == [0, 1, 2, 3]  # each row once, in order
+    with np.load(io.BytesIO(raw)) as npz:
+        t = sparse_npz.read(npz)["t"]
+    assert t.shape == (4, 200) and np.count_nonzero(t) == 8
+    assert t[2, 2] == 2.5 and t[3, 13] == -1.0
 
 
 # --- beyond the paper: average reward, idleness levels, coordination, ex_gbla (issue #10) -------

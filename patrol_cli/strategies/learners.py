@@ -163,6 +163,8 @@ the draws go on, still seeded. The plain-Python twins draw the same.
 from __future__ import annotations
 
 import math
+import mmap
+from collections.abc import Callable
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -194,7 +196,9 @@ LEARNING, REWARD, ADJACENT, MESSAGES, STATES, AGENTS, WLU_SAME_CYCLE = range(7)
 OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS, COMPACT, CAME_ON = range(7, 14)
 _CFG_SLOTS = 14
 #: Tables larger than this (bytes, all agents) are stored compact: only visited states.
-COMPACT_ABOVE = 64 * 2**20
+#: GBLA on Map B at 25 agents (37 MB) runs faster direct; GBLA on Map A at 2 agents
+#: (54 MB) is as fast compact and 50 MB smaller (measured, docs/performance.md).
+COMPACT_ABOVE = 48 * 2**20
 AVERAGE = 1  # cfg[OBJECTIVE]: 0 discounted, 1 average (SMDP R-learning)
 AVOID_ANNOUNCED = 1  # cfg[COORDINATION]: 0 none, 1 avoid_announced
 # Slots of the EXTRA block of LearnerState.floats (at cfg[EXTRA]): the level rate, the
@@ -600,9 +604,27 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     if compact and int(entries.sum()) >= 2**31 - 1:  # slots are int32
         raise PatrolError(f"{setup.graph.name}: {int(entries.sum())} table entries per agent; "
                           f"at most {2**31 - 2} are supported")
-    # np.zeros reserves the compact table at full size; its pages are touched as used.
     slots = np.zeros((r, int(n_states.sum()) if compact else 0), np.int32)
-    return LearnerState(np.zeros((r, 2 * int(entries.sum())), np.float64), ints, floats, slots)
+    shape = (r, 2 * int(entries.sum()))
+    table = reserved_zeros(shape) if compact else np.zeros(shape, np.float64)
+    return LearnerState(table, ints, floats, slots)
+
+
+def reserved_zeros(shape: tuple[int, ...]) -> np.ndarray:
+    """``float64`` zeros reserved, not touched: pages become resident as they are written.
+
+    An anonymous mapping in 4 KB pages. numpy asks the kernel for transparent huge
+    pages on large arrays, which rounds the part in use of each agent's row of a
+    compact table up to 2 MB (measured, GBLA on Map A, 6 M cycles: 31 MB more
+    resident at 15 agents, 60 MB at 25, at the same speed).
+    """
+    nbytes = int(np.prod(shape)) * 8
+    if nbytes == 0:
+        return np.zeros(shape, np.float64)
+    buffer = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE)
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        buffer.madvise(mmap.MADV_NOHUGEPAGE)
+    return np.frombuffer(buffer, np.float64).reshape(shape)
 
 
 def prepare_bbla(setup: Setup) -> LearnerState:
@@ -1155,32 +1177,32 @@ def dense_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return q, visits, prev
 
 
-def sparse_tables(ss: LearnerState, names: tuple[str, ...] = ("q", "visits"),
-                  ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """``{"q": (flat, values), "visits": ...}``: the non-zero entries, in the state layout.
+def sparse_row(ss: LearnerState, agent: int, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(entries, values)``: the agent's non-zero ``q`` or ``visits``, in the state layout.
 
-    ``flat = agent·n_q + entry``, ascending (what a dense table's ``np.flatnonzero``
-    would give), without a dense copy; only the tables ``names``.
+    ``entries`` ascending (what ``np.flatnonzero`` of the agent's row of a full
+    table would give), without a dense copy.
     """
-    n_q = ss.table.shape[1] // 2
-    out: dict[str, tuple[list, list]] = {name: ([], []) for name in names}
-    for a in range(ss.n_agents):
-        entries, stored = stored_entries(ss, a)
-        order = np.argsort(entries, kind="stable")
-        entries, stored = entries[order], stored[order]
-        for name, column in (("q", 0), ("visits", 1)):
-            if name not in out:
-                continue
-            values = ss.table[a, 2 * stored + column]
-            keep = np.flatnonzero(values)
-            out[name][0].append(entries[keep] + a * n_q)
-            out[name][1].append(values[keep])
-    return {name: (np.concatenate(f).astype(np.int64), np.concatenate(v))
-            for name, (f, v) in out.items()}
+    column = 0 if name == "q" else 1
+    if not ss.compact:
+        values = ss.table[agent, column::2]
+        keep = np.flatnonzero(values)
+        return keep, values[keep]
+    entries, stored = stored_entries(ss, agent)
+    order = np.argsort(entries, kind="stable")
+    entries, stored = entries[order], stored[order]
+    values = ss.table[agent, 2 * stored + column]
+    keep = np.flatnonzero(values)
+    return entries[keep], values[keep]
 
 
-def rank_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray]:
-    """``(flat, ranks)``: each action's rank among its state's actions, the non-zero ones.
+def _ranks_of_states(x: np.ndarray) -> np.ndarray:
+    """``x``: ``(states, k)`` Q values; each action's rank in its state (smaller Q: lower)."""
+    return (x[:, None, :] < x[:, :, None]).sum(axis=2)
+
+
+def rank_rows(ss: LearnerState) -> Callable[[int], tuple[np.ndarray, np.ndarray]]:
+    """``row(agent) -> (entries, ranks)``: the agent's non-zero ranks, in the state layout.
 
     ``rank(s, a)`` is the number of actions of ``s`` whose Q is smaller than
     ``Q(s, a)``: within a state it is a strictly increasing function of Q (a smaller
@@ -1189,63 +1211,85 @@ def rank_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray]:
     over the open ones (blocked edges) or over the unannounced ones
     (``avoid_announced``) — so a table of ranks in place of Q makes the same choices,
     the same ties and therefore the same seeded tie-breaks. It cannot learn on: the
-    update reads Q's values. ``flat = agent·n_q + entry`` in the state layout,
-    ascending, as :func:`sparse_tables` gives; ranks as ``uint8`` (``uint16`` when a
-    node has more than 256 neighbours).
+    update reads Q's values. ``entries`` ascending; ranks as ``uint8`` (``uint16`` when
+    a node has more than 256 neighbours). One agent at a time: a compact table's
+    ranks are taken over its stored states only (an unstored state's are all 0).
     """
     r, n_q = ss.q.shape
     n = _n_nodes(ss)
     q_offset = ss.segment(Q_OFFSET, n).astype(np.int64)
     degree = np.diff(ss.segment(OFFSETS, n + 1))
-    ends = np.append(q_offset[1:], n_q)
-    # The entries of every node with k actions, one state a row: (states, k) indices.
-    groups = []
-    for k in np.unique(degree[degree > 0]):
-        nodes = np.flatnonzero(degree == k)
-        idx = np.concatenate([np.arange(q_offset[v], ends[v]) for v in nodes])
-        groups.append(idx.reshape(-1, int(k)))
     dtype = np.uint8 if degree.max(initial=0) <= 256 else np.uint16
-    flats, ranks = [], []
-    for a in range(r):
-        if ss.compact:
-            q = np.zeros(n_q)
-            entries, stored = stored_entries(ss, a)
-            q[entries] = ss.q[a, stored]
-        else:
-            q = ss.q[a]
-        rank = np.zeros(n_q, dtype)
-        for idx in groups:
-            x = q[idx]
-            rank[idx] = (x[:, None, :] < x[:, :, None]).sum(axis=2)
-        keep = np.flatnonzero(rank)
-        flats.append(keep + a * n_q)
-        ranks.append(rank[keep])
-    return np.concatenate(flats).astype(np.int64), np.concatenate(ranks)
+    ends = np.append(q_offset[1:], n_q)
+    # Full tables: the entries of every node with k actions, one state a row.
+    groups = [] if ss.compact else [
+        np.concatenate([np.arange(q_offset[v], ends[v]) for v in np.flatnonzero(degree == k)])
+        .reshape(-1, int(k)) for k in np.unique(degree[degree > 0])]
+
+    def row(agent: int) -> tuple[np.ndarray, np.ndarray]:
+        if not ss.compact:
+            q = ss.q[agent]
+            rank = np.zeros(n_q, dtype)
+            for idx in groups:
+                rank[idx] = _ranks_of_states(q[idx])
+            keep = np.flatnonzero(rank)
+            return keep, rank[keep]
+        # Compact: a stored state's k entries are consecutive, from slots - 1.
+        s_offset = ss.segment(S_OFFSET, n + 1)
+        state = np.flatnonzero(ss.slots[agent]).astype(np.int64)
+        at = ss.slots[agent, state].astype(np.int64) - 1
+        v = np.searchsorted(s_offset, state, side="right") - 1
+        k = degree[v]
+        first = q_offset[v] + (state - s_offset[v]) * k
+        entries, ranks = [], []
+        for kk in np.unique(k):
+            sel = k == kk
+            step = np.arange(int(kk))
+            x = ss.table[agent, 2 * (at[sel][:, None] + step)]
+            ranks.append(_ranks_of_states(x).astype(dtype).reshape(-1))
+            entries.append((first[sel][:, None] + step).reshape(-1))
+        e = np.concatenate(entries) if entries else np.zeros(0, np.int64)
+        rk = np.concatenate(ranks) if ranks else np.zeros(0, dtype)
+        order = np.argsort(e, kind="stable")
+        e, rk = e[order], rk[order]
+        keep = np.flatnonzero(rk)
+        return e[keep], rk[keep]
+
+    return row
 
 
-def load_sparse_tables(ss: LearnerState, q: tuple[np.ndarray, np.ndarray],
-                       visits: tuple[np.ndarray, np.ndarray]) -> None:
-    """Replace every agent's Q and n(s, a) with the non-zero entries given.
+def rank_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray]:
+    """``(flat, ranks)`` of every agent (:func:`rank_rows`), ``flat = agent·n_q + entry``."""
+    n_q = ss.q.shape[1]
+    row = rank_rows(ss)
+    parts = [row(a) for a in range(ss.n_agents)]
+    return (np.concatenate([e + a * n_q for a, (e, _) in enumerate(parts)]).astype(np.int64),
+            np.concatenate([rk for _, rk in parts]))
 
-    As ``(flat, values)`` in the state layout (:func:`sparse_tables`'s form).
+
+def load_sparse_tables(ss: LearnerState,
+                       q_row: Callable[[int], tuple[np.ndarray, np.ndarray]],
+                       visits_row: Callable[[int], tuple[np.ndarray, np.ndarray]]) -> None:
+    """Replace every agent's Q and n(s, a) with the non-zero entries given, agent by agent.
+
+    ``q_row(agent)``, ``visits_row(agent)``: ``(entries, values)`` in the agent's state
+    layout (:func:`sparse_row`'s form).
     """
-    r, n_q = ss.n_agents, ss.table.shape[1] // 2
+    r = ss.n_agents
     if not ss.compact:
         ss.table[...] = 0.0
-        for name, (flat, values) in (("q", q), ("visits", visits)):
-            column = 0 if name == "q" else 1
-            rows, entries = np.divmod(np.asarray(flat, np.int64), n_q)
-            ss.table[rows, 2 * entries + column] = values
+        for a in range(r):
+            for column, (e, values) in ((0, q_row(a)), (1, visits_row(a))):
+                ss.table[a, 2 * np.asarray(e, np.int64) + column] = values
         return
     n = _n_nodes(ss)
     s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
     degree = np.diff(ss.segment(OFFSETS, n + 1))
     used = ss.segment(USED, r)
     _clear_compact(ss)
-    rows_q, entries_q = np.divmod(np.asarray(q[0], np.int64), n_q)
-    rows_v, entries_v = np.divmod(np.asarray(visits[0], np.int64), n_q)
     for a in range(r):
-        eq, ev = entries_q[rows_q == a], entries_v[rows_v == a]
+        (eq, values_q), (ev, values_v) = q_row(a), visits_row(a)
+        eq, ev = np.asarray(eq, np.int64), np.asarray(ev, np.int64)
         v_q = np.searchsorted(q_offset, eq, side="right") - 1
         v_v = np.searchsorted(q_offset, ev, side="right") - 1
         state_q = s_offset[v_q] + (eq - q_offset[v_q]) // degree[v_q]
@@ -1255,8 +1299,8 @@ def load_sparse_tables(ss: LearnerState, q: tuple[np.ndarray, np.ndarray],
         k = degree[v]
         ss.slots[a, states] = np.cumsum(k) - k + 1
         used[a] = int(k.sum())
-        for e, st, vv, values, column in ((eq, state_q, v_q, q[1][rows_q == a], 0),
-                                          (ev, state_v, v_v, visits[1][rows_v == a], 1)):
+        for e, st, vv, values, column in ((eq, state_q, v_q, values_q, 0),
+                                          (ev, state_v, v_v, values_v, 1)):
             at = ss.slots[a, st].astype(np.int64) - 1
             action = e - q_offset[vv] - (st - s_offset[vv]) * degree[vv]
             ss.table[a, 2 * (at + action) + column] = values

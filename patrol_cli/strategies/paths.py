@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import heapq
 
-import networkx as nx
 import numpy as np
 from numba import njit
 
@@ -467,6 +466,10 @@ def _initial_tours(dist: np.ndarray, symmetric: bool) -> list[np.ndarray]:
     n = dist.shape[0]
     tours = []
     if symmetric and n >= 3:
+        # Imported here: networkx (and the scipy it loads) is ~30 MB of every worker's
+        # memory, and only a tour's construction needs it.
+        import networkx as nx
+
         k = nx.Graph()
         for u in range(n):
             for v in range(u + 1, n):
