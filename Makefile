@@ -45,9 +45,10 @@ test: install ## ruff + the test suite
 demo: install ## Evaluate the baselines on Maps A and B and print the table
 	$(BIN)/patrol eval configs/demo.yaml --workers $(WORKERS)
 
-bench: install ## Benchmarks: decisions/s of the loop and learners, cost scaling, Dask vs loky
+bench: install ## Benchmarks: decisions/s of the loop and learners, run memory, cost scaling, Dask vs loky
 	$(BIN)/python bench/bench_core.py
 	@if [ -f bench/bench_learners.py ]; then $(BIN)/python bench/bench_learners.py; fi
+	$(BIN)/python bench/bench_memory.py
 	$(BIN)/python bench/bench_scaling.py
 	$(BIN)/python bench/bench_env.py
 

@@ -250,25 +250,3 @@ def test_a_damaged_policy_is_refused_before_anything_is_loaded(tmp_path, monkeyp
         training.load_policy(sim, path)
     for f, x, y in zip(sim.ss._fields, sim.ss, before, strict=True):
         np.testing.assert_array_equal(x, y, err_msg=f)  # untouched, every agent
-
-
-def test_a_compact_table_is_reserved_in_small_pages(monkeypatch):
-    """Not in transparent huge pages: the part in use of a row would round up to 2 MB."""
-    import mmap
-
-    if not hasattr(mmap, "MADV_NOHUGEPAGE"):
-        pytest.skip("no madvise(MADV_NOHUGEPAGE) here")
-    sim = make("gbla", {}, True, monkeypatch)
-    address = sim.ss.table.__array_interface__["data"][0]
-    flags = None
-    with open("/proc/self/smaps") as f:
-        inside = False
-        for line in f:
-            head = line.split()[0]
-            if "-" in head and not head.endswith(":"):
-                lo, hi = (int(x, 16) for x in head.split("-"))
-                inside = lo <= address < hi
-            elif inside and head == "VmFlags:":
-                flags = line.split()[1:]
-                break
-    assert flags is not None and "nh" in flags  # VM_NOHUGEPAGE

@@ -163,7 +163,6 @@ the draws go on, still seeded. The plain-Python twins draw the same.
 from __future__ import annotations
 
 import math
-import mmap
 from collections.abc import Callable
 from typing import Literal, NamedTuple
 
@@ -604,27 +603,9 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     if compact and int(entries.sum()) >= 2**31 - 1:  # slots are int32
         raise PatrolError(f"{setup.graph.name}: {int(entries.sum())} table entries per agent; "
                           f"at most {2**31 - 2} are supported")
+    # np.zeros reserves the compact table at full size; its pages are touched as used.
     slots = np.zeros((r, int(n_states.sum()) if compact else 0), np.int32)
-    shape = (r, 2 * int(entries.sum()))
-    table = reserved_zeros(shape) if compact else np.zeros(shape, np.float64)
-    return LearnerState(table, ints, floats, slots)
-
-
-def reserved_zeros(shape: tuple[int, ...]) -> np.ndarray:
-    """``float64`` zeros reserved, not touched: pages become resident as they are written.
-
-    An anonymous mapping in 4 KB pages. numpy asks the kernel for transparent huge
-    pages on large arrays, which rounds the part in use of each agent's row of a
-    compact table up to 2 MB (measured, GBLA on Map A, 6 M cycles: 31 MB more
-    resident at 15 agents, 60 MB at 25, at the same speed).
-    """
-    nbytes = int(np.prod(shape)) * 8
-    if nbytes == 0:
-        return np.zeros(shape, np.float64)
-    buffer = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE)
-    if hasattr(mmap, "MADV_NOHUGEPAGE"):
-        buffer.madvise(mmap.MADV_NOHUGEPAGE)
-    return np.frombuffer(buffer, np.float64).reshape(shape)
+    return LearnerState(np.zeros((r, 2 * int(entries.sum())), np.float64), ints, floats, slots)
 
 
 def prepare_bbla(setup: Setup) -> LearnerState:
