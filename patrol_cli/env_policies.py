@@ -38,6 +38,7 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.sim import pcg64, stepping
 from patrol_cli.sim.state import copy_tuple
 from patrol_cli.strategies.base import Setup
+from patrol_cli.strategies.learners import state_q
 from patrol_cli.vector_env import LIVE, VectorPatrolEnv
 
 
@@ -149,7 +150,6 @@ class LearnerPolicy:
         from patrol_cli import training
         from patrol_cli.runner import cached_map
         from patrol_cli.sim import Simulation
-        from patrol_cli.strategies.learners import Q_OFFSET
 
         base = env.unwrapped
         if not isinstance(base, PatrolEnv):
@@ -204,8 +204,7 @@ class LearnerPolicy:
         training.load_policy(sim, path)
         self.env = base
         self.strategy = strategy
-        self.q = np.ascontiguousarray(sim.ss.q)
-        self.q_offset = sim.ss.segment(Q_OFFSET, graph.n_nodes).copy()
+        self.ss = sim.ss
         self.offsets = np.asarray(base.g.offsets)
 
     def _decide(self, a: int, observation: np.ndarray, rng: np.random.Generator) -> int:
@@ -219,8 +218,7 @@ class LearnerPolicy:
         announced = int(observation[4]) if observation.size > 4 else 0
         if self.intentions:
             local = (local << k) | announced
-        row = int(self.q_offset[node]) + local * k
-        values = self.q[a, row : row + k]
+        values = state_q(self.ss, a, node, local)
         free = [i for i in range(k) if not (self.coordinate and (announced >> i) & 1)]
         candidates = free or list(range(k))  # avoid_announced, unless every one is announced
         best = max(values[i] for i in candidates)

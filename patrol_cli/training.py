@@ -60,7 +60,9 @@ def _identity(sim: Simulation) -> dict:
         "map": sim.graph.name,
         "nodes": sim.graph.n_nodes,
         "agents": sim.n_agents,
-        "table": list(ss.table.shape),
+        # (r, 2·n_q): Q and n of every entry, as recorded since the first checkpoints
+        # (whatever the storage), so an earlier version's checkpoint is the same run.
+        "table": [ss.n_agents, 2 * ss.layout[1]],
     }
 
 
@@ -152,8 +154,8 @@ def fresh_start(trained: Simulation, fresh: Simulation) -> Simulation:
     the state training ended in.
     """
     src, dst = _learner_state(trained), _learner_state(fresh)
-    if src.table.shape != dst.table.shape or src.slots.shape != dst.slots.shape:
-        raise PatrolError(f"fresh evaluation: tables {src.table.shape} and {dst.table.shape}")
+    if src.q.shape != dst.q.shape or src.slots.shape != dst.slots.shape:
+        raise PatrolError(f"fresh evaluation: tables {src.q.shape} and {dst.q.shape}")
     learners.copy_tables(src, dst)
     return fresh
 
@@ -263,13 +265,12 @@ def save_policy(sim: Simulation, run_dir: Path, kind: str = "ranks") -> Path:
     if kind not in POLICY_KINDS:
         raise PatrolError(f"train.policy: {kind!r} is not one of {', '.join(POLICY_KINDS)}")
     path = Path(run_dir) / POLICY
-    shape = tuple(ss.q.shape)
+    shape = ss.layout
 
     def visits(agent: int) -> tuple[np.ndarray, np.ndarray]:
-        entries, counts = learners.sparse_row(ss, agent, "visits")
-        if kind == "ranks" and (not counts.size or counts.max() < 2**32):
-            counts = counts.astype(np.uint32)  # counts: exact as uint32
-        return entries, counts
+        entries, counts = learners.sparse_row(ss, agent, "visits")  # uint32
+        # A policy of tables holds them as float64, as it always has.
+        return entries, counts if kind == "ranks" else counts.astype(np.float64)
 
     tables: dict[str, sparse_npz.Member] = {"visits": sparse_npz.Rows(shape, visits)}
     if kind == "ranks":
@@ -311,9 +312,9 @@ def load_policy(sim: Simulation, path: str | Path, learn: bool = False) -> None:
             visits = sparse_npz.read_rows(npz, "visits")
             _check_identity(sim, identity, path)
             for name, rows in (("q", q), ("visits", visits)):
-                if tuple(rows.shape) != ss.q.shape:
+                if tuple(rows.shape) != ss.layout:
                     raise DamagedFileError(
-                        f"{path}: {name} is {list(rows.shape)}, not {list(ss.q.shape)}")
+                        f"{path}: {name} is {list(rows.shape)}, not {list(ss.layout)}")
 
             def as_float(read: sparse_npz.RowFn) -> sparse_npz.RowFn:
                 def row(agent: int) -> tuple[np.ndarray, np.ndarray]:
@@ -321,7 +322,10 @@ def load_policy(sim: Simulation, path: str | Path, learn: bool = False) -> None:
                     return entries, values.astype(np.float64)
                 return row
 
-            learners.load_sparse_tables(ss, as_float(q.row), as_float(visits.row))
+            try:
+                learners.load_sparse_tables(ss, as_float(q.row), visits.row)
+            except PatrolError as e:
+                raise DamagedFileError(f"{path}: {e}") from None
     except DAMAGED as e:
         raise DamagedFileError(f"{path}: damaged ({type(e).__name__}: {e})") from None
 

@@ -35,7 +35,7 @@ def test_fresh_start_resets_positions_and_idleness_and_keeps_the_tables(monkeypa
 
     def spy(trained, fresh):
         seen["trained_t"] = trained.t
-        seen["trained_table"] = trained.ss.table.copy()
+        seen["trained_table"] = (trained.ss.q.copy(), trained.ss.visits.copy())
         seen["trained_last_visit"] = trained.state.last_visit.copy()
         out = real(trained, fresh)
         seen["t"], seen["last_visit"] = out.t, out.state.last_visit.copy()
@@ -49,7 +49,8 @@ def test_fresh_start_resets_positions_and_idleness_and_keeps_the_tables(monkeypa
     assert seen["trained_t"] == 3000 and seen["trained_last_visit"].max() > 0
     assert seen["t"] == -1 and not seen["last_visit"].any()
     assert list(seen["position"]) == list(expected)
-    assert np.array_equal(sim.ss.table, seen["trained_table"])
+    assert np.array_equal(sim.ss.q, seen["trained_table"][0])
+    assert np.array_equal(sim.ss.visits, seen["trained_table"][1])
     assert sim.t == 60  # evaluation measured cycles 1..60 of the fresh simulation
 
 
@@ -66,7 +67,8 @@ def test_fresh_metrics_equal_a_hand_built_fresh_evaluation():
     rng = np.random.Generator(np.random.PCG64(task.seed_sequence().spawn(1)[0]))
     by_hand = Simulation(runner.cached_map("ring:6"), s, 2, rng,
                          params=s.make_params(task.learning))
-    by_hand.ss.table[...] = rsim.ss.table
+    by_hand.ss.q[...] = rsim.ss.q
+    by_hand.ss.visits[...] = rsim.ss.visits
     training.evaluation_mode(by_hand)
     expected = by_hand.run(60).as_dict()
     metrics, _ = runner.simulate(task)
@@ -90,7 +92,8 @@ def test_continue_is_unchanged_and_fresh_differs_only_after_training():
     assert cont.run_id == fresh.run_id  # the same run, so the same seed and training
     m_cont, s_cont = runner.simulate(cont)
     m_fresh, s_fresh = runner.simulate(fresh)
-    assert np.array_equal(s_cont.ss.table, s_fresh.ss.table)  # identical training
+    assert np.array_equal(s_cont.ss.q, s_fresh.ss.q)  # identical training
+    assert np.array_equal(s_cont.ss.visits, s_fresh.ss.visits)
     assert s_cont.t == 3000 + 60 and s_fresh.t == 60
 
 

@@ -45,8 +45,9 @@ def test_compact_tables_give_the_full_tables_runs(name, params, monkeypatch):
     full, compact = (make(name, params, c, monkeypatch) for c in (False, True))
     assert full.run(4000) == compact.run(4000)
     assert_same_run(full, compact)
-    used = int(compact.ss.segment(learners.USED, 4).max())
-    assert 0 < used < compact.ss.q.shape[1] // 4  # stored: a small part of the layout
+    used = compact.ss.segment(learners.USED, 4 + 1)
+    assert 0 < used[:4].max() < compact.ss.layout[1] // 4  # stored: a small part of the layout
+    assert used[4] == used[:4].sum()  # one pool, filled without gaps (no state near a row's end)
     assert full.extra() == compact.extra()
     for sim in (full, compact):
         training.evaluation_mode(sim)
@@ -103,6 +104,7 @@ def test_fresh_start_copies_compact_tables(monkeypatch):
     trained.run(3000)
     fresh = make("bbla", {}, True, monkeypatch, seed=6)
     fresh.run(500)  # its own tables, overwritten below
+    fresh.ss.segment(learners.PREV, fresh.n_agents)[...] = -1  # as a new simulation's
     training.fresh_start(trained, fresh)
     for x, y in zip(learners.dense_tables(trained.ss)[:2], learners.dense_tables(fresh.ss)[:2],
                     strict=True):

@@ -245,9 +245,10 @@ def test_kernel_equals_reference(name, reward, broadcast, options):
             # Evaluation: no learning, no exploration, still the same on both loops.
             for r in runs:
                 training.evaluation_mode(r)
-            before = runs[0].ss.table.copy()
+            before = runs[0].ss.q.copy(), runs[0].ss.visits.copy()
             assert runs[0].run(500) == runs[1].run(500)
-            np.testing.assert_array_equal(runs[0].ss.table, before)
+            np.testing.assert_array_equal(runs[0].ss.q, before[0])
+            np.testing.assert_array_equal(runs[0].ss.visits, before[1])
 
 
 def test_adjacent_broadcast_sends_fewer_messages_for_the_same_run():
@@ -291,7 +292,9 @@ def test_policy_round_trip(tmp_path):
     training.save_policy(sim, tmp_path, "tables")
     fresh = make(load_map("map_b"), "gbla", agents=4, seed=9)
     training.load_policy(fresh, tmp_path)
-    np.testing.assert_array_equal(fresh.ss.table, sim.ss.table)
+    np.testing.assert_array_equal(fresh.ss.q, sim.ss.q)
+    np.testing.assert_array_equal(fresh.ss.visits, sim.ss.visits)
+    assert fresh.ss.visits.dtype == np.uint32 and fresh.ss.visits.any()
     with pytest.raises(PatrolError, match="agents"):
         training.load_policy(make(load_map("map_b"), "gbla", agents=3), tmp_path)
 
@@ -377,7 +380,7 @@ def test_large_tables_are_saved_sparse_and_exactly():
         assert npz["t::rows.0.value"].size == 0
     np.testing.assert_array_equal(back["t"], table)
     assert back["t"].dtype == table.dtype and back["small"].tolist() == [0, 1, 2, 3]
-    # A strided view (the Q-table view of the interleaved table) packs the same way.
+    # A strided view packs the same way.
     wide = np.zeros((3, 400_000))
     wide[:, 0::2] = table
     wide[0, 1::2] = 1.0  # the other view's entries must not leak in
@@ -475,7 +478,8 @@ def test_average_objective_ignores_gamma_and_discount():
     runs = [make(load_map("map_b"), "gbla", 4, 2, objective="average", gamma=gm, discount=dc)
             for gm, dc in ((0.9, "smdp"), (0.5, "mdp"))]
     assert runs[0].run(3000) == runs[1].run(3000)
-    np.testing.assert_array_equal(runs[0].ss.table, runs[1].ss.table)
+    np.testing.assert_array_equal(runs[0].ss.q, runs[1].ss.q)
+    np.testing.assert_array_equal(runs[0].ss.visits, runs[1].ss.visits)
 
 
 @pytest.mark.parametrize("name", LEARNERS)
@@ -570,7 +574,7 @@ def test_came_false_state_counts(name):
             assert sim.extra()["states"] == without[key]
             sim.run(3000)
             assert not sim.ss.segment(learners.CAME, 3).any()  # came stays 0 on every step
-            assert sim.ss.table.shape[1] == 2 * without[key.replace("states", "entries")]
+            assert sim.ss.layout[1] == without[key.replace("states", "entries")]
 
 
 @pytest.mark.parametrize("backend", ["kernel", "reference"])
@@ -621,7 +625,8 @@ def test_ex_gbla_is_wonderful_life_with_full_penalty(backend):
     runs = [make(load_map("map_b"), "gbla", 5, 1, reward=r, backend=backend)
             for r in ("ex_gbla", "wonderful_life")]
     assert runs[0].run(3000) == runs[1].run(3000)
-    np.testing.assert_array_equal(runs[0].ss.table, runs[1].ss.table)
+    np.testing.assert_array_equal(runs[0].ss.q, runs[1].ss.q)
+    np.testing.assert_array_equal(runs[0].ss.visits, runs[1].ss.visits)
 
 
 @pytest.mark.parametrize(("params", "message"), [
@@ -666,7 +671,8 @@ def test_gbla_without_intention_bits_is_bbla_plus_its_coordination(backend):
     runs = [make(g, "bbla", 5, 2, backend=backend, **options),
             make(g, "gbla", 5, 2, backend=backend, intention_bits=False, **options)]
     assert runs[0].run(3000) == runs[1].run(3000)
-    np.testing.assert_array_equal(runs[0].ss.table, runs[1].ss.table)
+    np.testing.assert_array_equal(runs[0].ss.q, runs[1].ss.q)
+    np.testing.assert_array_equal(runs[0].ss.visits, runs[1].ss.visits)
     assert runs[0].extra() == runs[1].extra()
     with pytest.raises(ValueError, match="intention_bits"):
         strategies.get("bbla").make_params({"intention_bits": False})

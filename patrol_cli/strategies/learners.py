@@ -188,16 +188,25 @@ REWARD_PRESETS = {"ex_gbla": ("wonderful_life", 1.0)}
 # Segments of LearnerState.ints: slot i of the header holds where segment i starts.
 PREV, DEPART, CAME, NODE, INTENT, AT_NODE, Q_OFFSET, OFFSETS, NEIGHBORS, CAME_INDEX = range(10)
 IN_OFFSETS, IN_NEIGHBORS, CFG, DISCOUNT = range(10, 14)
-S_OFFSET, USED = range(14, 16)  # compact tables: first state of each node; entries in use
+S_OFFSET, USED = range(14, 16)  # compact tables: first state of each node; pool entries in use
 _HEADER = 16
 # Slots of the CFG segment (slot 6, WLU_SAME_CYCLE, is the lead's; issue #10's follow).
 LEARNING, REWARD, ADJACENT, MESSAGES, STATES, AGENTS, WLU_SAME_CYCLE = range(7)
-OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS, COMPACT, CAME_ON = range(7, 14)
-_CFG_SLOTS = 14
+OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS, COMPACT, CAME_ON, ENTRIES = range(7, 15)
+_CFG_SLOTS = 15
+#: Bytes of one (state, action) entry: Q as float64, n(s, a) as uint32.
+ENTRY_BYTES = 12
 #: Tables larger than this (bytes, all agents) are stored compact: only visited states.
-#: GBLA on Map B at 25 agents (37 MB) runs faster direct; GBLA on Map A at 2 agents
-#: (54 MB) is as fast compact and 50 MB smaller (measured, docs/performance.md).
-COMPACT_ABOVE = 48 * 2**20
+#: GBLA on Map B at 25 agents (28 MB) runs faster direct; GBLA on Map A at 2 agents
+#: (41 MB) is as fast compact and 50 MB smaller (measured, docs/performance.md).
+COMPACT_ABOVE = 36 * 2**20
+#: A compact pool row holds ``2**POOL_SHIFT`` entries (8 MB of Q, 4 MB of n).
+POOL_SHIFT = 20
+POOL_ROW = 1 << POOL_SHIFT
+#: n(s, a) is uint32 and stops at this count (4.3e9 updates of one entry: an agent decides
+#: at most once a cycle, so only a learner trained that many cycles over its phases gets
+#: there; alpha's schedule then stays at its value, which is below 1e-9 by then).
+COUNT_MAX = 2**32 - 1
 AVERAGE = 1  # cfg[OBJECTIVE]: 0 discounted, 1 average (SMDP R-learning)
 AVOID_ANNOUNCED = 1  # cfg[COORDINATION]: 0 none, 1 avoid_announced
 # Slots of the EXTRA block of LearnerState.floats (at cfg[EXTRA]): the level rate, the
@@ -309,16 +318,20 @@ class LearnerState(NamedTuple):
     (measured: ~10 ns a field, against a ~100 ns budget per decision). The
     properties give named views; the layout is:
 
-    * ``table``: ``float64[r, 2·n_q]``, ``Q(s,a)`` at ``2i`` and ``n(s,a)`` (updates
-      so far) at ``2i + 1`` for entry ``i = q_offset[v] + local·k + a`` (the state
-      layout). A table of more than :data:`COMPACT_ABOVE` bytes is stored *compact*
-      instead (``cfg[COMPACT]``): a state's ``k`` entries are given the next free
-      ones of its agent's table the first time the agent decides in it, and
-      ``slots[agent, s_offset[v] + local]`` is that first entry + 1 (0: not yet
-      stored, all its Q and n are 0). The array is reserved at full size but only
-      the entries in use are ever touched, so the memory in use grows with the
-      states visited (numpy's zeroed allocation maps untouched pages to nothing);
-      :func:`dense_tables` gives either storage in the state layout;
+    * ``q``: ``float64[r, n_q]``, ``Q(s,a)`` for entry ``i = q_offset[v] + local·k + a``
+      of each agent (the state layout), and ``visits``: ``uint32[r, n_q]``, ``n(s,a)``
+      (the updates so far; whole numbers, exact as float64 when read). A table of
+      more than :data:`COMPACT_ABOVE` bytes is stored *compact* instead
+      (``cfg[COMPACT]``): one *pool* of entries, ``q`` and ``visits`` of shape
+      ``[rows, POOL_ROW]``, shared by the agents; a state gets the next ``k`` free
+      entries of the pool (a state never straddles two pool rows) the first time an
+      agent decides in it, and ``slots[agent, s_offset[v] + local]`` is the flat index
+      of its first entry + 1 (0: not yet stored, all its Q and n are 0). The arrays
+      are reserved at full size but only the entries in use are ever touched, so
+      the memory in use grows with the states visited (numpy's zeroed allocation
+      maps untouched pages to nothing), from one fill front rather than one per
+      agent (each front rounds up to a 2 MB huge page); :func:`dense_tables` gives
+      either storage in the state layout;
     * ``ints``: a header of segment starts, then the segments ``prev`` (entry of the
       action in progress, -1 before the first decision), ``depart`` (its start
       cycle), ``came`` (the came-from index at the node it is heading for),
@@ -329,8 +342,9 @@ class LearnerState(NamedTuple):
       in ``v``'s row, or ``deg v``), the reverse CSR, and ``cfg`` (learning on/off,
       reward model, adjacent broadcast, messages sent, states, agents, WLU reading;
       issue #10's objective, levels, coordination, EXTRA, intention bits; #11's compact
-      flag; #10's came), then ``s_offset`` (first state of each node) and ``used``
-      (entries of each agent's compact table in use);
+      flag; #10's came; the entries of one agent's layout), then ``s_offset`` (first
+      state of each node) and ``used`` (entries of each agent's states in the compact
+      pool, then the pool's fill: its next free flat index);
     * ``floats``: epsilon, alpha_offset, alpha_scale, ``1 - wlu_penalty``, the
       agents' discounted returns ``R`` so far, then the discount table
       (``gamma^d``, or ``gamma`` for ``discount: mdp``), then the EXTRA block (level
@@ -339,7 +353,8 @@ class LearnerState(NamedTuple):
     * ``slots``: ``int32[r, states]`` for compact tables (above), ``int32[r, 0]`` otherwise.
     """
 
-    table: np.ndarray
+    q: np.ndarray
+    visits: np.ndarray
     ints: np.ndarray
     floats: np.ndarray
     slots: np.ndarray
@@ -352,22 +367,22 @@ class LearnerState(NamedTuple):
     @property
     def n_agents(self) -> int:
         """Population size."""
-        return int(self.table.shape[0])
+        return int(self.cfg[AGENTS])
 
     @property
-    def q(self) -> np.ndarray:
-        """``float64[r, n_q]`` view: every agent's Q-table (as stored, see ``compact``)."""
-        return self.table[:, 0::2]
-
-    @property
-    def visits(self) -> np.ndarray:
-        """``float64[r, n_q]`` view: n(s, a), the updates of each entry so far (as stored)."""
-        return self.table[:, 1::2]
+    def layout(self) -> tuple[int, int]:
+        """``(r, n_q)``: the shape of every agent's table in the state layout."""
+        return self.n_agents, int(self.cfg[ENTRIES])
 
     @property
     def compact(self) -> bool:
-        """True when only visited states are stored (``q``, ``visits`` in allocation order)."""
+        """True when only visited states are stored (``q``, ``visits``: the shared pool)."""
         return bool(self.cfg[COMPACT])
+
+    def flat(self) -> tuple[np.ndarray, np.ndarray]:
+        """``q``, ``visits`` as 1-D views: the index space of ``prev`` and of ``slots - 1``
+        (compact), or ``agent·n_q + entry`` (full layout)."""
+        return self.q.reshape(-1), self.visits.reshape(-1)
 
     @property
     def cfg(self) -> np.ndarray:
@@ -555,7 +570,8 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
            int(p.objective == "average"), levels, int(p.coordination == "avoid_announced"),
            0,  # EXTRA: filled below
            int(intentions),
-           int(16 * r * int(entries.sum()) > COMPACT_ABOVE), int(p.came)]
+           int(ENTRY_BYTES * r * int(entries.sum()) > COMPACT_ABOVE), int(p.came),
+           int(entries.sum())]
     segments = [
         np.full(r, -1),  # PREV
         np.zeros(r),  # DEPART
@@ -572,7 +588,7 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
         in_neighbors,
         np.array(cfg),
         np.concatenate([[0], np.cumsum(n_states)]),  # S_OFFSET
-        np.zeros(r),  # USED
+        np.zeros(r + 1),  # USED: each agent's entries in the pool, then the pool's fill
     ]
     sizes = [s.size for s in segments]
     starts_at = _HEADER + np.concatenate([[0], np.cumsum(sizes)[:-1]])
@@ -600,12 +616,19 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
          extra_block, events_block]
     )
     compact = cfg[COMPACT] != 0
-    if compact and int(entries.sum()) >= 2**31 - 1:  # slots are int32
-        raise PatrolError(f"{setup.graph.name}: {int(entries.sum())} table entries per agent; "
-                          f"at most {2**31 - 2} are supported")
-    # np.zeros reserves the compact table at full size; its pages are touched as used.
+    shape = (r, int(entries.sum()))
+    if compact:
+        # The pool: room for every agent's whole layout, less what a state that would
+        # straddle two rows leaves unused at a row's end (under max degree entries).
+        rows = r * int(entries.sum()) // (POOL_ROW - int(degree.max()) + 1) + 1
+        if rows * POOL_ROW >= 2**31 - 1:  # slots are int32
+            raise PatrolError(f"{setup.graph.name}: {r * int(entries.sum())} table entries "
+                              f"in all; compact tables support at most {2**31 - 2}")
+        shape = (rows, POOL_ROW)
+    # np.zeros reserves a compact pool at full size; its pages are touched as used.
     slots = np.zeros((r, int(n_states.sum()) if compact else 0), np.int32)
-    return LearnerState(np.zeros((r, 2 * int(entries.sum())), np.float64), ints, floats, slots)
+    return LearnerState(np.zeros(shape, np.float64), np.zeros(shape, np.uint32), ints, floats,
+                        slots)
 
 
 def prepare_bbla(setup: Setup) -> LearnerState:
@@ -673,24 +696,28 @@ def _on_visit(g, sim, ss, agent, node, phi, t):
 
 
 @njit(cache=True, inline="always")
-def _stored_row(slots, ints, agent, state, k):
-    """Compact tables: the agent's first entry of ``state``, stored on first use.
+def _stored_row(slots, ints, agent, state, k, r):
+    """Compact tables: the flat pool index of the agent's first entry of ``state``.
 
-    The first time, the state gets the next ``k`` free entries (zeros: Q and n of a
-    state never stored are 0).
+    The first time, the state gets the pool's next ``k`` free entries (zeros: Q and n
+    of a state never stored are 0), from the next pool row if they would straddle two.
     """
     at = slots[agent, state]
     if at == 0:
-        used = ints[USED] + agent
-        at = ints[used] + 1
-        ints[used] += k
+        used = ints[USED]
+        fill = ints[used + r]
+        if (fill & (POOL_ROW - 1)) + k > POOL_ROW:
+            fill = (fill | (POOL_ROW - 1)) + 1
+        at = fill + 1
+        ints[used + r] = fill + k
+        ints[used + agent] += k
         slots[agent, state] = at
     return np.int64(at) - 1
 
 
 @njit(cache=True, inline="always")
-def _best_of_row(table, agent, row, k, avail):
-    """``(best, count, first)`` of the available actions of the state at entry ``row``.
+def _best_of_row(q, qa, qi, k, avail):
+    """``(best, count, first)`` of the available actions of the state at ``q[qa, qi]``.
 
     The largest Q, how many available actions tie with it, and the first of them.
     """
@@ -698,7 +725,7 @@ def _best_of_row(table, agent, row, k, avail):
     count = 0
     first = 0
     for i in range(k):
-        x = table[agent, 2 * (row + i)]
+        x = q[qa, qi + i]
         ok = (avail >> i) & 1 != 0
         better = ok & (x > best)
         same = ok & (x == best)
@@ -715,7 +742,8 @@ def _decide(sim, ss, rng, agent, t, intentions):
     u = rng.random()
     v_draw = rng.random()
     last_visit = sim.last_visit
-    table = ss.table
+    q = ss.q
+    visits = ss.visits
     ints = ss.ints
     floats = ss.floats
     # Every segment start and setting is read once, before anything is written: a
@@ -798,15 +826,21 @@ def _decide(sim, ss, rng, agent, t, intentions):
             code += digit * weight
             weight *= radix
         local = came * weight + code
+    # row: the flat index of the state's first entry (compact: in the pool, at pool row
+    # qa, column qi; full layout: in the agent's row qa = agent).
     if compact:
-        row = _stored_row(ss.slots, ints, agent, ints[ints[S_OFFSET] + v] + local, k)
+        row = _stored_row(ss.slots, ints, agent, ints[ints[S_OFFSET] + v] + local, k, r)
+        qa = row >> POOL_SHIFT
+        qi = row & (POOL_ROW - 1)
     else:
         row = ints[ints[Q_OFFSET] + v] + local * k
+        qa = agent
+        qi = row
     # One pass over the state's actions: the best Q among the available ones, how many
     # tie with it and the first of them. The update needs the best (max Q(s', .)), the
     # greedy choice all three; the update changes them only if it writes into this
     # very row (the agent is back in the state it left), and then the pass is redone.
-    best, count, first_best = _best_of_row(table, agent, row, k, avail)
+    best, count, first_best = _best_of_row(q, qa, qi, k, avail)
     if learning and p >= 0:
         # eq. (3), SMDP form: R + gamma^d max_a' Q(s', a'), d = the action's travel time.
         d = t - ints[depart_at]
@@ -816,12 +850,14 @@ def _decide(sim, ss, rng, agent, t, intentions):
         if average:
             # SMDP R-learning (SMART): R - rho·tau + max Q(s'), undiscounted.
             target -= floats[rho_at] * d
-        n = table[agent, 2 * p + 1]
-        alpha = 1.0 / (floats[ALPHA_OFFSET] + n / floats[ALPHA_SCALE])
-        table[agent, 2 * p] += alpha * (target - table[agent, 2 * p])
-        table[agent, 2 * p + 1] = n + 1.0
+        pa = p >> POOL_SHIFT if compact else agent
+        pi = p & (POOL_ROW - 1) if compact else p
+        n = visits[pa, pi]
+        alpha = 1.0 / (floats[ALPHA_OFFSET] + np.float64(n) / floats[ALPHA_SCALE])
+        q[pa, pi] += alpha * (target - q[pa, pi])
+        visits[pa, pi] = n + np.uint32(1) if n < COUNT_MAX else n
         if row <= p < row + k:
-            best, count, first_best = _best_of_row(table, agent, row, k, avail)
+            best, count, first_best = _best_of_row(q, qa, qi, k, avail)
         if average:
             if floats[rho_at + 3 * r] != 0.0:
                 # rho over greedy actions only: (discounted) reward sum / time sum.
@@ -855,7 +891,7 @@ def _decide(sim, ss, rng, agent, t, intentions):
         # The j-th of the tied best.
         a = 0
         for i in range(first_best, k):
-            hit = ((avail >> i) & 1 != 0) & (table[agent, 2 * (row + i)] == best)
+            hit = ((avail >> i) & 1 != 0) & (q[qa, qi + i] == best)
             a = i if hit and j == 0 else a
             j -= 1 if hit else 0
     e = base + a
@@ -1007,15 +1043,27 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
 
 
 def stored_row_py(ss, agent: int, v: int, local: int, row: int, k: int) -> int:
-    """Where the state's entries are stored: ``row`` itself, or (compact) its slot."""
+    """Where the state's entries are stored, as a flat index of :meth:`LearnerState.flat`:
+    ``agent·n_q + row``, or (compact) its slot in the pool, given on first use."""
+    r, n_q = ss.layout
     if not ss.compact:
-        return row
+        return agent * n_q + row
     state = int(ss.segment(S_OFFSET, v + 1)[v]) + local
     if ss.slots[agent, state] == 0:
-        used = ss.segment(USED, ss.n_agents)
-        ss.slots[agent, state] = used[agent] + 1
+        used = ss.segment(USED, r + 1)
+        fill = int(used[r])
+        if fill % POOL_ROW + k > POOL_ROW:  # the state would straddle two pool rows
+            fill += POOL_ROW - fill % POOL_ROW
+        ss.slots[agent, state] = fill + 1
+        used[r] = fill + k
         used[agent] += k
     return int(ss.slots[agent, state]) - 1
+
+
+def prev_flat_py(ss, agent: int) -> int:
+    """The flat index (:meth:`LearnerState.flat`) of the agent's action in progress."""
+    p = int(ss.segment(PREV, ss.n_agents)[agent])
+    return p if ss.compact else agent * ss.layout[1] + p
 
 
 def open_actions_py(g, ss, agent_node: int) -> list[int]:
@@ -1048,9 +1096,9 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
     local, row = observe_py(g, sim, ss, agent, t, intentions)
     row = stored_row_py(ss, agent, v, local, row, k)
     avail = available_py(g, ss, v)
-    q, visits, cfg = ss.q[agent], ss.visits[agent], ss.cfg
+    (q, visits), cfg = ss.flat(), ss.cfg
     prev = ss.segment(PREV, r)
-    p = int(prev[agent])
+    p = prev_flat_py(ss, agent) if prev[agent] >= 0 else -1
     x = int(cfg[EXTRA])
     average = int(cfg[OBJECTIVE]) == AVERAGE
     if cfg[LEARNING] and p >= 0:
@@ -1060,10 +1108,11 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
         target = reward + float(ss.discount[d]) * best
         if average:
             target -= float(ss.rho[agent]) * d
-        nv = float(visits[p])
-        alpha = learning_rate(nv, float(ss.floats[ALPHA_OFFSET]), float(ss.floats[ALPHA_SCALE]))
+        nv = int(visits[p])
+        alpha = learning_rate(float(nv), float(ss.floats[ALPHA_OFFSET]),
+                              float(ss.floats[ALPHA_SCALE]))
         q[p] = q_update(float(q[p]), target, alpha)
-        visits[p] = nv + 1.0
+        visits[p] = min(nv + 1, COUNT_MAX)
         if average and ss.floats[x + X_AGENTS + 3 * r + agent] != 0.0:
             keep = float(ss.floats[x + RHO_KEEP])
             sums = x + X_AGENTS + agent + r, x + X_AGENTS + agent + 2 * r
@@ -1079,7 +1128,7 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
     a = candidates[min(int(v_draw * len(candidates)), len(candidates) - 1)]
     e = base + a
     w = int(g.neighbors[e])
-    prev[agent] = row + a
+    prev[agent] = row + a - (0 if ss.compact else agent * ss.layout[1])
     ss.segment(DEPART, r)[agent] = t
     ss.segment(CAME, r)[agent] = ss.segment(CAME_INDEX, g.neighbors.size)[e]
     ss.segment(NODE, r)[agent] = w
@@ -1120,11 +1169,13 @@ def _n_nodes(ss: LearnerState) -> int:
 def stored_entries(ss: LearnerState, agent: int) -> tuple[np.ndarray, np.ndarray]:
     """``(entries, stored)``: the agent's entries in the state layout, and where they are stored.
 
-    Both the same for a table that is not compact.
+    ``stored`` is a flat index of :meth:`LearnerState.flat`: ``agent·n_q + entry`` for a
+    full table (every entry), the pool's for a compact one (the stored states' entries).
     """
+    r, n_q = ss.layout
     if not ss.compact:
-        every = np.arange(ss.table.shape[1] // 2, dtype=np.int64)
-        return every, every
+        every = np.arange(n_q, dtype=np.int64)
+        return every, every + agent * n_q
     n = _n_nodes(ss)
     s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
     degree = np.diff(ss.segment(OFFSETS, n + 1))
@@ -1138,6 +1189,18 @@ def stored_entries(ss: LearnerState, agent: int) -> tuple[np.ndarray, np.ndarray
     return first[which] + step, at[which] + step
 
 
+def state_q(ss: LearnerState, agent: int, v: int, local: int) -> np.ndarray:
+    """The agent's Q of node ``v``'s state ``local`` (its ``k`` actions), whatever the storage."""
+    n = _n_nodes(ss)
+    offsets = ss.segment(OFFSETS, n + 1)
+    k = int(offsets[v + 1] - offsets[v])
+    if not ss.compact:
+        row = int(ss.segment(Q_OFFSET, n)[v]) + local * k
+        return ss.q[agent, row : row + k].copy()
+    at = int(ss.slots[agent, int(ss.segment(S_OFFSET, n + 1)[v]) + local]) - 1
+    return np.zeros(k) if at < 0 else ss.flat()[0][at : at + k].copy()
+
+
 def dense_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Copies of Q, n(s, a) (``float64[r, n_q]``) and ``prev``, in the state layout.
 
@@ -1147,12 +1210,13 @@ def dense_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r = ss.n_agents
     prev = ss.segment(PREV, r).copy()
     if not ss.compact:
-        return ss.q.copy(), ss.visits.copy(), prev
-    q, visits = np.zeros(ss.q.shape), np.zeros(ss.visits.shape)
+        return ss.q.copy(), ss.visits.astype(np.float64), prev
+    q, visits = np.zeros(ss.layout), np.zeros(ss.layout)
+    flat_q, flat_n = ss.flat()
     for a in range(r):
         entries, stored = stored_entries(ss, a)
-        q[a, entries] = ss.q[a, stored]
-        visits[a, entries] = ss.visits[a, stored]
+        q[a, entries] = flat_q[stored]
+        visits[a, entries] = flat_n[stored]
         if prev[a] >= 0:
             prev[a] = entries[np.flatnonzero(stored == prev[a])[0]]
     return q, visits, prev
@@ -1162,17 +1226,18 @@ def sparse_row(ss: LearnerState, agent: int, name: str) -> tuple[np.ndarray, np.
     """``(entries, values)``: the agent's non-zero ``q`` or ``visits``, in the state layout.
 
     ``entries`` ascending (what ``np.flatnonzero`` of the agent's row of a full
-    table would give), without a dense copy.
+    table would give), without a dense copy; ``values`` of the table's type.
     """
-    column = 0 if name == "q" else 1
+    table = ss.flat()[0 if name == "q" else 1]
     if not ss.compact:
-        values = ss.table[agent, column::2]
+        n_q = ss.layout[1]
+        values = table[agent * n_q : (agent + 1) * n_q]
         keep = np.flatnonzero(values)
         return keep, values[keep]
     entries, stored = stored_entries(ss, agent)
     order = np.argsort(entries, kind="stable")
     entries, stored = entries[order], stored[order]
-    values = ss.table[agent, 2 * stored + column]
+    values = table[stored]
     keep = np.flatnonzero(values)
     return entries[keep], values[keep]
 
@@ -1196,12 +1261,13 @@ def rank_rows(ss: LearnerState) -> Callable[[int], tuple[np.ndarray, np.ndarray]
     a node has more than 256 neighbours). One agent at a time: a compact table's
     ranks are taken over its stored states only (an unstored state's are all 0).
     """
-    r, n_q = ss.q.shape
+    r, n_q = ss.layout
     n = _n_nodes(ss)
     q_offset = ss.segment(Q_OFFSET, n).astype(np.int64)
     degree = np.diff(ss.segment(OFFSETS, n + 1))
     dtype = np.uint8 if degree.max(initial=0) <= 256 else np.uint16
     ends = np.append(q_offset[1:], n_q)
+    flat_q = ss.flat()[0]
     # Full tables: the entries of every node with k actions, one state a row.
     groups = [] if ss.compact else [
         np.concatenate([np.arange(q_offset[v], ends[v]) for v in np.flatnonzero(degree == k)])
@@ -1215,7 +1281,7 @@ def rank_rows(ss: LearnerState) -> Callable[[int], tuple[np.ndarray, np.ndarray]
                 rank[idx] = _ranks_of_states(q[idx])
             keep = np.flatnonzero(rank)
             return keep, rank[keep]
-        # Compact: a stored state's k entries are consecutive, from slots - 1.
+        # Compact: a stored state's k entries are consecutive in the pool, from slots - 1.
         s_offset = ss.segment(S_OFFSET, n + 1)
         state = np.flatnonzero(ss.slots[agent]).astype(np.int64)
         at = ss.slots[agent, state].astype(np.int64) - 1
@@ -1226,7 +1292,7 @@ def rank_rows(ss: LearnerState) -> Callable[[int], tuple[np.ndarray, np.ndarray]
         for kk in np.unique(k):
             sel = k == kk
             step = np.arange(int(kk))
-            x = ss.table[agent, 2 * (at[sel][:, None] + step)]
+            x = flat_q[at[sel][:, None] + step]
             ranks.append(_ranks_of_states(x).astype(dtype).reshape(-1))
             entries.append((first[sel][:, None] + step).reshape(-1))
         e = np.concatenate(entries) if entries else np.zeros(0, np.int64)
@@ -1241,7 +1307,7 @@ def rank_rows(ss: LearnerState) -> Callable[[int], tuple[np.ndarray, np.ndarray]
 
 def rank_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray]:
     """``(flat, ranks)`` of every agent (:func:`rank_rows`), ``flat = agent·n_q + entry``."""
-    n_q = ss.q.shape[1]
+    n_q = ss.layout[1]
     row = rank_rows(ss)
     parts = [row(a) for a in range(ss.n_agents)]
     return (np.concatenate([e + a * n_q for a, (e, _) in enumerate(parts)]).astype(np.int64),
@@ -1254,19 +1320,21 @@ def load_sparse_tables(ss: LearnerState,
     """Replace every agent's Q and n(s, a) with the non-zero entries given, agent by agent.
 
     ``q_row(agent)``, ``visits_row(agent)``: ``(entries, values)`` in the agent's state
-    layout (:func:`sparse_row`'s form).
+    layout (:func:`sparse_row`'s form); the visit counts are whole numbers.
     """
-    r = ss.n_agents
+    r, n_q = ss.layout
+    flat_q, flat_n = ss.flat()
     if not ss.compact:
-        ss.table[...] = 0.0
+        ss.q[...] = 0.0
+        ss.visits[...] = 0
         for a in range(r):
-            for column, (e, values) in ((0, q_row(a)), (1, visits_row(a))):
-                ss.table[a, 2 * np.asarray(e, np.int64) + column] = values
+            for table, (e, values) in ((flat_q, q_row(a)), (flat_n, visits_row(a))):
+                table[a * n_q + np.asarray(e, np.int64)] = _checked(values, table.dtype)
         return
     n = _n_nodes(ss)
     s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
     degree = np.diff(ss.segment(OFFSETS, n + 1))
-    used = ss.segment(USED, r)
+    used = ss.segment(USED, r + 1)
     _clear_compact(ss)
     for a in range(r):
         (eq, values_q), (ev, values_v) = q_row(a), visits_row(a)
@@ -1276,15 +1344,46 @@ def load_sparse_tables(ss: LearnerState,
         state_q = s_offset[v_q] + (eq - q_offset[v_q]) // degree[v_q]
         state_v = s_offset[v_v] + (ev - q_offset[v_v]) // degree[v_v]
         states = np.union1d(state_q, state_v)  # ascending: stored in state order
-        v = np.searchsorted(s_offset, states, side="right") - 1
-        k = degree[v]
-        ss.slots[a, states] = np.cumsum(k) - k + 1
-        used[a] = int(k.sum())
-        for e, st, vv, values, column in ((eq, state_q, v_q, values_q, 0),
-                                          (ev, state_v, v_v, values_v, 1)):
+        k = degree[np.searchsorted(s_offset, states, side="right") - 1]
+        if states.size:
+            places = _pool_places(int(used[r]), k)
+            ss.slots[a, states] = places + 1
+            used[a] = int(k.sum())
+            used[r] = int(places[-1] + k[-1])
+        for e, st, vv, values, table in ((eq, state_q, v_q, values_q, flat_q),
+                                         (ev, state_v, v_v, values_v, flat_n)):
             at = ss.slots[a, st].astype(np.int64) - 1
             action = e - q_offset[vv] - (st - s_offset[vv]) * degree[vv]
-            ss.table[a, 2 * (at + action) + column] = values
+            table[at + action] = _checked(values, table.dtype)
+
+
+def _checked(values: np.ndarray, dtype: np.dtype) -> np.ndarray:
+    """``values`` as ``dtype``; visit counts must be whole numbers in uint32's range."""
+    if dtype == np.float64:
+        return values
+    values = np.asarray(values)
+    counts = values.astype(dtype)
+    if not np.array_equal(counts, values):
+        raise PatrolError(f"visit counts must be whole numbers from 0 to {COUNT_MAX}")
+    return counts
+
+
+def _pool_places(fill: int, k: np.ndarray) -> np.ndarray:
+    """Pool indices of states of ``k`` entries each, given in order from ``fill``.
+
+    The kernel's rule (:func:`_stored_row`): a state that would straddle two pool rows
+    starts the next row instead.
+    """
+    k = np.asarray(k, np.int64)
+    start = fill + np.cumsum(k) - k
+    i = 0
+    while True:  # once per pool row at most
+        cross = np.flatnonzero(start[i:] // POOL_ROW != (start[i:] + k[i:] - 1) // POOL_ROW)
+        if not cross.size:
+            return start
+        j = i + int(cross[0])
+        start[j:] += POOL_ROW - start[j] % POOL_ROW
+        i = j + 1
 
 
 def _clear_compact(ss: LearnerState) -> None:
@@ -1292,40 +1391,45 @@ def _clear_compact(ss: LearnerState) -> None:
 
     Writing zeros would make them resident.
     """
-    used = ss.segment(USED, ss.n_agents)
-    ss.table[:, : 2 * int(used.max())] = 0.0
-    for a in range(ss.n_agents):
+    r = ss.n_agents
+    used = ss.segment(USED, r + 1)
+    flat_q, flat_n = ss.flat()
+    flat_q[: int(used[r])] = 0.0
+    flat_n[: int(used[r])] = 0
+    for a in range(r):
         ss.slots[a, np.flatnonzero(ss.slots[a])] = 0
     used[...] = 0
 
 
 def copy_tables(src: LearnerState, dst: LearnerState) -> None:
     """``dst``'s Q and n(s, a) become ``src``'s (same map, population and storage)."""
-    if src.table.shape != dst.table.shape or src.slots.shape != dst.slots.shape:
-        raise PatrolError(f"tables {src.table.shape} and {dst.table.shape} differ")
+    if src.q.shape != dst.q.shape or src.slots.shape != dst.slots.shape:
+        raise PatrolError(f"tables {src.q.shape} and {dst.q.shape} differ")
     r = src.n_agents
     if not src.compact:
-        dst.table[...] = src.table
+        dst.q[...] = src.q
+        dst.visits[...] = src.visits
         return
     _clear_compact(dst)
-    used = src.segment(USED, r)
-    top = 2 * int(used.max())  # the entries in use: the rest is zeros on both sides
-    dst.table[:, :top] = src.table[:, :top]
+    used = src.segment(USED, r + 1)
+    top = int(used[r])  # the pool's entries in use: the rest is zeros on both sides
+    for s_flat, d_flat in zip(src.flat(), dst.flat(), strict=True):
+        d_flat[:top] = s_flat[:top]
     for a in range(r):
         stored = np.flatnonzero(src.slots[a])
         dst.slots[a, stored] = src.slots[a, stored]
-    dst.segment(USED, r)[...] = used
+    dst.segment(USED, r + 1)[...] = used
 
 
 def extra(ss: LearnerState) -> dict:
     """Table sizes, how much of them was reached, and the messages sent."""
-    r, n_q = ss.q.shape
-    top = 2 * int(ss.segment(USED, r).max()) if ss.compact else ss.table.shape[1]
+    r, n_q = ss.layout
+    visits = ss.flat()[1]
+    top = int(ss.segment(USED, r + 1)[r]) if ss.compact else visits.size
     out = {
         "states": int(ss.cfg[STATES]),
         "state_actions": int(n_q),
-        "state_actions_visited": round(
-            float(np.count_nonzero(ss.table[:, 1:top:2])) / r, 1),
+        "state_actions_visited": round(float(np.count_nonzero(visits[:top])) / r, 1),
         "messages": int(ss.cfg[MESSAGES]),
     }
     if ss.cfg[OBJECTIVE] == AVERAGE:
