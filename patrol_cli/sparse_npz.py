@@ -54,8 +54,8 @@ Member = np.ndarray | Rows
 def nonzero_rows(a: np.ndarray) -> Rows:
     """``a`` (2-D or more, possibly a strided view) as :class:`Rows` of its non-zeros.
 
-    One row is copied at a time, never the whole array (a strided view of the
-    interleaved Q-table would otherwise be copied whole).
+    One row is copied at a time, never the whole array (a strided view would
+    otherwise be copied whole).
     """
 
     def row(i: int) -> tuple[np.ndarray, np.ndarray]:

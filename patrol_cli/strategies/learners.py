@@ -34,9 +34,10 @@ State encoding
     quotes about 6,250 and 200,000 states for Maps A and B, i.e. ``n·m³`` and
     ``n·m³·2^m`` with ``n = 50`` and a padded ``m = 5``; see :func:`state_counts`.)
     A table too large to reserve whole (GBLA on Map A: 28 MB an agent) is stored
-    *compact*: each agent stores only the states it has decided in, in the order it
-    first met them (:class:`LearnerState`); every run, policy and checkpoint is the
-    same as with the full layout (tested), only the memory in use differs.
+    *compact*: only the states the agents have decided in are stored, in one pool
+    shared by the agents, in the order they were first met (:class:`LearnerState`);
+    every run, policy and checkpoint is the same as with the full layout (tested),
+    only the memory in use differs.
 
 Rewards (§3.4, §4.3, §5.1; ``reward:``)
     * ``selfish`` (SU): at arrival, the idleness ``Phi`` of the node reached — the
@@ -173,6 +174,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Graph
 from patrol_cli.sim.kernel import calendar, event_loop
+from patrol_cli.sim.prefetch import prefetch
 from patrol_cli.sim.state import PARKED
 from patrol_cli.strategies.base import Change, Setup, Strategy
 
@@ -771,6 +773,13 @@ def _decide(sim, ss, rng, agent, t, intentions):
     first = neighbors + base
     came = ints[came_at]
     p = ints[slot]
+    # The entry to update, read first: its line is fetched while the state is worked
+    # out and its row read (in a large table each is a cache miss; nothing writes it
+    # before the update below).
+    pa = p >> POOL_SHIFT if compact else agent
+    pi = p & (POOL_ROW - 1) if compact else p
+    n = visits[pa, pi] if p >= 0 else np.uint32(0)
+    q_p = q[pa, pi] if p >= 0 else 0.0
     announced = 0
     if intentions or coordinate:
         for i in range(k):
@@ -850,11 +859,8 @@ def _decide(sim, ss, rng, agent, t, intentions):
         if average:
             # SMDP R-learning (SMART): R - rho·tau + max Q(s'), undiscounted.
             target -= floats[rho_at] * d
-        pa = p >> POOL_SHIFT if compact else agent
-        pi = p & (POOL_ROW - 1) if compact else p
-        n = visits[pa, pi]
         alpha = 1.0 / (floats[ALPHA_OFFSET] + np.float64(n) / floats[ALPHA_SCALE])
-        q[pa, pi] += alpha * (target - q[pa, pi])
+        q[pa, pi] = q_p + alpha * (target - q_p)
         visits[pa, pi] = n + np.uint32(1) if n < COUNT_MAX else n
         if row <= p < row + k:
             best, count, first_best = _best_of_row(q, qa, qi, k, avail)
@@ -897,6 +903,7 @@ def _decide(sim, ss, rng, agent, t, intentions):
     e = base + a
     w = ints[neighbors + e]
     ints[slot] = row + a
+    prefetch(visits, qa, qi + a)  # read back when this action ends (the update above)
     ints[depart_at] = t
     ints[came_at] = ints[came_index + e]
     ints[node_at] = w
