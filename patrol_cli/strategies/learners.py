@@ -382,8 +382,11 @@ class LearnerState(NamedTuple):
         return bool(self.cfg[COMPACT])
 
     def flat(self) -> tuple[np.ndarray, np.ndarray]:
-        """``q``, ``visits`` as 1-D views: the index space of ``prev`` and of ``slots - 1``
-        (compact), or ``agent·n_q + entry`` (full layout)."""
+        """``q``, ``visits`` as 1-D views, in one index space.
+
+        Compact: the pool's, that of ``prev`` and of ``slots - 1``; full layout:
+        ``agent·n_q + entry``.
+        """
         return self.q.reshape(-1), self.visits.reshape(-1)
 
     @property
@@ -1050,8 +1053,10 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
 
 
 def stored_row_py(ss, agent: int, v: int, local: int, row: int, k: int) -> int:
-    """Where the state's entries are stored, as a flat index of :meth:`LearnerState.flat`:
-    ``agent·n_q + row``, or (compact) its slot in the pool, given on first use."""
+    """Where the state's entries are stored, as a flat index of :meth:`LearnerState.flat`.
+
+    ``agent·n_q + row``, or (compact) its slot in the pool, given on first use.
+    """
     r, n_q = ss.layout
     if not ss.compact:
         return agent * n_q + row
