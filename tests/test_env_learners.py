@@ -73,6 +73,22 @@ def test_saved_policy_through_the_env_equals_patrol_eval_policy(trained):
     assert metrics.as_dict().items() <= row.items()
 
 
+def test_saved_policy_read_into_compact_tables_plays_the_same(trained, monkeypatch):
+    # Loaded into the compact storage (only the visited states, in the pool's order of
+    # first use), the tables are read through the state layout: the same game as
+    # patrol eval --policy, which used the full layout.
+    from patrol_cli.strategies import learners
+
+    name, task, run_dir, row = trained
+    monkeypatch.setattr(learners, "COMPACT_ABOVE", -1)
+    env = parallel_env(map="map_b", agents=5, observation="gbla", max_cycles=CYCLES,
+                       decisions="sequential")
+    pol = policy(env, str(run_dir))
+    assert pol.ss.compact
+    metrics, _ = _drive(env, pol, task.rng())
+    assert metrics.as_dict().items() <= row.items()
+
+
 def test_plain_env_hides_same_cycle_intentions_from_gbla(trained):
     # The deviation sequential decisions remove. On the plain env the agents deciding in
     # one cycle do not see each other's targets: BBLA, which does not read them, plays
