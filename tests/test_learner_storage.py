@@ -48,6 +48,11 @@ def test_compact_tables_give_the_full_tables_runs(name, params, monkeypatch):
     used = compact.ss.segment(learners.USED, 4 + 1)
     assert 0 < used[:4].max() < compact.ss.layout[1] // 4  # stored: a small part of the layout
     assert used[4] == used[:4].sum()  # one pool, filled without gaps (no state near a row's end)
+    slots = compact.ss.slots
+    # States one action of which was tried hold that entry alone; the others a whole row.
+    assert (slots < 0).any() and (slots > 0).any()
+    degree = np.diff(load_map("map_b").offsets)
+    assert used[4] < (slots != 0).sum() * degree.max()
     assert full.extra() == compact.extra()
     for sim in (full, compact):
         training.evaluation_mode(sim)
@@ -55,14 +60,24 @@ def test_compact_tables_give_the_full_tables_runs(name, params, monkeypatch):
     assert_same_run(full, compact)
 
 
+@pytest.mark.parametrize("one_action_slots", [True, False], ids=["one-action", "whole-rows"])
 @pytest.mark.parametrize("name", ["bbla", "gbla"])
-def test_compact_kernel_equals_reference(name, monkeypatch):
+def test_compact_kernel_equals_reference(name, one_action_slots, monkeypatch):
     runs = [make(name, {"reward": "wonderful_life"}, True, monkeypatch, agents=3,
                  backend=b, map_name="map_a") for b in ("kernel", "reference")]
+    for sim in runs:
+        assert sim.ss.cfg[learners.ONE_BITS] == 3  # map_a: at most 7 actions
+        if not one_action_slots:  # what a pool too large for them does: whole rows only
+            sim.ss.cfg[learners.ONE_BITS] = 0
     assert runs[0].run(1500) == runs[1].run(1500)
     for f, x, y in zip(runs[0].ss._fields, runs[0].ss, runs[1].ss, strict=True):
         np.testing.assert_array_equal(x, y, err_msg=f)  # the same slots, in the same order
     assert_same_run(*runs)
+    assert ((runs[0].ss.slots < 0).any()) == one_action_slots
+    full = make(name, {"reward": "wonderful_life"}, False, monkeypatch, agents=3,
+                map_name="map_a")
+    full.run(1500)
+    assert_same_run(runs[0], full)
 
 
 def test_compact_policy_and_checkpoint_are_the_full_tables(tmp_path, monkeypatch):

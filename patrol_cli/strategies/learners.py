@@ -34,8 +34,9 @@ State encoding
     quotes about 6,250 and 200,000 states for Maps A and B, i.e. ``n·m³`` and
     ``n·m³·2^m`` with ``n = 50`` and a padded ``m = 5``; see :func:`state_counts`.)
     A table too large to reserve whole (GBLA on Map A: 28 MB an agent) is stored
-    *compact*: only the states the agents have decided in are stored, in one pool
-    shared by the agents, in the order they were first met (:class:`LearnerState`);
+    *compact*: only the states the agents have decided in are stored (a state of
+    which one action was tried, that entry alone), in one pool shared by the
+    agents, in the order they were first met (:class:`LearnerState`);
     every run, policy and checkpoint is the same as with the full layout (tested),
     only the memory in use differs.
 
@@ -195,7 +196,8 @@ _HEADER = 16
 # Slots of the CFG segment (slot 6, WLU_SAME_CYCLE, is the lead's; issue #10's follow).
 LEARNING, REWARD, ADJACENT, MESSAGES, STATES, AGENTS, WLU_SAME_CYCLE = range(7)
 OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS, COMPACT, CAME_ON, ENTRIES = range(7, 15)
-_CFG_SLOTS = 15
+ONE_BITS = 15  # compact tables: bits of the action in a one-action slot (0: none are used)
+_CFG_SLOTS = 16
 #: Bytes of one (state, action) entry: Q as float64, n(s, a) as uint32.
 ENTRY_BYTES = 12
 #: Tables larger than this (bytes, all agents) are stored compact: only visited states.
@@ -325,10 +327,17 @@ class LearnerState(NamedTuple):
       (the updates so far; whole numbers, exact as float64 when read). A table of
       more than :data:`COMPACT_ABOVE` bytes is stored *compact* instead
       (``cfg[COMPACT]``): one *pool* of entries, ``q`` and ``visits`` of shape
-      ``[rows, POOL_ROW]``, shared by the agents; a state gets the next ``k`` free
-      entries of the pool (a state never straddles two pool rows) the first time an
-      agent decides in it, and ``slots[agent, s_offset[v] + local]`` is the flat index
-      of its first entry + 1 (0: not yet stored, all its Q and n are 0). The arrays
+      ``[rows, POOL_ROW]``, shared by the agents, filled in the order of first use.
+      The first action an agent takes in a state gets the pool's next entry alone, a
+      *one-action slot*: ``slots[agent, s_offset[v] + local]`` is ``-(i << b | a) - 1``
+      for entry ``i`` and action ``a`` (``b = cfg[ONE_BITS]`` bits; the state's other
+      Q and n are 0). A second action gets the state the next ``k`` free entries (a
+      whole row, never straddling two pool rows; the one entry moves into it, its
+      old place zeroed), and ``slots`` is then the flat index of the row's first
+      entry + 1; 0 is a state never stored, all its Q and n 0. (Most states an agent
+      meets on Map A have only one action tried in a training.) A pool too large
+      for one-action slots in an ``int32`` (``cfg[ONE_BITS] = 0``) gives whole rows
+      at the first action. The arrays
       are reserved at full size but only the entries in use are ever touched, so
       the memory in use grows with the states visited (numpy's zeroed allocation
       maps untouched pages to nothing), from one fill front rather than one per
@@ -576,7 +585,8 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
            0,  # EXTRA: filled below
            int(intentions),
            int(ENTRY_BYTES * r * int(entries.sum()) > COMPACT_ABOVE), int(p.came),
-           int(entries.sum())]
+           int(entries.sum()),
+           0]  # ONE_BITS: filled below
     segments = [
         np.full(r, -1),  # PREV
         np.zeros(r),  # DEPART
@@ -624,11 +634,17 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     shape = (r, int(entries.sum()))
     if compact:
         # The pool: room for every agent's whole layout, less what a state that would
-        # straddle two rows leaves unused at a row's end (under max degree entries).
+        # straddle two rows leaves unused at a row's end (under max degree entries),
+        # and for the one-action entry each state may have held before its whole row.
         rows = r * int(entries.sum()) // (POOL_ROW - int(degree.max()) + 1) + 1
         if rows * POOL_ROW >= 2**31 - 1:  # slots are int32
             raise PatrolError(f"{setup.graph.name}: {r * int(entries.sum())} table entries "
                               f"in all; compact tables support at most {2**31 - 2}")
+        bits = max(1, int(degree.max() - 1).bit_length())
+        with_ones = rows + r * int(n_states.sum()) // POOL_ROW + 1
+        if (with_ones * POOL_ROW) << bits < 2**31 - 1:  # a one-action slot fits an int32
+            rows = with_ones
+            ints[ints[CFG] + ONE_BITS] = bits
         shape = (rows, POOL_ROW)
     # np.zeros reserves a compact pool at full size; its pages are touched as used.
     slots = np.zeros((r, int(n_states.sum()) if compact else 0), np.int32)
@@ -701,23 +717,52 @@ def _on_visit(g, sim, ss, agent, node, phi, t):
 
 
 @njit(cache=True, inline="always")
-def _stored_row(slots, ints, agent, state, k, r):
-    """Compact tables: the flat pool index of the agent's first entry of ``state``.
+def _store(q, visits, slots, ints, agent, state, k, r, bits, row, one, a):
+    """Compact tables: store action ``a``'s entry of a state that does not hold it yet.
 
-    The first time, the state gets the pool's next ``k`` free entries (zeros: Q and n
-    of a state never stored are 0), from the next pool row if they would straddle two.
+    The flat pool index of the entry. A state not stored (``one < 0``) gets one entry,
+    ``a``'s alone (a one-action slot), when one-action slots are used (``bits``);
+    otherwise, or for a second action, the pool's next ``k`` free entries (from the
+    next pool row if they would straddle two), and the one-action entry at ``row``
+    moves into them (its old place is zeroed: it is no longer stored).
     """
-    at = slots[agent, state]
-    if at == 0:
-        used = ints[USED]
-        fill = ints[used + r]
-        if (fill & (POOL_ROW - 1)) + k > POOL_ROW:
-            fill = (fill | (POOL_ROW - 1)) + 1
-        at = fill + 1
-        ints[used + r] = fill + k
-        ints[used + agent] += k
-        slots[agent, state] = at
-    return np.int64(at) - 1
+    used = ints[USED]
+    fill = ints[used + r]
+    if one < 0 and bits != 0:
+        ints[used + r] = fill + 1
+        ints[used + agent] += 1
+        slots[agent, state] = -((fill << bits) | a) - 1
+        return fill
+    if (fill & (POOL_ROW - 1)) + k > POOL_ROW:
+        fill = (fill | (POOL_ROW - 1)) + 1
+    ints[used + r] = fill + k
+    ints[used + agent] += k
+    slots[agent, state] = fill + 1
+    if one >= 0:
+        src_a, src_i = row >> POOL_SHIFT, row & (POOL_ROW - 1)
+        dst = fill + one
+        q[dst >> POOL_SHIFT, dst & (POOL_ROW - 1)] = q[src_a, src_i]
+        visits[dst >> POOL_SHIFT, dst & (POOL_ROW - 1)] = visits[src_a, src_i]
+        q[src_a, src_i] = 0.0
+        visits[src_a, src_i] = 0
+    return fill + a
+
+
+@njit(cache=True, inline="always")
+def _best_of_one(x_one, one, k, avail):
+    """:func:`_best_of_row` of a state whose Q is ``x_one`` at action ``one``, 0 elsewhere."""
+    best = -np.inf
+    count = 0
+    first = 0
+    for i in range(k):
+        x = x_one if i == one else 0.0
+        ok = (avail >> i) & 1 != 0
+        better = ok & (x > best)
+        same = ok & (x == best)
+        first = i if better else first
+        count = 1 if better else (count + 1 if same else count)
+        best = x if better else best
+    return best, count, first
 
 
 @njit(cache=True, inline="always")
@@ -769,6 +814,7 @@ def _decide(sim, ss, rng, agent, t, intentions):
     learning = ints[cfg + LEARNING] != 0
     average = ints[cfg + OBJECTIVE] == AVERAGE
     compact = ints[cfg + COMPACT] != 0
+    bits = ints[cfg + ONE_BITS]
     r = ints[cfg + AGENTS]
     v = ints[node_at]
     base = ints[offsets + v]
@@ -839,9 +885,22 @@ def _decide(sim, ss, rng, agent, t, intentions):
             weight *= radix
         local = came * weight + code
     # row: the flat index of the state's first entry (compact: in the pool, at pool row
-    # qa, column qi; full layout: in the agent's row qa = agent).
+    # qa, column qi; full layout: in the agent's row qa = agent), if the state is stored
+    # whole. Compact tables also store a state one action of which was tried as that
+    # entry alone (at row; the action: one), and a state never met not at all (row and
+    # one -1): their other Q are 0.
+    one = -1
+    whole = True
+    state = 0
     if compact:
-        row = _stored_row(ss.slots, ints, agent, ints[ints[S_OFFSET] + v] + local, k, r)
+        state = ints[ints[S_OFFSET] + v] + local
+        at = np.int64(ss.slots[agent, state])
+        whole = at > 0
+        row = at - 1
+        if at < 0:
+            code = -at - 1
+            row = code >> bits
+            one = code & ((1 << bits) - 1)
         qa = row >> POOL_SHIFT
         qi = row & (POOL_ROW - 1)
     else:
@@ -851,8 +910,13 @@ def _decide(sim, ss, rng, agent, t, intentions):
     # One pass over the state's actions: the best Q among the available ones, how many
     # tie with it and the first of them. The update needs the best (max Q(s', .)), the
     # greedy choice all three; the update changes them only if it writes into this
-    # very row (the agent is back in the state it left), and then the pass is redone.
-    best, count, first_best = _best_of_row(q, qa, qi, k, avail)
+    # very state (the agent is back in the state it left), and then the pass is redone.
+    x_one = 0.0
+    if whole:
+        best, count, first_best = _best_of_row(q, qa, qi, k, avail)
+    else:
+        x_one = q[qa, qi] if one >= 0 else 0.0
+        best, count, first_best = _best_of_one(x_one, one, k, avail)
     if learning and p >= 0:
         # eq. (3), SMDP form: R + gamma^d max_a' Q(s', a'), d = the action's travel time.
         d = t - ints[depart_at]
@@ -865,8 +929,12 @@ def _decide(sim, ss, rng, agent, t, intentions):
         alpha = 1.0 / (floats[ALPHA_OFFSET] + np.float64(n) / floats[ALPHA_SCALE])
         q[pa, pi] = q_p + alpha * (target - q_p)
         visits[pa, pi] = n + np.uint32(1) if n < COUNT_MAX else n
-        if row <= p < row + k:
-            best, count, first_best = _best_of_row(q, qa, qi, k, avail)
+        if whole:
+            if row <= p < row + k:
+                best, count, first_best = _best_of_row(q, qa, qi, k, avail)
+        elif one >= 0 and p == row:
+            x_one = q[qa, qi]
+            best, count, first_best = _best_of_one(x_one, one, k, avail)
         if average:
             if floats[rho_at + 3 * r] != 0.0:
                 # rho over greedy actions only: (discounted) reward sum / time sum.
@@ -900,13 +968,19 @@ def _decide(sim, ss, rng, agent, t, intentions):
         # The j-th of the tied best.
         a = 0
         for i in range(first_best, k):
-            hit = ((avail >> i) & 1 != 0) & (q[qa, qi + i] == best)
+            x = q[qa, qi + i] if whole else (x_one if i == one else 0.0)
+            hit = ((avail >> i) & 1 != 0) & (x == best)
             a = i if hit and j == 0 else a
             j -= 1 if hit else 0
     e = base + a
     w = ints[neighbors + e]
-    ints[slot] = row + a
-    prefetch(visits, qa, qi + a)  # read back when this action ends (the update above)
+    if whole:
+        ints[slot] = row + a
+        prefetch(visits, qa, qi + a)  # read back when this action ends (the update above)
+    elif a == one:
+        ints[slot] = row
+    else:
+        ints[slot] = _store(q, visits, ss.slots, ints, agent, state, k, r, bits, row, one, a)
     ints[depart_at] = t
     ints[came_at] = ints[came_index + e]
     ints[node_at] = w
@@ -1052,24 +1126,56 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
     return local, int(q_offset[v]) + local * k
 
 
-def stored_row_py(ss, agent: int, v: int, local: int, row: int, k: int) -> int:
-    """Where the state's entries are stored, as a flat index of :meth:`LearnerState.flat`.
+def state_entries_py(ss, agent: int, v: int, local: int, row: int, k: int) -> list:
+    """Where each of the state's ``k`` entries is stored (flat indices, or ``None``).
 
-    ``agent·n_q + row``, or (compact) its slot in the pool, given on first use.
+    :meth:`LearnerState.flat`'s indices; ``None`` for an entry a compact table does
+    not store (its Q and n are 0). Full layout: ``agent·n_q + row + i``. Compact: a
+    whole row's, a one-action slot's one entry, or none.
     """
     r, n_q = ss.layout
     if not ss.compact:
-        return agent * n_q + row
+        return [agent * n_q + row + i for i in range(k)]
+    at = int(ss.slots[agent, int(ss.segment(S_OFFSET, v + 1)[v]) + local])
+    if at > 0:
+        return [at - 1 + i for i in range(k)]
+    if at < 0:
+        bits = int(ss.cfg[ONE_BITS])
+        code = -at - 1
+        return [code >> bits if i == code % (1 << bits) else None for i in range(k)]
+    return [None] * k
+
+
+def store_py(ss, agent: int, v: int, local: int, k: int, entries: list, a: int) -> int:
+    """The flat index of action ``a``'s entry, stored now if it was not (kernel: ``_store``).
+
+    A state not stored gets ``a``'s entry alone (a one-action slot, when they are used);
+    a second action, or any without one-action slots, gets the pool's next ``k`` free
+    entries (not straddling two pool rows), the one-action entry moved into them.
+    """
+    if entries[a] is not None:
+        return entries[a]
+    r = ss.n_agents
     state = int(ss.segment(S_OFFSET, v + 1)[v]) + local
-    if ss.slots[agent, state] == 0:
-        used = ss.segment(USED, r + 1)
-        fill = int(used[r])
-        if fill % POOL_ROW + k > POOL_ROW:  # the state would straddle two pool rows
-            fill += POOL_ROW - fill % POOL_ROW
-        ss.slots[agent, state] = fill + 1
-        used[r] = fill + k
-        used[agent] += k
-    return int(ss.slots[agent, state]) - 1
+    used = ss.segment(USED, r + 1)
+    bits = int(ss.cfg[ONE_BITS])
+    fill = int(used[r])
+    stored = [i for i, e in enumerate(entries) if e is not None]
+    if not stored and bits:
+        ss.slots[agent, state] = -((fill << bits) | a) - 1
+        used[r] = fill + 1
+        used[agent] += 1
+        return fill
+    if fill % POOL_ROW + k > POOL_ROW:  # the state would straddle two pool rows
+        fill += POOL_ROW - fill % POOL_ROW
+    ss.slots[agent, state] = fill + 1
+    used[r] = fill + k
+    used[agent] += k
+    q, visits = ss.flat()
+    for i in stored:  # the one-action entry, moved
+        q[fill + i], visits[fill + i] = q[entries[i]], visits[entries[i]]
+        q[entries[i]], visits[entries[i]] = 0.0, 0
+    return fill + a
 
 
 def prev_flat_py(ss, agent: int) -> int:
@@ -1106,16 +1212,20 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
     base = int(g.offsets[v])
     k = int(g.offsets[v + 1]) - base
     local, row = observe_py(g, sim, ss, agent, t, intentions)
-    row = stored_row_py(ss, agent, v, local, row, k)
+    entries = state_entries_py(ss, agent, v, local, row, k)
     avail = available_py(g, ss, v)
     (q, visits), cfg = ss.flat(), ss.cfg
+
+    def value(i: int) -> float:
+        return 0.0 if entries[i] is None else float(q[entries[i]])
+
     prev = ss.segment(PREV, r)
     p = prev_flat_py(ss, agent) if prev[agent] >= 0 else -1
     x = int(cfg[EXTRA])
     average = int(cfg[OBJECTIVE]) == AVERAGE
     if cfg[LEARNING] and p >= 0:
         d = t - int(sim.depart_at[agent])
-        best = max(float(q[row + i]) for i in avail)
+        best = max(value(i) for i in avail)
         reward = float(ss.returns[agent])
         target = reward + float(ss.discount[d]) * best
         if average:
@@ -1135,12 +1245,13 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
     if explore:
         candidates = open_actions_py(g, ss, v)
     else:
-        top = max(float(q[row + i]) for i in avail)
-        candidates = [i for i in avail if float(q[row + i]) == top]
+        top = max(value(i) for i in avail)
+        candidates = [i for i in avail if value(i) == top]
     a = candidates[min(int(v_draw * len(candidates)), len(candidates) - 1)]
     e = base + a
     w = int(g.neighbors[e])
-    prev[agent] = row + a - (0 if ss.compact else agent * ss.layout[1])
+    stored = store_py(ss, agent, v, local, k, entries, a)
+    prev[agent] = stored - (0 if ss.compact else agent * ss.layout[1])
     ss.segment(DEPART, r)[agent] = t
     ss.segment(CAME, r)[agent] = ss.segment(CAME_INDEX, g.neighbors.size)[e]
     ss.segment(NODE, r)[agent] = w
@@ -1188,17 +1299,34 @@ def stored_entries(ss: LearnerState, agent: int) -> tuple[np.ndarray, np.ndarray
     if not ss.compact:
         every = np.arange(n_q, dtype=np.int64)
         return every, every + agent * n_q
+    state, at, one, first, k = _stored_states(ss, agent)
+    # A whole row's k entries; a one-action slot's one.
+    size = np.where(one < 0, k, 1)
+    which = np.repeat(np.arange(state.size), size)
+    step = np.arange(which.size) - np.repeat(np.cumsum(size) - size, size)
+    step = np.where(one[which] < 0, step, one[which])
+    return first[which] + step, np.where(one[which] < 0, at[which] + step, at[which])
+
+
+def _stored_states(ss: LearnerState, agent: int) -> tuple[np.ndarray, ...]:
+    """A compact table's stored states of the agent: ``(state, at, one, first, k)``.
+
+    ``at``: the flat pool index of the state's first entry (whole row, ``one`` -1) or
+    of its one stored entry, action ``one`` (a one-action slot); ``first``: the state's
+    first entry in the state layout; ``k``: its actions.
+    """
     n = _n_nodes(ss)
     s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
     degree = np.diff(ss.segment(OFFSETS, n + 1))
     state = np.flatnonzero(ss.slots[agent]).astype(np.int64)
-    at = ss.slots[agent, state].astype(np.int64) - 1
+    slot = ss.slots[agent, state].astype(np.int64)
+    bits = int(ss.cfg[ONE_BITS])
+    code = -slot - 1
+    at = np.where(slot > 0, slot - 1, code >> bits)
+    one = np.where(slot > 0, -1, code & ((1 << bits) - 1))
     v = np.searchsorted(s_offset, state, side="right") - 1
-    k = degree[v]
-    first = q_offset[v] + (state - s_offset[v]) * k
-    which = np.repeat(np.arange(state.size), k)
-    step = np.arange(which.size) - np.repeat(np.cumsum(k) - k, k)
-    return first[which] + step, at[which] + step
+    k = degree[v].astype(np.int64)
+    return state, at, one, q_offset[v] + (state - s_offset[v]) * k, k
 
 
 def state_q(ss: LearnerState, agent: int, v: int, local: int) -> np.ndarray:
@@ -1209,8 +1337,12 @@ def state_q(ss: LearnerState, agent: int, v: int, local: int) -> np.ndarray:
     if not ss.compact:
         row = int(ss.segment(Q_OFFSET, n)[v]) + local * k
         return ss.q[agent, row : row + k].copy()
-    at = int(ss.slots[agent, int(ss.segment(S_OFFSET, n + 1)[v]) + local]) - 1
-    return np.zeros(k) if at < 0 else ss.flat()[0][at : at + k].copy()
+    out = np.zeros(k)
+    row = int(ss.segment(Q_OFFSET, n)[v]) + local * k
+    entries = state_entries_py(ss, agent, v, local, row, k)
+    for i, e in enumerate(entries):
+        out[i] = 0.0 if e is None else ss.flat()[0][e]
+    return out
 
 
 def dense_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1293,18 +1425,17 @@ def rank_rows(ss: LearnerState) -> Callable[[int], tuple[np.ndarray, np.ndarray]
                 rank[idx] = _ranks_of_states(q[idx])
             keep = np.flatnonzero(rank)
             return keep, rank[keep]
-        # Compact: a stored state's k entries are consecutive in the pool, from slots - 1.
-        s_offset = ss.segment(S_OFFSET, n + 1)
-        state = np.flatnonzero(ss.slots[agent]).astype(np.int64)
-        at = ss.slots[agent, state].astype(np.int64) - 1
-        v = np.searchsorted(s_offset, state, side="right") - 1
-        k = degree[v]
-        first = q_offset[v] + (state - s_offset[v]) * k
+        # Compact: a whole row's k entries are consecutive in the pool, from slots - 1;
+        # a one-action slot's state is 0 but at its one action.
+        state, at, one, first, k = _stored_states(ss, agent)
         entries, ranks = [], []
         for kk in np.unique(k):
             sel = k == kk
             step = np.arange(int(kk))
-            x = flat_q[at[sel][:, None] + step]
+            whole = one[sel] < 0
+            x = np.zeros((int(sel.sum()), int(kk)))
+            x[whole] = flat_q[at[sel][whole][:, None] + step]
+            x[~whole, one[sel][~whole]] = flat_q[at[sel][~whole]]
             ranks.append(_ranks_of_states(x).astype(dtype).reshape(-1))
             entries.append((first[sel][:, None] + step).reshape(-1))
         e = np.concatenate(entries) if entries else np.zeros(0, np.int64)
@@ -1383,7 +1514,7 @@ def _checked(values: np.ndarray, dtype: np.dtype) -> np.ndarray:
 def _pool_places(fill: int, k: np.ndarray) -> np.ndarray:
     """Pool indices of states of ``k`` entries each, given in order from ``fill``.
 
-    The kernel's rule (:func:`_stored_row`): a state that would straddle two pool rows
+    The kernel's rule (:func:`_store`): a state that would straddle two pool rows
     starts the next row instead.
     """
     k = np.asarray(k, np.int64)
