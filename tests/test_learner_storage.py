@@ -103,6 +103,18 @@ def test_compact_policy_and_checkpoint_are_the_full_tables(tmp_path, monkeypatch
             for x, y in zip(learners.dense_tables(sim.ss)[:2], learners.dense_tables(full.ss)[:2],
                             strict=True):
                 np.testing.assert_array_equal(x, y)
+            # A state of one stored action is loaded as that entry alone.
+            assert (sim.ss.slots < 0).any() == c
+    # Learning on from the policy: the loaded one-action slots take second actions.
+    learned = []
+    for c in (False, True):
+        sim = make("gbla", {}, c, monkeypatch, seed=8)
+        training.load_policy(sim, tmp_path / "compact", learn=True)
+        slots_before = sim.ss.slots.copy()
+        sim.run(3000)
+        learned.append(sim)
+    assert ((slots_before < 0) & (sim.ss.slots > 0)).any()
+    assert_same_run(*learned)
     # Resume: half-way, then on to the end, is training straight.
     split = make("gbla", {}, True, monkeypatch)
     training.train(split, {**train, "cycles": 3000}, tmp_path / "split")

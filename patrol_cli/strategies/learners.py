@@ -1478,6 +1478,7 @@ def load_sparse_tables(ss: LearnerState,
     s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
     degree = np.diff(ss.segment(OFFSETS, n + 1))
     used = ss.segment(USED, r + 1)
+    bits = int(ss.cfg[ONE_BITS])
     _clear_compact(ss)
     for a in range(r):
         (eq, values_q), (ev, values_v) = q_row(a), visits_row(a)
@@ -1487,17 +1488,28 @@ def load_sparse_tables(ss: LearnerState,
         state_q = s_offset[v_q] + (eq - q_offset[v_q]) // degree[v_q]
         state_v = s_offset[v_v] + (ev - q_offset[v_v]) // degree[v_v]
         states = np.union1d(state_q, state_v)  # ascending: stored in state order
-        k = degree[np.searchsorted(s_offset, states, side="right") - 1]
+        k = degree[np.searchsorted(s_offset, states, side="right") - 1].astype(np.int64)
+        # A state one entry of which is given is stored as that entry alone (a
+        # one-action slot, when they are used), as the kernel stores one action tried.
+        given = np.union1d(eq, ev)
+        v_g = np.searchsorted(q_offset, given, side="right") - 1
+        state_g = s_offset[v_g] + (given - q_offset[v_g]) // degree[v_g]
+        which = np.searchsorted(states, state_g)
+        one = (np.bincount(which, minlength=states.size) == 1) & (bits != 0)
+        action_one = np.zeros(states.size, np.int64)
+        action_one[which] = given - q_offset[v_g] - (state_g - s_offset[v_g]) * degree[v_g]
+        size = np.where(one, 1, k)
+        places = np.zeros(0, np.int64)
         if states.size:
-            places = _pool_places(int(used[r]), k)
-            ss.slots[a, states] = places + 1
-            used[a] = int(k.sum())
-            used[r] = int(places[-1] + k[-1])
+            places = _pool_places(int(used[r]), size)
+            ss.slots[a, states] = np.where(one, -((places << bits) | action_one) - 1, places + 1)
+            used[a] = int(size.sum())
+            used[r] = int(places[-1] + size[-1])
         for e, st, vv, values, table in ((eq, state_q, v_q, values_q, flat_q),
                                          (ev, state_v, v_v, values_v, flat_n)):
-            at = ss.slots[a, st].astype(np.int64) - 1
+            i = np.searchsorted(states, st)
             action = e - q_offset[vv] - (st - s_offset[vv]) * degree[vv]
-            table[at + action] = _checked(values, table.dtype)
+            table[np.where(one[i], places[i], places[i] + action)] = _checked(values, table.dtype)
 
 
 def _checked(values: np.ndarray, dtype: np.dtype) -> np.ndarray:
