@@ -8,6 +8,7 @@ processes. Records are plain dicts; :mod:`patrol_cli.reporting.results` turns th
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import itertools
 import json
@@ -495,11 +496,24 @@ def reset_peak_rss() -> None:
     """Start the process's resident-set high-water mark afresh (Linux; elsewhere nothing).
 
     A worker runs many tasks; without the reset, each run's peak would be the largest
-    so far in its process (``/proc/self/clear_refs``, value 5, Linux >= 4.0).
+    so far in its process (``/proc/self/clear_refs``, value 5, Linux >= 4.0). The
+    memory earlier runs freed is first given back to the system (glibc's
+    ``malloc_trim``, ~0.04 ms): after a large array is freed glibc raises its mmap
+    threshold, so the next runs' tables come from the heap, which does not shrink by
+    itself (measured in ``docs/performance.md``, round five).
     """
+    _malloc_trim()
     try:
         Path("/proc/self/clear_refs").write_text("5")
     except OSError:
+        pass
+
+
+def _malloc_trim() -> None:
+    """Free heap pages back to the system: glibc's ``malloc_trim(0)`` (elsewhere nothing)."""
+    try:
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc (macOS, musl without it)
         pass
 
 

@@ -231,3 +231,33 @@ def test_peak_rss_is_the_runs_own():
     runner.reset_peak_rss()
     after = runner.peak_rss_mb()
     assert high >= base + 300 and after < high - 250, (base, high, after)
+
+
+_HEAP_SCRIPT = """
+import numpy as np
+from patrol_cli import runner
+
+def rss_mb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+
+parts = [np.ones(12_000) for _ in range(4_000)]  # 96 KB each, below glibc's mmap threshold
+pin = np.ones(12_000)  # allocated last: the freed parts are in the heap's middle
+before = rss_mb()
+del parts
+freed = rss_mb()
+runner.reset_peak_rss()
+print(before, freed, rss_mb())
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/clear_refs").exists(), reason="Linux only")
+def test_a_run_starts_with_the_memory_earlier_runs_freed_given_back():
+    # 384 MB from the heap, freed under a live allocation: the heap cannot shrink by
+    # itself; the reset at the start of a run gives its pages back (malloc_trim).
+    out = subprocess.run([sys.executable, "-c", _HEAP_SCRIPT], capture_output=True, text=True,
+                         check=True).stdout
+    before, freed, after = (float(x) for x in out.split())
+    assert freed > before - 100, (before, freed, after)  # still resident after del
+    assert after < freed - 300, (before, freed, after)
