@@ -749,21 +749,19 @@ def _store(q, visits, slots, ints, agent, state, k, r, bits, row, one, a):
 
 
 @njit(cache=True, inline="always")
-def _tally(x, i, avail, best, count, first):
-    """One action ``i`` of Q ``x`` in the pass of :func:`_best_of_row`: its updated triple."""
-    ok = (avail >> i) & 1 != 0
-    better = ok & (x > best)
-    same = ok & (x == best)
-    return (x if better else best), (1 if better else (count + 1 if same else count)), \
-        (i if better else first)
-
-
-@njit(cache=True, inline="always")
 def _best_of_one(x_one, one, k, avail):
     """:func:`_best_of_row` of a state whose Q is ``x_one`` at action ``one``, 0 elsewhere."""
-    best, count, first = -np.inf, 0, 0
+    best = -np.inf
+    count = 0
+    first = 0
     for i in range(k):
-        best, count, first = _tally(x_one if i == one else 0.0, i, avail, best, count, first)
+        x = x_one if i == one else 0.0
+        ok = (avail >> i) & 1 != 0
+        better = ok & (x > best)
+        same = ok & (x == best)
+        first = i if better else first
+        count = 1 if better else (count + 1 if same else count)
+        best = x if better else best
     return best, count, first
 
 
@@ -773,9 +771,17 @@ def _best_of_row(q, qa, qi, k, avail):
 
     The largest Q, how many available actions tie with it, and the first of them.
     """
-    best, count, first = -np.inf, 0, 0
+    best = -np.inf
+    count = 0
+    first = 0
     for i in range(k):
-        best, count, first = _tally(q[qa, qi + i], i, avail, best, count, first)
+        x = q[qa, qi + i]
+        ok = (avail >> i) & 1 != 0
+        better = ok & (x > best)
+        same = ok & (x == best)
+        first = i if better else first
+        count = 1 if better else (count + 1 if same else count)
+        best = x if better else best
     return best, count, first
 
 
