@@ -29,6 +29,7 @@ def test_prefetch_changes_no_value(dtype):
 
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="x86 instruction")
 def test_prefetch_is_a_prefetch_instruction():
+    _sum_with_prefetch(np.zeros((2, 16)))  # compiled here, whichever test ran first
     asm = _sum_with_prefetch.inspect_asm(_sum_with_prefetch.signatures[0])
     assert "prefetcht0" in asm
 
