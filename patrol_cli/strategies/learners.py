@@ -1334,15 +1334,10 @@ def state_q(ss: LearnerState, agent: int, v: int, local: int) -> np.ndarray:
     n = _n_nodes(ss)
     offsets = ss.segment(OFFSETS, n + 1)
     k = int(offsets[v + 1] - offsets[v])
-    if not ss.compact:
-        row = int(ss.segment(Q_OFFSET, n)[v]) + local * k
-        return ss.q[agent, row : row + k].copy()
-    out = np.zeros(k)
     row = int(ss.segment(Q_OFFSET, n)[v]) + local * k
-    entries = state_entries_py(ss, agent, v, local, row, k)
-    for i, e in enumerate(entries):
-        out[i] = 0.0 if e is None else ss.flat()[0][e]
-    return out
+    flat_q = ss.flat()[0]
+    return np.array([0.0 if e is None else float(flat_q[e])
+                     for e in state_entries_py(ss, agent, v, local, row, k)])
 
 
 def dense_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1480,24 +1475,24 @@ def load_sparse_tables(ss: LearnerState,
     used = ss.segment(USED, r + 1)
     bits = int(ss.cfg[ONE_BITS])
     _clear_compact(ss)
+    def locate(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The state and the action of each entry ``e`` of the state layout."""
+        v = np.searchsorted(q_offset, e, side="right") - 1
+        local, action = np.divmod(e - q_offset[v], degree[v])
+        return s_offset[v] + local, action
+
     for a in range(r):
         (eq, values_q), (ev, values_v) = q_row(a), visits_row(a)
         eq, ev = np.asarray(eq, np.int64), np.asarray(ev, np.int64)
-        v_q = np.searchsorted(q_offset, eq, side="right") - 1
-        v_v = np.searchsorted(q_offset, ev, side="right") - 1
-        state_q = s_offset[v_q] + (eq - q_offset[v_q]) // degree[v_q]
-        state_v = s_offset[v_v] + (ev - q_offset[v_v]) // degree[v_v]
-        states = np.union1d(state_q, state_v)  # ascending: stored in state order
-        k = degree[np.searchsorted(s_offset, states, side="right") - 1].astype(np.int64)
         # A state one entry of which is given is stored as that entry alone (a
         # one-action slot, when they are used), as the kernel stores one action tried.
-        given = np.union1d(eq, ev)
-        v_g = np.searchsorted(q_offset, given, side="right") - 1
-        state_g = s_offset[v_g] + (given - q_offset[v_g]) // degree[v_g]
+        state_g, action_g = locate(np.union1d(eq, ev))
+        states = np.unique(state_g)  # ascending: stored in state order
+        k = degree[np.searchsorted(s_offset, states, side="right") - 1].astype(np.int64)
         which = np.searchsorted(states, state_g)
         one = (np.bincount(which, minlength=states.size) == 1) & (bits != 0)
         action_one = np.zeros(states.size, np.int64)
-        action_one[which] = given - q_offset[v_g] - (state_g - s_offset[v_g]) * degree[v_g]
+        action_one[which] = action_g
         size = np.where(one, 1, k)
         places = np.zeros(0, np.int64)
         if states.size:
@@ -1505,10 +1500,9 @@ def load_sparse_tables(ss: LearnerState,
             ss.slots[a, states] = np.where(one, -((places << bits) | action_one) - 1, places + 1)
             used[a] = int(size.sum())
             used[r] = int(places[-1] + size[-1])
-        for e, st, vv, values, table in ((eq, state_q, v_q, values_q, flat_q),
-                                         (ev, state_v, v_v, values_v, flat_n)):
+        for e, values, table in ((eq, values_q, flat_q), (ev, values_v, flat_n)):
+            st, action = locate(e)
             i = np.searchsorted(states, st)
-            action = e - q_offset[vv] - (st - s_offset[vv]) * degree[vv]
             table[np.where(one[i], places[i], places[i] + action)] = _checked(values, table.dtype)
 
 
