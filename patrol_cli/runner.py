@@ -497,10 +497,10 @@ def reset_peak_rss() -> None:
 
     A worker runs many tasks; without the reset, each run's peak would be the largest
     so far in its process (``/proc/self/clear_refs``, value 5, Linux >= 4.0). The
-    memory earlier runs freed is first given back to the system (glibc's
-    ``malloc_trim``, ~0.04 ms): after a large array is freed glibc raises its mmap
-    threshold, so the next runs' tables come from the heap, which does not shrink by
-    itself (measured in ``docs/performance.md``, round five).
+    memory earlier runs freed and the heap kept is first given back to the system
+    (glibc's ``malloc_trim``, ~0.04 ms; measured: 22 MB after a GBLA Map A run, and
+    later runs of a reproduction peaking ~13 MB lower, ``docs/performance.md``,
+    round five).
     """
     _malloc_trim()
     try:
