@@ -67,13 +67,13 @@ reproduce-readings: install ## The readings study (issue #9) at full scale -> re
 leaderboard: install ## Every non-learning strategy x every map x team sizes -> results/leaderboard/LEADERBOARD.md
 	@start=$$(date +%s); \
 	$(BIN)/patrol eval configs/leaderboard.yaml --workers $(WORKERS) $(RESUME) > /dev/null && \
-	$(BIN)/python -m patrol_cli.reporting.leaderboard --runs results/leaderboard/runs --out results/leaderboard \
+	$(BIN)/python -m patrol_cli.studies.leaderboard --runs results/leaderboard/runs --out results/leaderboard \
 		--wall $$(( $$(date +%s) - $$start ))
 
 leaderboard-learners: install ## BBLA, GBLA, beyond trained per map on 5 maps (after make leaderboard) -> LEARNERS.md
 	@start=$$(date +%s); \
 	$(BIN)/patrol run configs/leaderboard-learners.yaml --workers $(WORKERS) $(RESUME) && \
-	$(BIN)/python -m patrol_cli.reporting.leaderboard_learners --runs results/leaderboard/learners \
+	$(BIN)/python -m patrol_cli.studies.leaderboard_learners --runs results/leaderboard/learners \
 		--board results/leaderboard/runs --out results/leaderboard \
 		--wall $$(( $$(date +%s) - $$start ))
 
@@ -82,12 +82,12 @@ reproduce-beyond: install ## Issue #10: the beyond preset, ablation, other maps 
 	$(BIN)/patrol run configs/beyond.yaml --workers $(WORKERS) $(RESUME) && \
 	$(BIN)/patrol run configs/beyond-maps.yaml --workers $(WORKERS) $(RESUME) && \
 	$(BIN)/patrol run configs/beyond-ablation.yaml --workers $(WORKERS) $(RESUME) && \
-	$(BIN)/python -m patrol_cli.reporting.beyond_report --goal results/beyond/goal \
+	$(BIN)/python -m patrol_cli.studies.beyond --goal results/beyond/goal \
 		--ablation results/beyond/ablation --maps results/beyond/maps --out results/beyond \
 		--wall $$(( $$(date +%s) - $$start )) --notes docs/beyond-notes.md
 
 reproduce-dynamic: install ## Issue #13: recovery after scripted events on Map B -> results/dynamic/DYNAMIC.md
-	$(BIN)/python -m patrol_cli.reporting.dynamic --config configs/dynamic.yaml --workers $(WORKERS) $(RESUME)
+	$(BIN)/python -m patrol_cli.studies.dynamics --config configs/dynamic.yaml --workers $(WORKERS) $(RESUME)
 
 clean: ## Remove the venv and caches
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache

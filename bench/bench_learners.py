@@ -59,7 +59,8 @@ def run_case(strategy: str, map_name: str, weights: str, agents: int, cycles: in
              params: dict | None = None) -> dict:
     import numpy as np
 
-    from patrol_cli import strategies, training
+    from patrol_cli import strategies
+    from patrol_cli.experiment import training
     from patrol_cli.maps import load_map
     from patrol_cli.sim import Simulation
 

@@ -12,7 +12,7 @@ machine count less):
 
 First the ratio the issue targets (hc <= 3x cr per run on Map B, 10 agents). Then a
 200-run sweep on a Dask ``LocalCluster`` of 2 single-thread worker processes
-against joblib/loky with 2 workers (wall time of :func:`patrol_cli.runner.run_tasks`,
+against joblib/loky with 2 workers (wall time of :func:`patrol_cli.experiment.runner.run_tasks`,
 cluster start-up reported apart). Prints the machine, one JSON object per case and
 a table; writes the figure ``docs/figures/scaling.png`` and ``docs/scaling.json``.
 
@@ -121,8 +121,8 @@ def dask_vs_loky(n_runs: int = 200) -> dict:
     """Wall time of the same sweep on loky (2 workers) and on a 2-worker LocalCluster."""
     from distributed import LocalCluster
 
-    from patrol_cli import runner
-    from patrol_cli.spec import parse_spec
+    from patrol_cli.experiment import runner
+    from patrol_cli.experiment.spec import parse_spec
 
     seeds = list(range(n_runs // 2))
     spec = parse_spec({

@@ -40,13 +40,13 @@ from skrl.resources.preprocessors.torch import RunningStandardScaler
 from skrl.trainers.torch import SequentialTrainer
 from torch import nn
 
-from patrol_cli import bounds
 from patrol_cli.env import vector_env
+from patrol_cli.experiment import bounds
+from patrol_cli.experiment.runner import RunTask, record_of
 from patrol_cli.maps import load_map
 from patrol_cli.reporting import results
-from patrol_cli.runner import RunTask, record_of
 from patrol_cli.sim import Simulation, stepping
-from patrol_cli.strategies.base import NoParams, Strategy
+from patrol_cli.sim.strategy import NoParams, Strategy
 
 
 class Encoder:

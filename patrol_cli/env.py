@@ -39,7 +39,7 @@ from patrol_cli.sim.kernel import close_window, noop_visit
 from patrol_cli.sim.metrics import Metrics, WeightedSums, window_metrics
 from patrol_cli.sim.simulation import World, need_hook
 from patrol_cli.sim.state import KGraph, copy_tuple, kgraph, new_acc, new_state, start_nodes
-from patrol_cli.strategies.base import Setup, Strategy
+from patrol_cli.sim.strategy import Setup, Strategy
 
 Observation = Literal["bbla", "gbla", "full"]
 Reward = Literal["selfish", "wonderful_life", "team"]
@@ -60,11 +60,11 @@ def env_events(
 ) -> list[Event]:  # fmt: skip
     """An environment's ``events=[...]``, validated as a spec's ``events:`` list.
 
-    The same dicts and the same one-line errors (:func:`patrol_cli.spec.parse_events`,
+    The same dicts and the same one-line errors (:func:`patrol_cli.experiment.spec.parse_events`,
     :func:`patrol_cli.sim.events.check_events`); every event is an evaluation event
     (``phase: eval``, the episode's cycle 0 is its origin) before ``max_cycles``.
     """
-    from patrol_cli.spec import parse_events
+    from patrol_cli.experiment.spec import parse_events
 
     parsed = parse_events(list(events) if isinstance(events, tuple) else events)
     for i, e in enumerate(parsed):

@@ -37,7 +37,7 @@ from patrol_cli.env import PatrolEnv
 from patrol_cli.errors import PatrolError
 from patrol_cli.sim import pcg64, stepping
 from patrol_cli.sim.state import copy_tuple
-from patrol_cli.strategies.base import Setup
+from patrol_cli.sim.strategy import Setup
 from patrol_cli.strategies.learners import state_q
 from patrol_cli.vector_env import LIVE, VectorPatrolEnv
 
@@ -147,8 +147,8 @@ class LearnerPolicy:
     """
 
     def __init__(self, env: ParallelEnv, run_dir: str | Path) -> None:
-        from patrol_cli import training
-        from patrol_cli.runner import cached_map
+        from patrol_cli.experiment import training
+        from patrol_cli.experiment.runner import cached_map
         from patrol_cli.sim import Simulation
 
         base = env.unwrapped

@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 from patrol_cli import strategies
 from patrol_cli.cli import app
 from patrol_cli.errors import PatrolError
-from patrol_cli.spec import parse_spec
+from patrol_cli.experiment.spec import parse_spec
 
 tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
 

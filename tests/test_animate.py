@@ -122,7 +122,7 @@ def test_cli_writes_an_mp4_whose_frames_show_the_patrol(tmp_path):
 
 
 def test_a_trained_learner_plays_its_policy(tmp_path):
-    from patrol_cli import training
+    from patrol_cli.experiment import training
 
     learner = Simulation(load_map("ring:8"), strategies.get("bbla"), 2,
                          np.random.default_rng(0), weights="unit")

@@ -21,9 +21,9 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from patrol_cli import outdir
 from patrol_cli.cli import app
 from patrol_cli.errors import PatrolError
+from patrol_cli.experiment import outdirs
 from patrol_cli.reporting import results
 
 BASE = {
@@ -215,7 +215,7 @@ def test_an_output_path_that_cannot_be_a_directory(tmp_path, case):
 def _lock_holder(out: Path) -> subprocess.Popen:
     """Another process holding ``out``'s lock until killed."""
     code = ("import sys, time\nfrom patrol_cli import outdir\n"
-            "with outdir.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n")
+            "with outdirs.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n")
     proc = subprocess.Popen([sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE,
                             text=True)
     assert proc.stdout.readline().strip() == "held"
@@ -234,12 +234,12 @@ def test_a_locked_output_directory_stops_the_second_process(tmp_path):
     finally:
         owner.kill()  # SIGKILL: its lock file stays, the kernel releases its lock
         owner.wait()
-    assert (out / outdir.LOCK).exists()
+    assert (out / outdirs.LOCK).exists()
     # The owner is gone: its file is left over, and the next run takes over and cleans up.
     res = _cli_warned("eval", spec, "--out", out)
     assert res.exit_code == 0, res.output
     assert "stale" in res.stderr and str(owner.pid) in res.stderr
-    assert not (out / outdir.LOCK).exists()
+    assert not (out / outdirs.LOCK).exists()
     assert (out / "results.csv").exists()
 
 
@@ -267,13 +267,13 @@ def test_a_left_over_lock_is_taken_by_one_holder_only(tmp_path):
     other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     try:
         info = {"pid": other.pid, "host": socket.gethostname(), "proc_start": 1}
-        (out / outdir.LOCK).write_text(json.dumps(info))
-        with pytest.warns(UserWarning, match="stale lock"), outdir.lock(out):
-            assert json.loads((out / outdir.LOCK).read_text())["pid"] == os.getpid()
-            with pytest.raises(PatrolError, match=f"pid {os.getpid()}"), outdir.lock(out):
+        (out / outdirs.LOCK).write_text(json.dumps(info))
+        with pytest.warns(UserWarning, match="stale lock"), outdirs.lock(out):
+            assert json.loads((out / outdirs.LOCK).read_text())["pid"] == os.getpid()
+            with pytest.raises(PatrolError, match=f"pid {os.getpid()}"), outdirs.lock(out):
                 pass  # a second open of the file: its flock fails
-            assert (out / outdir.LOCK).exists()  # the loser removed nothing
-        assert not (out / outdir.LOCK).exists()
+            assert (out / outdirs.LOCK).exists()  # the loser removed nothing
+        assert not (out / outdirs.LOCK).exists()
     finally:
         other.kill()
         other.wait()
@@ -283,20 +283,20 @@ def test_the_lock_file_of_another_process_is_never_removed(tmp_path):
     """Regression (review finding 3): on exit only our own lock file is removed."""
     out = tmp_path / "out"
     out.mkdir()
-    with outdir.lock(out):
-        (out / outdir.LOCK).unlink()
-        (out / outdir.LOCK).write_text('{"pid": 1}')  # someone else's, written meanwhile
-    assert (out / outdir.LOCK).read_text() == '{"pid": 1}'
+    with outdirs.lock(out):
+        (out / outdirs.LOCK).unlink()
+        (out / outdirs.LOCK).write_text('{"pid": 1}')  # someone else's, written meanwhile
+    assert (out / outdirs.LOCK).read_text() == '{"pid": 1}'
 
 
 def test_a_lock_from_another_host_is_left_alone(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     text = json.dumps({"pid": 12, "host": "not-" + socket.gethostname()})
-    (out / outdir.LOCK).write_text(text)
-    with pytest.raises(PatrolError, match="delete"), outdir.lock(out):
+    (out / outdirs.LOCK).write_text(text)
+    with pytest.raises(PatrolError, match="delete"), outdirs.lock(out):
         pass
-    assert (out / outdir.LOCK).read_text() == text
+    assert (out / outdirs.LOCK).read_text() == text
 
 
 @pytest.mark.parametrize(("text", "words"), [
@@ -417,8 +417,8 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_one(tmp_path, trained):
 def test_eval_start_is_compared_for_learners_only(strategy, changed):
     """Regression (review finding 7): ``eval.start`` acts on learners only, so for cr a
     saved run with ``continue`` is the run a spec with ``fresh`` describes."""
-    from patrol_cli import preflight, runner
-    from patrol_cli.spec import parse_spec
+    from patrol_cli.experiment import preflight, runner
+    from patrol_cli.experiment.spec import parse_spec
 
     def task(start):
         spec = {**LEARN, "strategies": [strategy], "eval": {"cycles": 100, "start": start}}

@@ -8,8 +8,9 @@ import warnings
 import numpy as np
 import pytest
 
-from patrol_cli import sparse_npz, strategies, training
+from patrol_cli import sparse_npz, strategies
 from patrol_cli.errors import DamagedFileError, PatrolError
+from patrol_cli.experiment import training
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
 

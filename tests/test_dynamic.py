@@ -8,14 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from patrol_cli import recovery, strategies
+from patrol_cli import strategies
 from patrol_cli.errors import MapError, PatrolError, SpecError
+from patrol_cli.experiment import recovery
+from patrol_cli.experiment.spec import parse_spec
 from patrol_cli.maps import load_map
 from patrol_cli.maps.generators import generate
 from patrol_cli.maps.yaml_format import dump_map, load_yaml_map
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.events import PARKED, Event, check_events, events_of
-from patrol_cli.spec import parse_spec
 from patrol_cli.strategies.single_cycle import respace_waits
 
 DYNAMIC = ["random", "cr", "hcr", "hc", "sc", "cgg", "msp", "bbla", "gbla"]
@@ -440,7 +441,7 @@ def test_recovery_figures_by_hand():
 def test_a_run_with_events_writes_series_and_recovery_columns(tmp_path):
     import yaml
 
-    from patrol_cli import runner
+    from patrol_cli.experiment import runner
 
     data = {"name": "d", "maps": ["map_a"], "strategies": ["cr"], "agents": [3], "seeds": [0],
             "eval": {"cycles": 2000, "warmup": 100, "series_every": 100, "steady_windows": 3},
@@ -468,7 +469,7 @@ def test_a_run_with_events_writes_series_and_recovery_columns(tmp_path):
     ],
 )
 def test_a_bad_study_file_is_one_line(tmp_path, text, message):
-    from patrol_cli.reporting.dynamic import load_study
+    from patrol_cli.studies.dynamics import load_study
 
     path = tmp_path / "study.yaml"
     path.write_text(text)

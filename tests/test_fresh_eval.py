@@ -7,9 +7,9 @@ import copy
 import numpy as np
 import pytest
 
-from patrol_cli import runner, training
 from patrol_cli.errors import SpecError
-from patrol_cli.spec import parse_spec
+from patrol_cli.experiment import runner, training
+from patrol_cli.experiment.spec import parse_spec
 
 
 def _spec(start: str, **extra):

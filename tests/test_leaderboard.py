@@ -7,9 +7,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from patrol_cli import runner
-from patrol_cli.reporting import leaderboard, results
-from patrol_cli.spec import load_spec, parse_spec
+from patrol_cli.experiment import runner
+from patrol_cli.experiment.spec import load_spec, parse_spec
+from patrol_cli.reporting import results
+from patrol_cli.studies import leaderboard
 
 
 def test_leaderboard_spec_skips_teams_larger_than_the_map():

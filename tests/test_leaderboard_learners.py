@@ -5,7 +5,8 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from patrol_cli.reporting import leaderboard, leaderboard_learners, results
+from patrol_cli.reporting import results
+from patrol_cli.studies import leaderboard, leaderboard_learners
 
 
 def _row(strategy, agents, seed, x, unvisited=0):

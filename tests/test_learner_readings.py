@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from patrol_cli import runner, strategies
+from patrol_cli import strategies
 from patrol_cli.errors import PatrolError
+from patrol_cli.experiment import runner
+from patrol_cli.experiment.spec import parse_spec
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
-from patrol_cli.spec import parse_spec
 from patrol_cli.strategies import learners
 
 

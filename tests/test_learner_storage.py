@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from patrol_cli import strategies, training
+from patrol_cli import strategies
 from patrol_cli.errors import PatrolError
+from patrol_cli.experiment import training
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.events import events_of

@@ -11,13 +11,14 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from patrol_cli import sparse_npz, strategies, training
+from patrol_cli import sparse_npz, strategies
 from patrol_cli.cli import app
 from patrol_cli.errors import PatrolError
+from patrol_cli.experiment import training
+from patrol_cli.experiment.spec import LearningSpec
 from patrol_cli.maps import load_map
 from patrol_cli.reporting import results
 from patrol_cli.sim import Simulation
-from patrol_cli.spec import LearningSpec
 from patrol_cli.strategies import learners
 from patrol_cli.strategies.learners import LearnerParams
 
@@ -640,7 +641,7 @@ def test_ex_gbla_is_wonderful_life_with_full_penalty(backend):
 ])
 def test_invalid_combinations_are_one_line_spec_errors(tmp_path, params, message):
     from patrol_cli.errors import SpecError
-    from patrol_cli.spec import parse_spec
+    from patrol_cli.experiment.spec import parse_spec
 
     with pytest.raises(ValueError, match=message):
         LearnerParams(**params)

@@ -25,7 +25,7 @@ PLUGIN = textwrap.dedent('''
     from numba import njit
 
     from patrol_cli.sim.kernel import argmax_random_tie
-    from patrol_cli.strategies.base import NoParams, Strategy
+    from patrol_cli.sim.strategy import NoParams, Strategy
 
 
     class FirstState(NamedTuple):

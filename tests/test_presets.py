@@ -7,10 +7,11 @@ import dataclasses
 import pytest
 from typer.testing import CliRunner
 
-from patrol_cli import runner, strategies
+from patrol_cli import strategies
 from patrol_cli.cli import app
 from patrol_cli.errors import PatrolError, SpecError
-from patrol_cli.spec import parse_spec
+from patrol_cli.experiment import runner
+from patrol_cli.experiment.spec import parse_spec
 
 
 @pytest.fixture

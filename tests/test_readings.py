@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from patrol_cli.reporting import readings
+from patrol_cli.studies import readings
 
 POPS = [2, 5, 10, 15, 25]
 

@@ -16,10 +16,10 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from patrol_cli import runner
 from patrol_cli.cli import app
+from patrol_cli.experiment import runner
+from patrol_cli.experiment.spec import parse_spec
 from patrol_cli.reporting import results
-from patrol_cli.spec import parse_spec
 
 TINY = {
     "name": "tiny",
@@ -235,7 +235,7 @@ def test_peak_rss_is_the_runs_own():
 
 _HEAP_SCRIPT = """
 import numpy as np
-from patrol_cli import runner
+from patrol_cli.experiment import runner
 
 def rss_mb():
     for line in open("/proc/self/status"):

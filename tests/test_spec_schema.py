@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 
 from patrol_cli.cli import app
 from patrol_cli.errors import SpecError
-from patrol_cli.spec import parse_spec
-from patrol_cli.spec_schema import example, json_schema
+from patrol_cli.experiment.schema import example, json_schema
+from patrol_cli.experiment.spec import parse_spec
 
 jsonschema = pytest.importorskip("jsonschema")
 # Every spec in configs/; a study file (configs/dynamic.yaml: scenarios of specs) is not one.

@@ -6,10 +6,11 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from patrol_cli import bounds, strategies
+from patrol_cli import strategies
+from patrol_cli.experiment import bounds
+from patrol_cli.experiment.spec import Spec
 from patrol_cli.maps import MAPS_DIR, load_map
 from patrol_cli.sim import Simulation
-from patrol_cli.spec import Spec
 from patrol_cli.strategies import paths
 
 FAMILY = ["hcr", "hpcc", "cc", "hc", "sc"]

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import psutil
 
-from patrol_cli import runner
-from patrol_cli.spec import parse_spec
+from patrol_cli.experiment import runner
+from patrol_cli.experiment.spec import parse_spec
 
 SPEC = {"name": "tiny", "maps": ["ring:6"], "strategies": ["random", "cr"],
         "agents": [1, 2], "seeds": [0], "eval": {"cycles": 300}}

@@ -35,7 +35,8 @@ sys.path.insert(0, str(REPO))  # run from a checkout without installing
 
 import numpy as np  # noqa: E402
 
-from patrol_cli import strategies, training  # noqa: E402
+from patrol_cli import strategies  # noqa: E402
+from patrol_cli.experiment import training  # noqa: E402
 from patrol_cli.maps import load_map  # noqa: E402
 from patrol_cli.sim import Simulation  # noqa: E402
 from patrol_cli.strategies import learners  # noqa: E402

@@ -26,8 +26,8 @@ import numpy as np
 from patrol_cli import strategies
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
+from patrol_cli.sim.strategy import Strategy
 from patrol_cli.strategies import bayesian
-from patrol_cli.strategies.base import Strategy
 
 MAPS = ("1r5", "grid", "cumberland", "example", "map_a", "map_b")
 AGENTS = (1, 2, 4, 8)

@@ -61,10 +61,8 @@ def animate_cmd(
         params=chosen.make_params(params), weights=weights, start=start,  # type: ignore[arg-type]
     )  # fmt: skip
     if policy is not None:
-        try:
-            from patrol_cli import training
-        except ImportError as e:
-            raise PatrolError(f"--policy needs patrol_cli.training, which did not load: {e}") from e
+        from patrol_cli.experiment import training
+
         training.load_policy(sim, policy)
         training.evaluation_mode(sim)
     count = write_animation(sim, out, cycles, fps=fps)

@@ -36,7 +36,7 @@ def readings_cmd(
     by the rule in docs/readings.md) runs whatever arms it still needs.
     """
     from patrol_cli.errors import PatrolError
-    from patrol_cli.reporting import readings
+    from patrol_cli.studies import readings
 
     t0 = time.perf_counter()
     if report_only:

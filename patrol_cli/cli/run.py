@@ -56,8 +56,9 @@ def _sweep(spec_path: Path, out: Path | None, seeds: str | None, agents: str | N
            policy: Path | None = None, learners_only: bool = False,
            rerun_changed: bool = False) -> Path:
     """Expand, check everything, lock the output, run, write results.csv, print the table."""
-    from patrol_cli import preflight, runner, strategies
-    from patrol_cli.spec import load_spec
+    from patrol_cli import strategies
+    from patrol_cli.experiment import preflight, runner
+    from patrol_cli.experiment.spec import load_spec
 
     spec = load_spec(spec_path)
     tasks = runner.expand(spec, seeds=_int_list(seeds, "--seeds"),
@@ -86,7 +87,8 @@ def _run_sweep(spec, tasks: list, out_dir: Path, workers: int, resume: bool,
 
     from tqdm import tqdm
 
-    from patrol_cli import runner, strategies
+    from patrol_cli import strategies
+    from patrol_cli.experiment import runner
     from patrol_cli.reporting import results
 
     n_workers = workers or os.cpu_count() or 1

@@ -35,7 +35,7 @@ def schema_cmd(out: OutOpt = None) -> None:
     """
     import json
 
-    from patrol_cli.spec_schema import json_schema
+    from patrol_cli.experiment.schema import json_schema
 
     _emit(json.dumps(json_schema(), indent=2) + "\n", out)
 
@@ -43,6 +43,6 @@ def schema_cmd(out: OutOpt = None) -> None:
 @spec_app.command("example")
 def example_cmd(out: OutOpt = None) -> None:
     """A commented starter spec: `patrol spec example -o spec.yaml && patrol eval spec.yaml`."""
-    from patrol_cli.spec_schema import example
+    from patrol_cli.experiment.schema import example
 
     _emit(example(), out)

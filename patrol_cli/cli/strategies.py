@@ -69,7 +69,8 @@ def check_strategy_cmd(
     import yaml
     from pydantic import ValidationError
 
-    from patrol_cli import strategies, strategy_check
+    from patrol_cli import strategies
+    from patrol_cli.experiment import strategy_check
 
     def ints(text: str, option: str) -> list[int]:
         try:

@@ -4,7 +4,7 @@ Takes a DataFrame of ``series.csv`` rows (``arm``, ``seed``, ``cycle`` and a val
 column) and returns a Figure: the median over seeds per window, the interquartile
 range as a band, every event as a vertical line. Writing the file is the caller's.
 :func:`load_runs` gathers those rows from output directories (``patrol plot timeline``);
-:mod:`patrol_cli.reporting.dynamic` from its study's directories.
+:mod:`patrol_cli.studies.dynamics` from its study's directories.
 """
 
 from __future__ import annotations
@@ -94,7 +94,7 @@ def load_runs(dirs: Sequence[Path]) -> tuple[pd.DataFrame, list[tuple[int, str]]
     """
     import yaml
 
-    from patrol_cli.recovery import SERIES
+    from patrol_cli.experiment.recovery import SERIES
     from patrol_cli.reporting import results
 
     tables = []

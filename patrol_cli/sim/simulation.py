@@ -45,7 +45,7 @@ from patrol_cli.sim.state import (
     randint,
     start_nodes,
 )
-from patrol_cli.strategies.base import Change, Setup, Strategy
+from patrol_cli.sim.strategy import Change, Setup, Strategy
 
 Backend = Literal["kernel", "reference"]
 

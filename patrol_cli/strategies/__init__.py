@@ -20,6 +20,7 @@ import importlib
 from importlib import metadata
 
 from patrol_cli.errors import PatrolError
+from patrol_cli.sim.strategy import Setup, Strategy
 from patrol_cli.strategies import (
     bayesian,
     cbls,
@@ -36,7 +37,6 @@ from patrol_cli.strategies import (
     random_reactive,
     single_cycle,
 )
-from patrol_cli.strategies.base import Setup, Strategy
 
 REGISTRY: dict[str, Strategy] = {
     s.name: s

@@ -54,7 +54,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.sim.kernel import randint
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.strategies.base import Setup, Strategy
+from patrol_cli.sim.strategy import Setup, Strategy
 
 
 class CblsParams(BaseModel):

@@ -38,8 +38,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.sim.kernel import calendar, event_loop, noop_visit
+from patrol_cli.sim.strategy import Change, NoParams, Setup, Strategy
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import Change, NoParams, Setup, Strategy
 from patrol_cli.strategies.heuristic import best_goal, best_goal_py, nearness_table
 
 

@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from patrol_cli.sim.strategy import NoParams, Setup, Strategy
 from patrol_cli.strategies import paths, single_cycle
-from patrol_cli.strategies.base import NoParams, Setup, Strategy
 
 
 def prepare(setup: Setup) -> single_cycle.SingleCycleState:

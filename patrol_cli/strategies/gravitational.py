@@ -55,8 +55,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.sim.kernel import argmax_random_tie
 from patrol_cli.sim.state import randint as randint_py
+from patrol_cli.sim.strategy import Setup, Strategy
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import Setup, Strategy
 
 MASSES = ("arithmetic", "geometric", "none")
 #: Growth rate of the geometric mass (SimPatrol's ``MassGrowth.GROWTH_RATE``).

@@ -177,7 +177,7 @@ from patrol_cli.maps.graph import Graph
 from patrol_cli.sim.kernel import calendar, event_loop
 from patrol_cli.sim.prefetch import prefetch
 from patrol_cli.sim.state import PARKED
-from patrol_cli.strategies.base import Change, Setup, Strategy
+from patrol_cli.sim.strategy import Change, Setup, Strategy
 
 #: Neighbours a node may have under intention bits or coordination (bits of an int64).
 MAX_MASK_DEGREE = 62

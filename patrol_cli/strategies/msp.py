@@ -44,8 +44,8 @@ import pymetis
 from numba import njit
 
 from patrol_cli.errors import PatrolError
+from patrol_cli.sim.strategy import Change, NoParams, Setup, Strategy
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import Change, NoParams, Setup, Strategy
 
 #: Fixed METIS seed: the partition is a property of (map, team size).
 METIS_SEED = 2010

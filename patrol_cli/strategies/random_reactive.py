@@ -9,7 +9,7 @@ from numba import njit
 
 from patrol_cli.sim.kernel import randint
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.strategies.base import NoParams, Setup, Strategy, keep_state
+from patrol_cli.sim.strategy import NoParams, Setup, Strategy, keep_state
 
 
 class RandomState(NamedTuple):

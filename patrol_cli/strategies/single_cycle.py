@@ -61,8 +61,8 @@ import numpy as np
 from numba import njit
 
 from patrol_cli.sim.state import randint
+from patrol_cli.sim.strategy import Change, NoParams, Setup, Strategy
 from patrol_cli.strategies import paths
-from patrol_cli.strategies.base import Change, NoParams, Setup, Strategy
 
 
 class SingleCycleState(NamedTuple):

@@ -29,10 +29,11 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from patrol_cli import atomic, machine, runner
+from patrol_cli import atomic, machine
 from patrol_cli.errors import PatrolError
+from patrol_cli.experiment import runner
+from patrol_cli.experiment.spec import format_params, load_spec, parse_spec
 from patrol_cli.reporting import report, results
-from patrol_cli.spec import format_params, load_spec, parse_spec
 
 LEARNERS = ("bbla", "gbla")
 #: hc's params string in each baseline set (CR has no parameters: as published = as here).
@@ -286,7 +287,7 @@ def run_spec(spec: Any, source: str, out_dir: Path, workers: int, resume: bool,
     """Run one spec (a mapping) into ``out_dir``; its results frame. Failures are errors."""
     from tqdm import tqdm
 
-    from patrol_cli import preflight
+    from patrol_cli.experiment import preflight
 
     if train_cycles is not None:
         spec = {**spec, "train": {**spec.get("train", {}), "cycles": train_cycles}}

@@ -7,14 +7,14 @@ computed from the results table:
 * per map, three tables strategy × team size of the median over seeds of the
   normalized average idleness, the normalized worst idleness and the visit-interval
   quadratic mean (cycles), the best strategy of each column in bold, with the
-  Single-Cycle prediction and the lower bound (:mod:`patrol_cli.bounds`) as rows;
+  Single-Cycle prediction and the lower bound (:mod:`patrol_cli.experiment.bounds`) as rows;
   a cell marked † had a node left unvisited in at least one seed's window;
 * across maps, the rank of every strategy in every (map, team size) cell by median
   normalized average idleness (1 = best, ties share the mean rank), summarised as
   mean rank, its standard deviation, the median and the best and worst rank, and a
   heatmap of the mean rank per map.
 
-Run as ``python -m patrol_cli.reporting.leaderboard --runs DIR --out DIR [--wall SECONDS]``.
+Run as ``python -m patrol_cli.studies.leaderboard --runs DIR --out DIR [--wall SECONDS]``.
 """
 
 from __future__ import annotations
@@ -217,8 +217,8 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line (see the module docstring): ``python -m patrol_cli.reporting.leaderboard``."""
-    ap = argparse.ArgumentParser(prog="python -m patrol_cli.reporting.leaderboard",
+    """Command line (see the module docstring): ``python -m patrol_cli.studies.leaderboard``."""
+    ap = argparse.ArgumentParser(prog="python -m patrol_cli.studies.leaderboard",
                                  description="Write LEADERBOARD.md from a leaderboard run.")
     ap.add_argument("--runs", type=Path, default=Path("results/leaderboard/runs"),
                     help="Output directory of the leaderboard spec (holds results.csv).")

@@ -13,7 +13,7 @@ Three output directories, one per committed spec:
 Every number and verdict is computed from the ``results.csv`` files; the hand-written
 notes (``--notes``) are appended as they are.
 
-    python -m patrol_cli.reporting.beyond_report --goal DIR --ablation DIR --maps DIR --out DIR
+    python -m patrol_cli.studies.beyond --goal DIR --ablation DIR --maps DIR --out DIR
 """
 
 from __future__ import annotations
@@ -160,7 +160,7 @@ def write(goal: Path, ablation: Path | None, maps: Path | None, out: Path,
                if d is not None and (Path(d) / "results.csv").is_file()]
     lines = ["# Beyond the paper: average reward, idleness levels, coordination (issue #10)", "",
              f"Generated {datetime.now(timezone.utc).isoformat(timespec='seconds')} by "
-             "`patrol_cli.reporting.beyond_report` (the last step of `make reproduce-beyond`). "
+             "`patrol_cli.studies.beyond` (the last step of `make reproduce-beyond`). "
              "Every "
              "number and verdict below is computed from the `results.csv` of: "
              + ", ".join(f"`{d}`" for d in sources) + ".", "",

@@ -36,9 +36,10 @@ import numpy as np
 import yaml
 from pydantic import BaseModel
 
-from patrol_cli import outdir, runner, strategies, training
+from patrol_cli import strategies
 from patrol_cli.errors import DamagedFileError, PatrolError
-from patrol_cli.runner import RunTask, cached_map, read_completed
+from patrol_cli.experiment import outdirs, runner, training
+from patrol_cli.experiment.runner import RunTask, cached_map, read_completed
 
 #: Fields of a run's ``spec.yaml`` that cannot change its results, so a resumed run
 #: never counts them as a change. ``train.checkpoint_every`` and
@@ -131,7 +132,7 @@ def _default(key: str) -> Any:
 
     from pydantic_core import PydanticUndefined
 
-    from patrol_cli.spec import Spec
+    from patrol_cli.experiment.spec import Spec
 
     top = {f.name: f for f in fields(RunTask)}.get(key)
     if top is not None and top.default is not MISSING:
@@ -280,7 +281,7 @@ def locked(tasks: list[RunTask], source: str, out_dir: Path, policy: Path | None
     lock removes a directory it created.
     """
     check_all(tasks, source, policy)
-    with outdir.lock(out_dir):
+    with outdirs.lock(out_dir):
         redo: list[RunTask] = []
         if resume or rerun_changed:
             try:

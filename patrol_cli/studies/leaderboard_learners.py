@@ -8,7 +8,7 @@ non-learner of the cell, Single Cycle and the Heuristic Coordinator, and gives e
 learner's place on the board: 1 + the number of the board's strategies whose median is
 strictly lower.
 
-Run as ``python -m patrol_cli.reporting.leaderboard_learners --runs DIR --board DIR --out DIR``.
+Run as ``python -m patrol_cli.studies.leaderboard_learners --runs DIR --board DIR --out DIR``.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import pandas as pd
 from patrol_cli import atomic, machine
 from patrol_cli.errors import PatrolError
 from patrol_cli.reporting import results
-from patrol_cli.reporting.leaderboard import AVG, WORST, _fmt, prepare
+from patrol_cli.studies.leaderboard import AVG, WORST, _fmt, prepare
 
 BEST = "best non-learner"
 
@@ -160,8 +160,8 @@ def write_learners(runs: Path, board_runs: Path, out: Path, wall_s: float | None
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m patrol_cli.reporting.leaderboard_learners --runs D --board D``."""
-    ap = argparse.ArgumentParser(prog="python -m patrol_cli.reporting.leaderboard_learners",
+    """Command line: ``python -m patrol_cli.studies.leaderboard_learners --runs D --board D``."""
+    ap = argparse.ArgumentParser(prog="python -m patrol_cli.studies.leaderboard_learners",
                                  description="Write LEARNERS.md from the learners' runs.")
     ap.add_argument("--runs", type=Path, default=Path("results/leaderboard/learners"),
                     help="Output directory of configs/leaderboard-learners.yaml.")

@@ -9,10 +9,10 @@ with ``eval: {learning: true}``). The learners train inside each spec: a run's s
 depends on its map, strategy, parameters, population and seed only, so both specs
 train the same tables. The report, ``DYNAMIC.md``, is computed from the results:
 per scenario a recovery table (median and IQR over seeds of the per-event columns of
-``patrol_cli.recovery``) and a timeline (``patrol_cli.reporting.timeline``).
+``patrol_cli.experiment.recovery``) and a timeline (``patrol_cli.reporting.timeline``).
 
-    python -m patrol_cli.reporting.dynamic --config configs/dynamic.yaml [--workers N] [--resume]
-    python -m patrol_cli.reporting.dynamic --config configs/dynamic.yaml --report-only [--wall S]
+    python -m patrol_cli.studies.dynamics --config configs/dynamic.yaml [--workers N] [--resume]
+    python -m patrol_cli.studies.dynamics --config configs/dynamic.yaml --report-only [--wall S]
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def specs(study: dict[str, Any]) -> list[tuple[str, str, dict]]:
 
 def run(study: dict[str, Any], config: str, out: Path, workers: int, resume: bool) -> None:
     """Run every spec of the study into ``out/<scenario>/<off|on>``."""
-    from patrol_cli.reporting.readings import run_spec
+    from patrol_cli.studies.readings import run_spec
 
     for name, mode, spec in specs(study):
         run_spec(spec, f"{config} (scenario {name}, learning {mode})", out / name / mode,
@@ -199,7 +199,7 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
 
 
 def main() -> None:
-    """``python -m patrol_cli.reporting.dynamic``: run the study, then write DYNAMIC.md."""
+    """``python -m patrol_cli.studies.dynamics``: run the study, then write DYNAMIC.md."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="configs/dynamic.yaml")
     ap.add_argument("--out", default=None)

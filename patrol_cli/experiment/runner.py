@@ -28,12 +28,13 @@ import numpy as np
 import yaml
 from pydantic import ValidationError
 
-from patrol_cli import atomic, bounds, machine, recovery, strategies
+from patrol_cli import atomic, machine, strategies
 from patrol_cli.errors import PatrolError
+from patrol_cli.experiment import bounds, recovery
+from patrol_cli.experiment.spec import Spec, format_params
 from patrol_cli.maps import Graph, load_map
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.events import check_events, events_of
-from patrol_cli.spec import Spec, format_params
 
 COMPLETED, RUNNING, FAILED, INTERRUPTED = "COMPLETED", "RUNNING", "FAILED", "INTERRUPTED"
 
@@ -282,7 +283,7 @@ def simulate(
         sim.schedule(train_events, origin=0)
     extra: dict = {}
     if strategy.learner:
-        from patrol_cli import training
+        from patrol_cli.experiment import training
 
         if policy is not None:
             training.load_policy(sim, training.policy_path(policy, task.run_id),
@@ -304,7 +305,7 @@ def simulate(
         extra = {**extra, **recovery.columns(sim.series, eval_events, task.series_every,
                                              task.steady_windows)}
     if strategy.learner and run_dir is not None and policy is None:
-        from patrol_cli import training
+        from patrol_cli.experiment import training
 
         training.save_policy(sim, run_dir, task.train.get("policy", "ranks"))
     refs = bounds.reference_columns(graph, task.weights, task.speed, task.agents)  # type: ignore[arg-type]
@@ -391,7 +392,7 @@ def execute(
             },
         )
         if strategies.get(task.strategy).learner:
-            from patrol_cli import training
+            from patrol_cli.experiment import training
 
             training.discard_checkpoint(run_dir, task.train)  # completed: policy + metrics stay
     return {"status": COMPLETED, "run_id": task.run_id, **record}

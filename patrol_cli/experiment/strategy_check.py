@@ -26,7 +26,7 @@ from pydantic import ValidationError
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
-from patrol_cli.strategies.base import Strategy
+from patrol_cli.sim.strategy import Strategy
 
 MAPS = ("ring:7", "line:6", "grid:3x4", "map_b", "move_base_arena")
 AGENTS = (1, 3, 6)
@@ -123,7 +123,7 @@ def _wrong_value(annotation: object) -> object:
 
 def check_params(strategy: Strategy, name: str | None = None) -> list[Finding]:
     """The bad-input checks of the strategy's parameter model."""
-    from patrol_cli.spec import parse_spec
+    from patrol_cli.experiment.spec import parse_spec
 
     name = name or strategy.name
     findings = []

@@ -1,6 +1,6 @@
 """The spec's JSON Schema (for editors) and a commented starter spec.
 
-The schema is generated from the pydantic models of :mod:`patrol_cli.spec`, with the
+The schema is generated from the pydantic models of :mod:`patrol_cli.experiment.spec`, with the
 strategies' entries made precise: a built-in (or installed plugin) named with its
 parameters is checked against that strategy's own parameter model, so an editor
 flags ``{name: hc, lamda: 1}`` as the user types. Strategies named by import path
@@ -15,7 +15,7 @@ from typing import Any
 
 from patrol_cli import strategies
 from patrol_cli.errors import PatrolError
-from patrol_cli.spec import Spec, StrategySpec
+from patrol_cli.experiment.spec import Spec, StrategySpec
 
 IMPORT_PATH = r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$"
 

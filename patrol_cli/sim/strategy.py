@@ -1,0 +1,167 @@
+"""The strategy contract shared by the compiled loop, the reference loop and everything above.
+
+A strategy is a :class:`Strategy` record: a validated parameter model, a
+``prepare`` that builds the strategy's own state (a NamedTuple of arrays, handed
+to the kernel as ``ss``), the compiled hooks ``decide`` / ``on_visit`` (see
+:mod:`patrol_cli.sim.kernel`) and their plain-Python twins for the reference loop.
+A new strategy is one module defining ``STRATEGY`` plus one line in
+:mod:`patrol_cli.strategies`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from patrol_cli.errors import PatrolError
+from patrol_cli.maps.graph import Graph
+from patrol_cli.sim.kernel import noop_visit
+from patrol_cli.sim.state import KGraph, SimState
+
+
+class NoParams(BaseModel):
+    """A strategy without parameters."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What ``prepare`` gets to build a strategy's state for one run."""
+
+    graph: Graph
+    g: KGraph
+    sim: SimState
+    params: BaseModel
+    rng: np.random.Generator
+    active_agents: int | None = None
+
+    @property
+    def n_agents(self) -> int:
+        """Agent slots: the population, plus the slots of agents added later by events."""
+        return int(self.sim.position.size)
+
+    @property
+    def n_active(self) -> int:
+        """Agents patrolling from the start (the first ``n_active`` slots)."""
+        return self.n_agents if self.active_agents is None else int(self.active_agents)
+
+
+@dataclass(frozen=True)
+class Change:
+    """What a strategy's ``on_change`` hook gets after an event (issue #13).
+
+    Attributes:
+        graph: The map.
+        g: The open graph now (CSR of the edges not blocked), what reactive strategies
+            decide on.
+        g_full: The map's CSR (the learners decide on it and mask blocked actions).
+        sim: The simulator state.
+        ss: The strategy's state.
+        params: The strategy's parameters.
+        rng: The run's generator.
+        kind: The event's kind (``block_edge``, ``open_edge``, ``priority``,
+            ``remove_agents``, ``add_agents``).
+        agents: The agents removed or added.
+        active: ``bool[slots]``: the agents patrolling now.
+        edge_open: ``bool[m]``: the map's CSR edges open now.
+        priority: ``float64[n]``: the node priorities now.
+        csr_index: ``int64[m_open]``: the map's CSR index of each edge of ``g``.
+    """
+
+    graph: Graph
+    g: KGraph
+    g_full: KGraph
+    sim: SimState
+    ss: tuple
+    params: BaseModel
+    rng: np.random.Generator
+    kind: str
+    agents: tuple[int, ...]
+    active: np.ndarray
+    edge_open: np.ndarray
+    priority: np.ndarray
+    csr_index: np.ndarray
+
+
+def _noop_visit_py(g, sim, ss, agent, node, phi, t) -> None:
+    return None
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """One registered strategy.
+
+    Attributes:
+        name: Registry name (``cr``, ``hc``, ``gbla`` ...).
+        summary: One line for ``--help`` and tables.
+        params: Pydantic model of the strategy's parameters, with documented defaults.
+        prepare: Builds the strategy state ``ss`` for a run (may also adjust the
+            start state, e.g. Single Cycle's placement).
+        decide: Compiled ``decide(g, sim, ss, rng, agent, t) -> k``.
+        decide_py: Plain-Python twin for the reference loop.
+        on_visit: Compiled ``on_visit(g, sim, ss, agent, node, phi, t)``.
+        on_visit_py: Plain-Python twin.
+        learner: True for strategies with a training phase.
+        extra: Per-run figures the strategy reports (from ``ss``), e.g. the SC tour.
+        presets: Named parameter sets (``{name: hc, preset: machado2002}`` in a spec),
+            each a mapping of parameter values; see :meth:`resolve_params`.
+        run_segment: Optional compiled ``run_segment(g, sim, ss, rng, acc, t_end,
+            measure_from, nacc)``: :func:`patrol_cli.sim.kernel.event_loop` with this
+            strategy's hooks inlined (for hooks too large for LLVM to inline; same
+            results as ``kernel.run_segment(on_visit, decide, ...)``, tested).
+        on_change: ``on_change(change) -> ss`` after every event (issue #13): re-plan on
+            the open graph, release removed agents, set up added ones. None: the strategy
+            supports ``priority`` events only.
+        masks_edges: True when ``decide`` runs on the map's CSR and skips blocked edges
+            itself (the learners: their state layout must not change); otherwise it runs
+            on the open graph.
+        priorities: How the strategy uses node priorities (``patrol strategies``).
+    """
+
+    name: str
+    summary: str
+    params: type[BaseModel]
+    prepare: Callable[[Setup], tuple]
+    decide: Any
+    decide_py: Callable
+    on_visit: Any = noop_visit
+    on_visit_py: Callable = _noop_visit_py
+    learner: bool = False
+    extra: Callable[[tuple], dict] | None = None
+    presets: dict[str, dict[str, Any]] = field(default_factory=dict)
+    run_segment: Any = None
+    on_change: Callable[[Change], tuple] | None = None
+    masks_edges: bool = False
+    priorities: str = "ignored (no published priority-aware form found)"
+
+    def resolve_params(self, values: dict | None = None) -> dict[str, Any]:
+        """Expand a ``preset`` key: the preset's values, then the other values over them.
+
+        Explicit parameters (and a spec's ``sweep:`` values) override the preset's;
+        the preset's override the spec's ``learning:`` block, which the runner merges
+        under the result.
+        """
+        values = dict(values or {})
+        name = values.pop("preset", None)
+        if name is None:
+            return values
+        if name not in self.presets:
+            known = ", ".join(self.presets) if self.presets else "none"
+            raise PatrolError(
+                f"preset: unknown preset {name!r} of {self.name}; choose one of: {known}"
+            )
+        return {**self.presets[name], **values}
+
+    def make_params(self, values: dict | None = None) -> BaseModel:
+        """Validate parameter values (after expanding a preset) against the strategy's model."""
+        return self.params(**self.resolve_params(values))
+
+
+def keep_state(change: Change) -> tuple:
+    """``on_change`` of a reactive strategy: it reads the open graph as it is, keeps its state."""
+    return change.ss
