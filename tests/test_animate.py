@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from patrol_cli import strategies
 from patrol_cli.cli import app
 from patrol_cli.env import parallel_env
-from patrol_cli.env_policies import policy
+from patrol_cli.env.policies import policy
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.reporting.animate import Frames, agent_xy, patrol_cycles, write_animation

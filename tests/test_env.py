@@ -9,7 +9,7 @@ from pettingzoo.utils.conversions import parallel_to_aec
 
 from patrol_cli import strategies
 from patrol_cli.env import parallel_env
-from patrol_cli.env_policies import policy
+from patrol_cli.env.policies import policy
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation, stepping

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from patrol_cli.cli import app
 from patrol_cli.env import SequentialDecisions, parallel_env
-from patrol_cli.env_policies import LearnerPolicy, policy
+from patrol_cli.env.policies import LearnerPolicy, policy
 from patrol_cli.errors import PatrolError
 from patrol_cli.experiment.runner import expand
 from patrol_cli.experiment.spec import load_spec

@@ -14,7 +14,7 @@ from gymnasium.vector import VectorEnv
 
 from patrol_cli import strategies
 from patrol_cli.env import parallel_env, vector_env
-from patrol_cli.env_policies import vector_policy
+from patrol_cli.env.policies import vector_policy
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation, pcg64

@@ -1,6 +1,6 @@
 """numpy's PCG64 generator as a row of ``uint64``: many runs' generators in one array.
 
-A batch of environments (:mod:`patrol_cli.vector_env`) steps B runs in one
+A batch of environments (:mod:`patrol_cli.env.vector`) steps B runs in one
 compiled call. Handing numba B ``numpy.random.Generator`` objects costs
 microseconds of unboxing each per call, so the batch keeps every generator's
 state in one ``uint64[B, STATE]`` array instead and advances it here, draw for

@@ -28,7 +28,7 @@ Each visit's ``phi`` counts times the node's priority in force (issue #13), as i
 learners' reward; with every priority 1 (the default) that is the paper's reward.
 
 One environment step, compiled (the PettingZoo environment and every environment
-of a :mod:`patrol_cli.vector_env` batch run these same functions):
+of a :mod:`patrol_cli.env.vector` batch run these same functions):
 :func:`env_step` = :func:`illegal_action` check, :func:`depart_all`, :func:`advance`
 (``next_cycle`` without a strategy, then the episode's end) and :func:`observe`
 (observations, masks, rewards and info figures into the caller's arrays);

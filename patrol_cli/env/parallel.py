@@ -3,12 +3,12 @@
 No second simulator: the environment holds the core's own arrays
 (:mod:`patrol_cli.sim.state`) and steps them with :mod:`patrol_cli.sim.stepping`,
 the compiled loop cut open at its decision points. Driven by a project strategy
-(:func:`patrol_cli.env_policies.policy`) it reproduces ``patrol eval`` exactly.
+(:func:`patrol_cli.env.policies.policy`) it reproduces ``patrol eval`` exactly.
 Each step is one compiled call (:func:`patrol_cli.sim.stepping.env_step`) that
 moves the deciders, runs the next arrival cycle and writes every agent's
 observation, mask, reward and info into arrays; Python only wraps them in
 PettingZoo's dicts. :func:`vector_env` steps many patrols in one call
-(:mod:`patrol_cli.vector_env`). Scheduled events (``events=[...]``, issue #13) are
+(:mod:`patrol_cli.env.vector`). Scheduled events (``events=[...]``, issue #13) are
 applied between a step's departures and its next arrival cycle by the simulator's
 own :class:`patrol_cli.sim.simulation.World`.
 
@@ -82,8 +82,8 @@ def env_events(
 
 
 def vector_env(*args: Any, **kwargs: Any) -> Any:
-    """A batch of patrols stepped together; see :func:`patrol_cli.vector_env.vector_env`."""
-    from patrol_cli.vector_env import vector_env as make
+    """A batch of patrols stepped together; see :func:`patrol_cli.env.vector.vector_env`."""
+    from patrol_cli.env.vector import vector_env as make
 
     return make(*args, **kwargs)
 

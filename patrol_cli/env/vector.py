@@ -1,7 +1,7 @@
 """Many patrols stepped together: a batched environment for deep multi-agent RL.
 
 ``B`` independent patrols of one map and population, each the episode a
-:class:`patrol_cli.env.PatrolEnv` would play with its own seed, advanced by one
+:class:`patrol_cli.env.parallel.PatrolEnv` would play with its own seed, advanced by one
 compiled call per :meth:`VectorPatrolEnv.step` (:func:`_step_batch`). Arrays in,
 arrays out; every per-environment step is the single environment's own compiled
 step (:mod:`patrol_cli.sim.stepping`), so the two cannot drift apart.
@@ -13,7 +13,7 @@ call (microseconds each), so each environment's PCG64 state is a row of one
 ``numpy.random.default_rng(env_seed(b))``; it keeps running across auto-resets,
 as a ``PatrolEnv`` reset without a seed does.
 
->>> from patrol_cli.env import vector_env
+>>> from patrol_cli.env.parallel import vector_env
 >>> venv = vector_env(map="ring:6", agents=2, num_envs=3, observation="bbla", max_cycles=50,
 ...                   seed=0)
 >>> observations, infos = venv.reset()
@@ -37,7 +37,7 @@ from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
 
-from patrol_cli.env import _MODES, _REWARDS, Observation, PatrolEnv, Reward
+from patrol_cli.env.parallel import _MODES, _REWARDS, Observation, PatrolEnv, Reward
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph
 from patrol_cli.maps.graph import Weights
@@ -78,7 +78,7 @@ def vector_env(
 
 
 class VectorPatrolEnv(VectorEnv):
-    """``num_envs`` patrols of :class:`patrol_cli.env.PatrolEnv`, stepped by one compiled call.
+    """``num_envs`` patrols of :class:`~patrol_cli.env.parallel.PatrolEnv` in one compiled call.
 
     Every environment follows the single environment's rules exactly
     (observations, masks, rewards, semi-Markov steps: each ``step`` moves an
@@ -109,7 +109,7 @@ class VectorPatrolEnv(VectorEnv):
     ``copy`` option does).
 
     A registered strategy drives a batch through
-    :func:`patrol_cli.env_policies.vector_policy` (its hooks run through
+    :func:`patrol_cli.env.policies.vector_policy` (its hooks run through
     ``on_start`` / ``on_cycle``); the batch then replays ``patrol eval``'s runs.
 
     Args:

@@ -33,13 +33,13 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from patrol_cli import strategies
-from patrol_cli.env import PatrolEnv
+from patrol_cli.env.parallel import PatrolEnv
+from patrol_cli.env.vector import LIVE, VectorPatrolEnv
 from patrol_cli.errors import PatrolError
 from patrol_cli.sim import pcg64, stepping
 from patrol_cli.sim.state import copy_tuple
 from patrol_cli.sim.strategy import Setup
 from patrol_cli.strategies.learners import state_q
-from patrol_cli.vector_env import LIVE, VectorPatrolEnv
 
 
 class StrategyPolicy:
@@ -134,7 +134,7 @@ class LearnerPolicy:
     ``u, v`` from the environment's generator, the greedy action (epsilon 0), ties
     broken by ``v``, ``avoid_announced`` skipping the announced neighbours. Decisions
     come in the cycle's seeded order, so on an environment with sequential
-    decisions (:class:`patrol_cli.env.SequentialDecisions`) an episode reset with
+    decisions (:class:`patrol_cli.env.parallel.SequentialDecisions`) an episode reset with
     the run's generator is the ``patrol eval --policy`` run, draw for draw (tested).
     On the plain environment the agents deciding in the same cycle do not see each
     other's targets, so a GBLA policy then plays another game (measured on Map B
