@@ -12,7 +12,7 @@ machine count less):
 
 First the ratio the issue targets (hc <= 3x cr per run on Map B, 10 agents). Then a
 200-run sweep on a Dask ``LocalCluster`` of 2 single-thread worker processes
-against joblib/loky with 2 workers (wall time of :func:`patrol_cli.experiment.runner.run_tasks`,
+against joblib/loky with 2 workers (wall time of :func:`patrol_cli.experiment.pool.run_tasks`,
 cluster start-up reported apart). Prints the machine, one JSON object per case and
 a table; writes the figure ``docs/figures/scaling.png`` and ``docs/scaling.json``.
 
@@ -121,30 +121,31 @@ def dask_vs_loky(n_runs: int = 200) -> dict:
     """Wall time of the same sweep on loky (2 workers) and on a 2-worker LocalCluster."""
     from distributed import LocalCluster
 
-    from patrol_cli.experiment import runner
+    from patrol_cli.experiment import pool
     from patrol_cli.experiment.spec import parse_spec
+    from patrol_cli.experiment.tasks import COMPLETED, expand
 
     seeds = list(range(n_runs // 2))
     spec = parse_spec({
         "name": "bench-dask", "maps": ["map_b"], "weights": "real", "strategies": ["cr", "hc"],
         "agents": [10], "seeds": seeds, "eval": {"cycles": 200_000, "warmup": 2000},
     })
-    tasks = runner.expand(spec)
+    tasks = expand(spec)
     assert len(tasks) == n_runs
     out: dict = {"runs": n_runs}
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        runner.run_tasks(tasks, Path(tmp) / "loky", workers=2)
+        pool.run_tasks(tasks, Path(tmp) / "loky", workers=2)
         out["loky_s"] = round(time.perf_counter() - t0, 3)
         t0 = time.perf_counter()
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster:
             out["cluster_start_s"] = round(time.perf_counter() - t0, 3)
             t0 = time.perf_counter()
-            records = runner.run_tasks(tasks, Path(tmp) / "dask",
+            records = pool.run_tasks(tasks, Path(tmp) / "dask",
                                        cluster=cluster.scheduler_address)
             out["dask_s"] = round(time.perf_counter() - t0, 3)
-        assert all(r["status"] == runner.COMPLETED for r in records), records[:1]
+        assert all(r["status"] == COMPLETED for r in records), records[:1]
     out["overhead"] = round(out["dask_s"] / out["loky_s"] - 1, 4)
     print(json.dumps({"case": "dask_vs_loky", **out}), flush=True)
     return out

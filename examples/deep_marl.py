@@ -42,7 +42,8 @@ from torch import nn
 
 from patrol_cli.env import vector_env
 from patrol_cli.experiment import bounds
-from patrol_cli.experiment.runner import RunTask, record_of
+from patrol_cli.experiment.runs import record_of
+from patrol_cli.experiment.tasks import RunTask
 from patrol_cli.maps import load_map
 from patrol_cli.reporting import results
 from patrol_cli.sim import Simulation, stepping

@@ -417,12 +417,12 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_one(tmp_path, trained):
 def test_eval_start_is_compared_for_learners_only(strategy, changed):
     """Regression (review finding 7): ``eval.start`` acts on learners only, so for cr a
     saved run with ``continue`` is the run a spec with ``fresh`` describes."""
-    from patrol_cli.experiment import preflight, runner
+    from patrol_cli.experiment import preflight, tasks
     from patrol_cli.experiment.spec import parse_spec
 
     def task(start):
         spec = {**LEARN, "strategies": [strategy], "eval": {"cycles": 100, "start": start}}
-        return runner.expand(parse_spec(spec))[0]
+        return tasks.expand(parse_spec(spec))[0]
 
     saved = yaml.safe_load(yaml.safe_dump(task("continue").resolved()))
     diff = preflight.first_difference(saved, task("fresh"))

@@ -441,13 +441,14 @@ def test_recovery_figures_by_hand():
 def test_a_run_with_events_writes_series_and_recovery_columns(tmp_path):
     import yaml
 
-    from patrol_cli.experiment import runner
+    from patrol_cli.experiment import pool
+    from patrol_cli.experiment.tasks import expand
 
     data = {"name": "d", "maps": ["map_a"], "strategies": ["cr"], "agents": [3], "seeds": [0],
             "eval": {"cycles": 2000, "warmup": 100, "series_every": 100, "steady_windows": 3},
             "events": [{"at": 1000, "remove_agents": 1}]}
-    tasks = runner.expand(parse_spec(data, "d.yaml"))
-    [record] = runner.run_tasks(tasks, tmp_path)
+    tasks = expand(parse_spec(data, "d.yaml"))
+    [record] = pool.run_tasks(tasks, tmp_path)
     run_dir = tmp_path / tasks[0].run_id
     lines = (run_dir / recovery.SERIES).read_text().splitlines()
     assert lines[0].split(",") == list(recovery.SERIES_COLUMNS) and len(lines) == 21
@@ -456,7 +457,7 @@ def test_a_run_with_events_writes_series_and_recovery_columns(tmp_path):
     assert record["event1_steady_after"] > record["event1_steady_before"]  # fewer agents
     saved = yaml.safe_load((run_dir / "spec.yaml").read_text())
     assert saved["events"] == [{"at": 1000, "phase": "eval", "remove_agents": 1}]
-    static = runner.expand(parse_spec({**data, "events": []}, "s.yaml"))[0].resolved()
+    static = expand(parse_spec({**data, "events": []}, "s.yaml"))[0].resolved()
     assert not {"events", "series", "series_every", "eval_learning"} & set(static)
 
 

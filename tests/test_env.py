@@ -380,7 +380,8 @@ def test_stepping_reproduces_the_reference_loop(twin):
 
 
 def test_env_with_cr_equals_patrol_eval():
-    from patrol_cli.experiment.runner import RunTask, simulate
+    from patrol_cli.experiment.runs import simulate
+    from patrol_cli.experiment.tasks import RunTask
 
     task = RunTask(spec="t", map="map_b", weights="real", strategy="cr", params=(), agents=10,
                    seed=5, base_seed=2004, speed=1.0, start="random", eval_cycles=2000,

@@ -13,8 +13,8 @@ from patrol_cli.cli import app
 from patrol_cli.env import SequentialDecisions, parallel_env
 from patrol_cli.env.policies import LearnerPolicy, policy
 from patrol_cli.errors import PatrolError
-from patrol_cli.experiment.runner import expand
 from patrol_cli.experiment.spec import load_spec
+from patrol_cli.experiment.tasks import expand
 from patrol_cli.maps import load_map
 
 CYCLES = 3000  # evaluation cycles of every run below

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from patrol_cli.errors import SpecError
-from patrol_cli.experiment import runner, training
+from patrol_cli.experiment import runs, tasks, training
 from patrol_cli.experiment.spec import parse_spec
 
 
@@ -29,7 +29,7 @@ def test_fresh_start_resets_positions_and_idleness_and_keeps_the_tables(monkeypa
     """Hand-checked: the fresh simulation is at t = -1 with idleness 0 everywhere, its agents
     on the two distinct nodes the fresh evaluation's own generator draws first (a
     permutation of 6 nodes), and its Q-tables are the trained ones, bit for bit."""
-    task = runner.expand(_spec("fresh"))[0]
+    task = tasks.expand(_spec("fresh"))[0]
     seen = {}
     real = training.fresh_start
 
@@ -43,9 +43,9 @@ def test_fresh_start_resets_positions_and_idleness_and_keeps_the_tables(monkeypa
         return out
 
     # The first draw of the evaluation's generator (a child of the run's seed).
-    expected = runner.eval_rng(task).permutation(6)[:2]
+    expected = tasks.eval_rng(task).permutation(6)[:2]
     monkeypatch.setattr(training, "fresh_start", spy)
-    metrics, sim = runner.simulate(task)
+    metrics, sim = runs.simulate(task)
     assert seen["trained_t"] == 3000 and seen["trained_last_visit"].max() > 0
     assert seen["t"] == -1 and not seen["last_visit"].any()
     assert list(seen["position"]) == list(expected)
@@ -61,17 +61,17 @@ def test_fresh_metrics_equal_a_hand_built_fresh_evaluation():
     from patrol_cli import strategies
     from patrol_cli.sim import Simulation
 
-    task = runner.expand(_spec("fresh"))[0]
+    task = tasks.expand(_spec("fresh"))[0]
     rsim = _trained(copy.deepcopy(task))
     s = strategies.get("bbla")
     rng = np.random.Generator(np.random.PCG64(task.seed_sequence().spawn(1)[0]))
-    by_hand = Simulation(runner.cached_map("ring:6"), s, 2, rng,
+    by_hand = Simulation(tasks.cached_map("ring:6"), s, 2, rng,
                          params=s.make_params(task.learning))
     by_hand.ss.q[...] = rsim.ss.q
     by_hand.ss.visits[...] = rsim.ss.visits
     training.evaluation_mode(by_hand)
     expected = by_hand.run(60).as_dict()
-    metrics, _ = runner.simulate(task)
+    metrics, _ = runs.simulate(task)
     assert {k: metrics[k] for k in expected} == expected
 
 
@@ -80,18 +80,18 @@ def _trained(task):
     from patrol_cli.sim import Simulation
 
     s = strategies.get(task.strategy)
-    sim = Simulation(runner.cached_map(task.map), s, task.agents, task.rng(),
+    sim = Simulation(tasks.cached_map(task.map), s, task.agents, task.rng(),
                      params=s.make_params({**task.learning, **dict(task.params)}))
     training.train(sim, task.train)
     return sim
 
 
 def test_continue_is_unchanged_and_fresh_differs_only_after_training():
-    cont = runner.expand(_spec("continue"))[0]
-    fresh = runner.expand(_spec("fresh"))[0]
+    cont = tasks.expand(_spec("continue"))[0]
+    fresh = tasks.expand(_spec("fresh"))[0]
     assert cont.run_id == fresh.run_id  # the same run, so the same seed and training
-    m_cont, s_cont = runner.simulate(cont)
-    m_fresh, s_fresh = runner.simulate(fresh)
+    m_cont, s_cont = runs.simulate(cont)
+    m_fresh, s_fresh = runs.simulate(fresh)
     assert np.array_equal(s_cont.ss.q, s_fresh.ss.q)  # identical training
     assert np.array_equal(s_cont.ss.visits, s_fresh.ss.visits)
     assert s_cont.t == 3000 + 60 and s_fresh.t == 60
@@ -100,20 +100,20 @@ def test_continue_is_unchanged_and_fresh_differs_only_after_training():
 def test_non_learners_ignore_it():
     spec = {"name": "x", "maps": ["ring:6"], "strategies": ["cr"], "agents": [2],
             "eval": {"cycles": 50}}
-    a, _ = runner.simulate(runner.expand(parse_spec(spec))[0])
+    a, _ = runs.simulate(tasks.expand(parse_spec(spec))[0])
     spec["eval"]["start"] = "fresh"
-    b, _ = runner.simulate(runner.expand(parse_spec(spec))[0])
+    b, _ = runs.simulate(tasks.expand(parse_spec(spec))[0])
     assert a == b
 
 
 def test_fresh_metrics_are_the_same_trained_or_from_the_saved_policy(tmp_path):
     """Regression (review finding 1): ``eval`` of a fresh spec, and ``eval --policy`` of the
     policy its continue twin saved, are the same evaluation: same numbers, bit for bit."""
-    fresh = runner.expand(_spec("fresh"))[0]
-    cont = runner.expand(_spec("continue"))[0]
-    trained, _ = runner.simulate(fresh)
+    fresh = tasks.expand(_spec("fresh"))[0]
+    cont = tasks.expand(_spec("continue"))[0]
+    trained, _ = runs.simulate(fresh)
     run_dir = tmp_path / cont.run_id
     run_dir.mkdir()
-    runner.simulate(cont, run_dir)  # trains the same tables, saves the policy
-    from_policy, _ = runner.simulate(fresh, policy=tmp_path)
+    runs.simulate(cont, run_dir)  # trains the same tables, saves the policy
+    from_policy, _ = runs.simulate(fresh, policy=tmp_path)
     assert from_policy == {k: trained[k] for k in from_policy}  # training adds its own keys

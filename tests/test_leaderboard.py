@@ -7,26 +7,26 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from patrol_cli.experiment import runner
 from patrol_cli.experiment.spec import load_spec, parse_spec
+from patrol_cli.experiment.tasks import check_tasks, expand
 from patrol_cli.reporting import results
 from patrol_cli.studies import leaderboard
 
 
 def test_leaderboard_spec_skips_teams_larger_than_the_map():
     spec = load_spec(Path(__file__).resolve().parents[1] / "configs" / "leaderboard.yaml")
-    tasks = runner.expand(spec)
+    tasks = expand(spec)
     sizes = {}
     for t in tasks:
         sizes.setdefault(t.map, set()).add(t.agents)
     assert sizes["1r5"] == {1, 2, 4, 5, 6, 8, 10, 12}  # 12 nodes
     assert sizes["map_a"] == {1, 2, 4, 5, 6, 8, 10, 12, 15, 25}
     assert {t.strategy for t in tasks} >= {"sc", "cgg", "msp", "gbs", "sebs"}
-    runner.check_tasks(tasks)
+    check_tasks(tasks)
     # Without the option the same spec is refused before anything runs.
     plain = parse_spec({"name": "x", "maps": ["1r5"], "strategies": ["cr"], "agents": [25]})
     with pytest.raises(Exception, match="cannot start on distinct nodes"):
-        runner.check_tasks(runner.expand(plain))
+        check_tasks(expand(plain))
 
 
 def _rows():

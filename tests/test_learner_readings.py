@@ -8,7 +8,7 @@ from pydantic import ValidationError
 
 from patrol_cli import strategies
 from patrol_cli.errors import PatrolError
-from patrol_cli.experiment import runner
+from patrol_cli.experiment import tasks
 from patrol_cli.experiment.spec import parse_spec
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
@@ -46,7 +46,7 @@ def test_gamma_per_mean_step_needs_smdp():
                        "strategies": ["bbla"], "learning": {"gamma_per": "mean_step"},
                        "sweep": {"discount": ["smdp", "mdp"]}})
     with pytest.raises(PatrolError, match=r"^sweep: run .*discount=mdp.* needs discount: smdp"):
-        runner.check_tasks(runner.expand(spec))
+        tasks.check_tasks(tasks.expand(spec))
 
 
 # --- WLU: announced or same-cycle competitors ----------------------------------------------

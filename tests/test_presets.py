@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from patrol_cli import strategies
 from patrol_cli.cli import app
 from patrol_cli.errors import PatrolError, SpecError
-from patrol_cli.experiment import runner
+from patrol_cli.experiment import tasks
 from patrol_cli.experiment.spec import parse_spec
 
 
@@ -44,7 +44,7 @@ def test_an_unknown_preset_is_a_one_line_error(with_presets):
 
 
 def _learner_params(spec: dict):
-    task = runner.expand(parse_spec(spec))[0]
+    task = tasks.expand(parse_spec(spec))[0]
     strategy = strategies.get(task.strategy)
     return strategy.make_params({**task.learning, **strategy.resolve_params(dict(task.params))})
 
@@ -63,7 +63,7 @@ def test_preset_over_learning_block_under_explicit_and_sweep(with_presets):
 def test_the_preset_is_part_of_the_run_identity(with_presets):
     spec = parse_spec({"name": "x", "maps": ["ring:4"], "agents": [1],
                        "strategies": ["hc", {"name": "hc", "preset": "p"}]})
-    ids = [t.run_id for t in runner.expand(spec)]
+    ids = [t.run_id for t in tasks.expand(spec)]
     assert ids == ["ring-4__real__hc__a1__s0", "ring-4__real__hc__a1__s0__preset=p"]
 
 

@@ -17,8 +17,9 @@ import yaml
 from typer.testing import CliRunner
 
 from patrol_cli.cli import app
-from patrol_cli.experiment import runner
+from patrol_cli.experiment import pool, provenance, runs
 from patrol_cli.experiment.spec import parse_spec
+from patrol_cli.experiment.tasks import expand
 from patrol_cli.reporting import results
 
 TINY = {
@@ -41,21 +42,21 @@ def _stable(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def test_expand_is_the_full_grid_in_order():
-    tasks = runner.expand(_spec())
+    tasks = expand(_spec())
     # 2 maps x 2 weights x (random: 2 agents x 2 seeds + cr: 2 agents x 1 seed)
     assert len(tasks) == 2 * 2 * (4 + 2)
-    assert tasks == runner.expand(_spec())  # pure
+    assert tasks == expand(_spec())  # pure
     first = tasks[0]
     assert (first.map, first.weights, first.strategy, first.agents, first.seed) == (
         "ring:6", "real", "random", 1, 0)
     assert {t.seed for t in tasks if t.strategy == "cr"} == {7}
     assert len({t.run_id for t in tasks}) == len(tasks)
-    assert runner.expand(_spec(), seeds=[3], agents=[2])[0].run_id == "ring-6__real__random__a2__s3"
+    assert expand(_spec(), seeds=[3], agents=[2])[0].run_id == "ring-6__real__random__a2__s3"
 
 
 def test_params_and_sweep_enter_the_identity():
     spec = _spec(strategies=["cr", {"name": "random"}])
-    ids = {t.run_id for t in runner.expand(spec)}
+    ids = {t.run_id for t in expand(spec)}
     assert "ring-6__real__cr__a1__s0" in ids
     with pytest.raises(Exception, match="sweep.nope: not a learning parameter"):
         _spec(sweep={"nope": [1]})
@@ -63,19 +64,19 @@ def test_params_and_sweep_enter_the_identity():
 
 def test_seed_of_a_run_does_not_depend_on_the_rest_of_the_spec():
     small = {t.run_id: t.seed_sequence().generate_state(4).tolist()
-             for t in runner.expand(_spec())}
+             for t in expand(_spec())}
     grown = _spec(agents=[1, 2, 3], maps=["line:4", "ring:6", "grid:3x3"])
     bigger = {t.run_id: t.seed_sequence().generate_state(4).tolist()
-              for t in runner.expand(grown)}
+              for t in expand(grown)}
     assert all(bigger[k] == v for k, v in small.items())
     assert len({tuple(v) for v in small.values()}) == len(small)
-    other_base = runner.expand(_spec(base_seed=1))[0].seed_sequence().generate_state(4).tolist()
-    assert other_base != small[runner.expand(_spec())[0].run_id]
+    other_base = expand(_spec(base_seed=1))[0].seed_sequence().generate_state(4).tolist()
+    assert other_base != small[expand(_spec())[0].run_id]
 
 
 def _csv(tmp: Path, **kw) -> pd.DataFrame:
-    tasks = runner.expand(_spec())
-    records = runner.run_tasks(tasks, tmp, **kw)
+    tasks = expand(_spec())
+    records = pool.run_tasks(tasks, tmp, **kw)
     df = results.to_frame(records)
     results.write_csv(df, tmp / "results.csv")
     return _stable(results.read_csv(tmp / "results.csv"))
@@ -94,8 +95,8 @@ def test_serial_loky_and_dask_give_the_same_csv(tmp_path):
 
 
 def test_run_directory_provenance(tmp_path):
-    task = runner.expand(_spec())[0]
-    record = runner.execute(task, str(tmp_path))
+    task = expand(_spec())[0]
+    record = runs.execute(task, str(tmp_path))
     run_dir = tmp_path / task.run_id
     info = json.loads((run_dir / "run.json").read_text())
     assert info["status"] == "COMPLETED" and record["status"] == "COMPLETED"
@@ -110,30 +111,30 @@ def test_run_directory_provenance(tmp_path):
 
 
 def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
-    tasks = runner.expand(_spec())[:3]
-    real = runner.simulate
+    tasks = expand(_spec())[:3]
+    real = runs.simulate
 
     def flaky(task, *a, **k):
         if task == tasks[1]:
             raise RuntimeError("boom")
         return real(task, *a, **k)
 
-    monkeypatch.setattr(runner, "simulate", flaky)
-    records = runner.run_tasks(tasks, tmp_path)
+    monkeypatch.setattr(runs, "simulate", flaky)
+    records = pool.run_tasks(tasks, tmp_path)
     assert [r["status"] for r in records] == ["COMPLETED", "FAILED", "COMPLETED"]
     info = json.loads((tmp_path / tasks[1].run_id / "run.json").read_text())
     assert info["status"] == "FAILED" and "RuntimeError: boom" in info["traceback"]
 
 
 def test_interrupt_marks_the_run(tmp_path, monkeypatch):
-    task = runner.expand(_spec())[0]
+    task = expand(_spec())[0]
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(runner, "simulate", interrupted)
+    monkeypatch.setattr(runs, "simulate", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        runner.execute(task, str(tmp_path))
+        runs.execute(task, str(tmp_path))
     assert json.loads((tmp_path / task.run_id / "run.json").read_text())["status"] == "INTERRUPTED"
 
 
@@ -209,12 +210,12 @@ def test_cli_unreadable_spec(tmp_path):
 
 
 def test_mark_interrupted_only_touches_running_runs(tmp_path):
-    tasks = runner.expand(_spec())[:2]
-    runner.execute(tasks[0], str(tmp_path))
+    tasks = expand(_spec())[:2]
+    runs.execute(tasks[0], str(tmp_path))
     stuck = tmp_path / tasks[1].run_id
     stuck.mkdir()
     (stuck / "run.json").write_text(json.dumps({"status": "RUNNING"}))
-    assert runner.mark_interrupted(tasks, tmp_path) == 1
+    assert runs.mark_interrupted(tasks, tmp_path) == 1
     assert json.loads((stuck / "run.json").read_text())["status"] == "INTERRUPTED"
     done = json.loads((tmp_path / tasks[0].run_id / "run.json").read_text())
     assert done["status"] == "COMPLETED"
@@ -223,19 +224,20 @@ def test_mark_interrupted_only_touches_running_runs(tmp_path):
 @pytest.mark.skipif(not Path("/proc/self/clear_refs").exists(), reason="Linux only")
 def test_peak_rss_is_the_runs_own():
     """A worker's later run does not inherit an earlier run's peak (the mark is reset)."""
-    runner.reset_peak_rss()
-    base = runner.peak_rss_mb()
+    provenance.reset_peak_rss()
+    base = provenance.peak_rss_mb()
     big = np.ones(40_000_000)  # 320 MB, every page touched
-    high = runner.peak_rss_mb()
+    high = provenance.peak_rss_mb()
     del big
-    runner.reset_peak_rss()
-    after = runner.peak_rss_mb()
+    provenance.reset_peak_rss()
+    after = provenance.peak_rss_mb()
     assert high >= base + 300 and after < high - 250, (base, high, after)
 
 
 _HEAP_SCRIPT = """
 import numpy as np
-from patrol_cli.experiment import runner
+from patrol_cli.experiment import pool, provenance, runs
+from patrol_cli.experiment.tasks import expand
 
 def rss_mb():
     for line in open("/proc/self/status"):
@@ -247,7 +249,7 @@ pin = np.ones(12_000)  # allocated last: the freed parts are in the heap's middl
 before = rss_mb()
 del parts
 freed = rss_mb()
-runner.reset_peak_rss()
+provenance.reset_peak_rss()
 print(before, freed, rss_mb())
 """
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import psutil
 
-from patrol_cli.experiment import runner
+from patrol_cli.experiment import pool, tasks
 from patrol_cli.experiment.spec import parse_spec
 
 SPEC = {"name": "tiny", "maps": ["ring:6"], "strategies": ["random", "cr"],
@@ -23,6 +23,6 @@ def _workers() -> list[psutil.Process]:
 
 
 def test_loky_workers_are_stopped_when_the_sweep_ends(tmp_path):
-    records = runner.run_tasks(runner.expand(parse_spec(SPEC)), tmp_path, workers=2)
+    records = pool.run_tasks(tasks.expand(parse_spec(SPEC)), tmp_path, workers=2)
     assert len(records) == 4 and all(r["status"] == "COMPLETED" for r in records)
     assert _workers() == []

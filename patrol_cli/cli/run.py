@@ -57,11 +57,12 @@ def _sweep(spec_path: Path, out: Path | None, seeds: str | None, agents: str | N
            rerun_changed: bool = False) -> Path:
     """Expand, check everything, lock the output, run, write results.csv, print the table."""
     from patrol_cli import strategies
-    from patrol_cli.experiment import preflight, runner
+    from patrol_cli.experiment import preflight
     from patrol_cli.experiment.spec import load_spec
+    from patrol_cli.experiment.tasks import expand
 
     spec = load_spec(spec_path)
-    tasks = runner.expand(spec, seeds=_int_list(seeds, "--seeds"),
+    tasks = expand(spec, seeds=_int_list(seeds, "--seeds"),
                           agents=_int_list(agents, "--agents"))
     if learners_only:
         tasks = [t for t in tasks if strategies.get(t.strategy).learner]
@@ -88,7 +89,8 @@ def _run_sweep(spec, tasks: list, out_dir: Path, workers: int, resume: bool,
     from tqdm import tqdm
 
     from patrol_cli import strategies
-    from patrol_cli.experiment import runner
+    from patrol_cli.experiment import pool, runs
+    from patrol_cli.experiment.tasks import COMPLETED, RunTask
     from patrol_cli.reporting import results
 
     n_workers = workers or os.cpu_count() or 1
@@ -98,13 +100,13 @@ def _run_sweep(spec, tasks: list, out_dir: Path, workers: int, resume: bool,
               disable=None) as bar:
         def tick(record: dict) -> None:
             records.append(record)
-            if record.get("status") != runner.COMPLETED:
+            if record.get("status") != COMPLETED:
                 failed.append(record)
             bar.update(1)
 
         cycle_bar = None
 
-        def run_progress(task: runner.RunTask):
+        def run_progress(task: RunTask):
             # Serial mode: a second bar over the training cycles of each learner run.
             nonlocal cycle_bar
             if not strategies.get(task.strategy).learner or policy is not None:
@@ -116,7 +118,7 @@ def _run_sweep(spec, tasks: list, out_dir: Path, workers: int, resume: bool,
             return cycle_bar.update
 
         try:
-            runner.run_tasks(tasks, out_dir, workers=n_workers, cluster=cluster, resume=resume,
+            pool.run_tasks(tasks, out_dir, workers=n_workers, cluster=cluster, resume=resume,
                              policy=policy, progress=tick,
                              run_progress=run_progress if n_workers == 1 else None)
             if cycle_bar is not None:
@@ -125,7 +127,7 @@ def _run_sweep(spec, tasks: list, out_dir: Path, workers: int, resume: bool,
             if cycle_bar is not None:
                 cycle_bar.close()
             bar.close()
-            runner.mark_interrupted(tasks, out_dir)
+            runs.mark_interrupted(tasks, out_dir)
             df = results.to_frame(records)
             if not df.empty:
                 results.write_csv(df, out_dir / "results.csv")

@@ -148,7 +148,7 @@ class LearnerPolicy:
 
     def __init__(self, env: ParallelEnv, run_dir: str | Path) -> None:
         from patrol_cli.experiment import training
-        from patrol_cli.experiment.runner import cached_map
+        from patrol_cli.experiment.tasks import cached_map
         from patrol_cli.sim import Simulation
 
         base = env.unwrapped

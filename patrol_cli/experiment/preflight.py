@@ -38,8 +38,9 @@ from pydantic import BaseModel
 
 from patrol_cli import strategies
 from patrol_cli.errors import DamagedFileError, PatrolError
-from patrol_cli.experiment import outdirs, runner, training
-from patrol_cli.experiment.runner import RunTask, cached_map, read_completed
+from patrol_cli.experiment import outdirs, training
+from patrol_cli.experiment.runs import read_completed
+from patrol_cli.experiment.tasks import RunTask, cached_map, check_tasks
 
 #: Fields of a run's ``spec.yaml`` that cannot change its results, so a resumed run
 #: never counts them as a change. ``train.checkpoint_every`` and
@@ -261,7 +262,7 @@ def discard(tasks: Iterable[RunTask], out_dir: Path) -> None:
 def check_all(tasks: list[RunTask], source: str, policy: Path | None = None) -> None:
     """The checks that need nothing from the output directory; errors name ``source``."""
     try:
-        runner.check_tasks(tasks)
+        check_tasks(tasks)
         check_starts(tasks)
         if policy is not None:
             check_policies(tasks, policy)

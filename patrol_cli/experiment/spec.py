@@ -276,7 +276,7 @@ class Spec(_Model):
                 raise ValueError(f"strategies.{i}.name: {e}") from None
             try:
                 # A learner's parameters are the learning block under its own (and its
-                # preset's), as the runner merges them: options combine.
+                # preset's), as the run merges them: options combine.
                 base = self.learning.model_dump() if strategy.learner else {}
                 strategy.make_params({**base, **strategy.resolve_params(s.params)})
             except ValidationError as e:

@@ -149,7 +149,7 @@ def fresh_start(trained: Simulation, fresh: Simulation) -> Simulation:
     """``fresh`` (a new simulation of the same run) with ``trained``'s Q-tables and visit counts.
 
     The spec's ``eval: {start: fresh}``: evaluation starts at cycle 0 from the start
-    positions ``fresh`` drew (with its own generator, see ``runner.eval_rng``), every node's
+    positions ``fresh`` drew (with its own generator, see ``tasks.eval_rng``), every node's
     idleness 0 and no action or announcement in progress, instead of continuing from
     the state training ended in.
     """

@@ -81,6 +81,6 @@ def write_all(out_dir: str | Path, svg: bool = False, territory_run: str | None 
 
 
 def _graph(map_name: str):
-    from patrol_cli.experiment.runner import cached_map
+    from patrol_cli.experiment.tasks import cached_map
 
     return cached_map(map_name)

@@ -31,8 +31,9 @@ import yaml
 
 from patrol_cli import atomic, machine
 from patrol_cli.errors import PatrolError
-from patrol_cli.experiment import runner
+from patrol_cli.experiment import pool
 from patrol_cli.experiment.spec import format_params, load_spec, parse_spec
+from patrol_cli.experiment.tasks import COMPLETED, expand
 from patrol_cli.reporting import report, results
 
 LEARNERS = ("bbla", "gbla")
@@ -292,17 +293,17 @@ def run_spec(spec: Any, source: str, out_dir: Path, workers: int, resume: bool,
     if train_cycles is not None:
         spec = {**spec, "train": {**spec.get("train", {}), "cycles": train_cycles}}
     parsed = parse_spec(spec, source)
-    tasks = runner.expand(parsed)
+    tasks = expand(parsed)
     # patrol run's checks and lock: --resume compared and results.csv written under it.
     with preflight.locked(tasks, source, out_dir, policy, resume), \
             tqdm(total=len(tasks), desc=parsed.name, unit="run", file=sys.stderr,
                  disable=None) as bar:
-        records = runner.run_tasks(tasks, out_dir, workers=workers or os.cpu_count() or 1,
+        records = pool.run_tasks(tasks, out_dir, workers=workers or os.cpu_count() or 1,
                                    resume=resume, policy=policy,
                                    progress=lambda r: bar.update(1))
         df = results.to_frame(records)
         results.write_csv(df, out_dir / "results.csv")
-    failed = [r for r in records if r.get("status") != runner.COMPLETED]
+    failed = [r for r in records if r.get("status") != COMPLETED]
     if failed:
         raise PatrolError(f"{source}: {len(failed)} runs failed, e.g. {failed[0].get('run_id')}: "
                           f"{failed[0].get('error')}")
