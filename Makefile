@@ -62,32 +62,20 @@ reproduce-paper: install ## Fig. 3 and Fig. 4 at full scale -> results/paper/REP
 	$(BIN)/patrol report --fig3 results/paper/fig3 --fig4 results/paper/fig4 --out results/paper \
 		--wall $$(( $$(date +%s) - $$start )) --notes docs/reproduction-notes.md
 
-reproduce-readings: install ## The readings study (issue #9) at full scale -> results/readings/READINGS.md
-	$(BIN)/patrol readings --out results/readings --workers $(WORKERS) $(RESUME)
+reproduce-readings: install ## The pre-registered readings of the paper at full scale -> results/readings/READINGS.md
+	$(BIN)/patrol study readings --out results/readings --workers $(WORKERS) $(RESUME)
+
 leaderboard: install ## Every non-learning strategy x every map x team sizes -> results/leaderboard/LEADERBOARD.md
-	@start=$$(date +%s); \
-	$(BIN)/patrol eval configs/leaderboard.yaml --workers $(WORKERS) $(RESUME) > /dev/null && \
-	$(BIN)/python -m patrol_cli.studies.leaderboard --runs results/leaderboard/runs --out results/leaderboard \
-		--wall $$(( $$(date +%s) - $$start ))
+	$(BIN)/patrol study leaderboard --workers $(WORKERS) $(RESUME)
 
 leaderboard-learners: install ## BBLA, GBLA, beyond trained per map on 5 maps (after make leaderboard) -> LEARNERS.md
-	@start=$$(date +%s); \
-	$(BIN)/patrol run configs/leaderboard-learners.yaml --workers $(WORKERS) $(RESUME) && \
-	$(BIN)/python -m patrol_cli.studies.leaderboard_learners --runs results/leaderboard/learners \
-		--board results/leaderboard/runs --out results/leaderboard \
-		--wall $$(( $$(date +%s) - $$start ))
+	$(BIN)/patrol study leaderboard-learners --workers $(WORKERS) $(RESUME)
 
-reproduce-beyond: install ## Issue #10: the beyond preset, ablation, other maps -> results/beyond/BEYOND.md
-	@start=$$(date +%s); \
-	$(BIN)/patrol run configs/beyond.yaml --workers $(WORKERS) $(RESUME) && \
-	$(BIN)/patrol run configs/beyond-maps.yaml --workers $(WORKERS) $(RESUME) && \
-	$(BIN)/patrol run configs/beyond-ablation.yaml --workers $(WORKERS) $(RESUME) && \
-	$(BIN)/python -m patrol_cli.studies.beyond --goal results/beyond/goal \
-		--ablation results/beyond/ablation --maps results/beyond/maps --out results/beyond \
-		--wall $$(( $$(date +%s) - $$start )) --notes docs/beyond-notes.md
+reproduce-beyond: install ## The learners beyond the paper: preset, ablation, other maps -> results/beyond/BEYOND.md
+	$(BIN)/patrol study beyond --workers $(WORKERS) $(RESUME)
 
-reproduce-dynamic: install ## Issue #13: recovery after scripted events on Map B -> results/dynamic/DYNAMIC.md
-	$(BIN)/python -m patrol_cli.studies.dynamics --config configs/dynamic.yaml --workers $(WORKERS) $(RESUME)
+reproduce-dynamic: install ## Recovery after scripted events on Map B -> results/dynamic/DYNAMIC.md
+	$(BIN)/patrol study dynamics --config configs/dynamic.yaml --workers $(WORKERS) $(RESUME)
 
 clean: ## Remove the venv and caches
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache

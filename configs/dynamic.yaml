@@ -1,5 +1,5 @@
-# Issue #13: a changing world. Not a spec: a study of four scenarios, each run as two
-# specs (python -m patrol_cli.studies.dynamics; make reproduce-dynamic). Design fixed before any run.
+# A changing world. Not a spec: a study of four scenarios, each run as two
+# specs (patrol study dynamics; make reproduce-dynamic). Design fixed before any run.
 name: dynamic
 description: "Recovery after scripted changes on Map B, 10 agents: who recovers, how fast"
 output: results/dynamic

@@ -214,7 +214,7 @@ def test_an_output_path_that_cannot_be_a_directory(tmp_path, case):
 
 def _lock_holder(out: Path) -> subprocess.Popen:
     """Another process holding ``out``'s lock until killed."""
-    code = ("import sys, time\nfrom patrol_cli import outdir\n"
+    code = ("import sys, time\nfrom patrol_cli.experiment import outdirs\n"
             "with outdirs.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n")
     proc = subprocess.Popen([sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE,
                             text=True)

@@ -84,7 +84,13 @@ def test_report_bolds_the_best_and_prints_references(tmp_path):
     assert (tmp_path / "leaderboard_ranks.png").stat().st_size > 0
 
 
-def test_report_without_results_is_one_line_error(tmp_path, capsys):
-    assert leaderboard.main(["--runs", str(tmp_path), "--out", str(tmp_path)]) == 2
-    assert "results.csv" in capsys.readouterr().err
+def test_report_without_results_is_one_line_error(tmp_path):
+    from typer.testing import CliRunner
+
+    from patrol_cli.cli import app
+
+    res = CliRunner().invoke(app, ["study", "leaderboard", "--report-only", "--runs",
+                                   str(tmp_path), "--out", str(tmp_path)])
+    assert res.exit_code == 2
+    assert "results.csv" in res.output
     assert not (tmp_path / "LEADERBOARD.md").exists()

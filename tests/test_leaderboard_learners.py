@@ -56,8 +56,13 @@ def test_report_marks_training_and_the_board_rows(tmp_path):
 
 def test_missing_board_is_one_line_error(tmp_path, capsys):
     _tables(tmp_path)
-    args = ["--runs", str(tmp_path / "learn"), "--board", str(tmp_path / "nope"),
-            "--out", str(tmp_path)]
-    assert leaderboard_learners.main(args) == 2
-    assert "make leaderboard" in capsys.readouterr().err
+    from typer.testing import CliRunner
+
+    from patrol_cli.cli import app
+
+    args = ["study", "leaderboard-learners", "--report-only", "--runs", str(tmp_path / "learn"),
+            "--board", str(tmp_path / "nope"), "--out", str(tmp_path)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 2
+    assert "make leaderboard" in res.output
     assert not (tmp_path / "LEARNERS.md").exists()

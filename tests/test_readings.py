@@ -181,7 +181,8 @@ def test_wall_is_only_for_report_only(tmp_path):
 
     from patrol_cli.cli import app
 
-    res = CliRunner().invoke(app, ["readings", "--out", str(tmp_path / "out"), "--wall", "5"])
+    res = CliRunner().invoke(app, ["study", "readings", "--out", str(tmp_path / "out"),
+                                   "--wall", "5"])
     assert res.exit_code == 2 and "--wall" in res.stderr
     assert not (tmp_path / "out").exists()
 
@@ -199,8 +200,8 @@ def test_run_spec_compares_resume_under_the_lock(tmp_path):
             "eval": {"cycles": 50}}
     readings.run_spec(spec, "x.yaml", out, 1, False, None, None)
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
-    code = ("import sys, time\nfrom patrol_cli import outdir\n"
-            "with outdir.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n")
+    code = ("import sys, time\nfrom patrol_cli.experiment import outdirs\n"
+            "with outdirs.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n")
     holder = subprocess.Popen([sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE,
                               text=True)
     try:

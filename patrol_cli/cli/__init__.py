@@ -7,7 +7,8 @@ assembles them into one typer app (and is the only one that knows them all):
 - :mod:`.report`: ``plot``, ``report``; :mod:`.compare`: ``compare``
 - :mod:`.maps`: ``maps list/show/import``; :mod:`.spec`: ``spec schema/example``
 - :mod:`.strategies`: ``strategies``, ``check-strategy``
-- :mod:`.animate`: ``animate``; :mod:`.readings`: ``readings``
+- :mod:`.animate`: ``animate``; :mod:`.study`: ``study readings/dynamics/beyond/leaderboard/
+  leaderboard-learners``
 """
 
 from __future__ import annotations
@@ -22,11 +23,18 @@ import typer
 from patrol_cli.cli.animate import animate_cmd
 from patrol_cli.cli.compare import compare_cmd
 from patrol_cli.cli.maps import maps_app
-from patrol_cli.cli.readings import readings_cmd
 from patrol_cli.cli.report import plot_cmd, report_cmd
 from patrol_cli.cli.run import eval_cmd, run_cmd
 from patrol_cli.cli.spec import spec_app
 from patrol_cli.cli.strategies import check_strategy_cmd, strategies_cmd
+from patrol_cli.cli.study import (
+    beyond_cmd,
+    dynamics_cmd,
+    leaderboard_cmd,
+    leaderboard_learners_cmd,
+    readings_cmd,
+    study_app,
+)
 from patrol_cli.cli.train import train_cmd
 from patrol_cli.errors import PatrolError
 
@@ -70,7 +78,13 @@ app.add_typer(maps_app, name="maps", help="List, show and import maps.")
 app.add_typer(spec_app, name="spec", help="The spec's JSON Schema and a starter spec.")
 app.command("train")(user_errors(train_cmd))
 app.command("animate")(user_errors(animate_cmd))
-app.command("readings")(user_errors(readings_cmd))
+study_app.command("readings")(user_errors(readings_cmd))
+study_app.command("dynamics")(user_errors(dynamics_cmd))
+study_app.command("beyond")(user_errors(beyond_cmd))
+study_app.command("leaderboard")(user_errors(leaderboard_cmd))
+study_app.command("leaderboard-learners")(user_errors(leaderboard_learners_cmd))
+app.add_typer(study_app, name="study", help="The studies: readings, dynamics, beyond, the "
+              "leaderboards; each runs its specs and writes its report.")
 app.command("strategies")(user_errors(strategies_cmd))
 app.command("check-strategy")(user_errors(check_strategy_cmd))
 app.command("compare")(user_errors(compare_cmd))

@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -57,13 +56,13 @@ def _sweep(spec_path: Path, out: Path | None, seeds: str | None, agents: str | N
            rerun_changed: bool = False) -> Path:
     """Expand, check everything, lock the output, run, write results.csv, print the table."""
     from patrol_cli import strategies
-    from patrol_cli.experiment import preflight
     from patrol_cli.experiment.spec import load_spec
+    from patrol_cli.experiment.sweep import SweepInterrupted, sweep
     from patrol_cli.experiment.tasks import expand
+    from patrol_cli.reporting import results
 
     spec = load_spec(spec_path)
-    tasks = expand(spec, seeds=_int_list(seeds, "--seeds"),
-                          agents=_int_list(agents, "--agents"))
+    tasks = expand(spec, seeds=_int_list(seeds, "--seeds"), agents=_int_list(agents, "--agents"))
     if learners_only:
         tasks = [t for t in tasks if strategies.get(t.strategy).learner]
         if not tasks:
@@ -71,78 +70,20 @@ def _sweep(spec_path: Path, out: Path | None, seeds: str | None, agents: str | N
                 f"{spec_path}: strategies: no learning strategy (bbla, gbla) to train"
             )
     out_dir = out or spec.output_dir()
-    resume = resume or rerun_changed
-    # Everything that can be checked before the first run starts; --resume under the lock.
-    with preflight.locked(tasks, str(spec_path), out_dir, policy, resume,
-                          rerun_changed) as redo:
-        if redo:
-            typer.echo(f"--rerun-changed: {len(redo)} changed run{'s' * (len(redo) != 1)} "
-                       f"redone from scratch: {', '.join(t.run_id for t in redo)}", err=True)
-        return _run_sweep(spec, tasks, out_dir, workers, resume, cluster, policy)
-
-
-def _run_sweep(spec, tasks: list, out_dir: Path, workers: int, resume: bool,
-               cluster: str | None, policy: Path | None) -> Path:
-    """Run the checked tasks with progress bars, write results.csv, print the table."""
-    import os
-
-    from tqdm import tqdm
-
-    from patrol_cli import strategies
-    from patrol_cli.experiment import pool, runs
-    from patrol_cli.experiment.tasks import COMPLETED, RunTask
-    from patrol_cli.reporting import results
-
-    n_workers = workers or os.cpu_count() or 1
-    failed: list[dict] = []
-    records: list[dict] = []
-    with tqdm(total=len(tasks), desc=spec.name, unit="run", file=sys.stderr,
-              disable=None) as bar:
-        def tick(record: dict) -> None:
-            records.append(record)
-            if record.get("status") != COMPLETED:
-                failed.append(record)
-            bar.update(1)
-
-        cycle_bar = None
-
-        def run_progress(task: RunTask):
-            # Serial mode: a second bar over the training cycles of each learner run.
-            nonlocal cycle_bar
-            if not strategies.get(task.strategy).learner or policy is not None:
-                return None
-            if cycle_bar is not None:
-                cycle_bar.close()
-            cycle_bar = tqdm(total=int(task.train["cycles"]), desc=task.run_id, unit="cycle",
-                             unit_scale=True, leave=False, file=sys.stderr, disable=None)
-            return cycle_bar.update
-
-        try:
-            pool.run_tasks(tasks, out_dir, workers=n_workers, cluster=cluster, resume=resume,
-                             policy=policy, progress=tick,
-                             run_progress=run_progress if n_workers == 1 else None)
-            if cycle_bar is not None:
-                cycle_bar.close()
-        except KeyboardInterrupt:
-            if cycle_bar is not None:
-                cycle_bar.close()
-            bar.close()
-            runs.mark_interrupted(tasks, out_dir)
-            df = results.to_frame(records)
-            if not df.empty:
-                results.write_csv(df, out_dir / "results.csv")
-            typer.echo(f"interrupted: {len(df)} finished runs kept in {out_dir}; "
-                       "continue with --resume", err=True)
-            raise typer.Exit(130) from None
-    order = {t.run_id: i for i, t in enumerate(tasks)}
-    records.sort(key=lambda r: order.get(r.get("run_id", ""), 0))
-    df = results.to_frame(records)
-    results.write_csv(df, out_dir / "results.csv")
+    try:
+        done = sweep(tasks, out_dir, source=str(spec_path), workers=workers, resume=resume,
+                     rerun_changed=rerun_changed, cluster=cluster, policy=policy,
+                     desc=spec.name, log=lambda text: typer.echo(text, err=True))
+    except SweepInterrupted as e:
+        typer.echo(f"interrupted: {e.kept} finished runs kept in {e.out_dir}; "
+                   "continue with --resume", err=True)
+        raise typer.Exit(130) from None
+    df = results.to_frame(done.records)
     typer.echo(results.summary_table(df))
-    typer.echo(f"\n{len(df)} runs -> {out_dir / 'results.csv'}")
-    for r in failed:
+    typer.echo(f"\n{len(df)} runs -> {done.results}")
+    for r in done.failed:
         typer.echo(f"FAILED {r['run_id']}: {r.get('error')}", err=True)
-    if failed:
+    if done.failed:
         raise typer.Exit(1)
     return out_dir
 

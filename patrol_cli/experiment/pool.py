@@ -33,16 +33,13 @@ def warm_cache(tasks: list[RunTask]) -> None:
             continue
         seen.add((t.strategy, t.weights))
         strategy = strategies.get(t.strategy)
-        params = strategy.resolve_params(dict(t.params))
-        if strategy.learner:
-            params = {**t.learning, **params}
         graph = load_map("ring:6")
         sim = Simulation(
             graph,
             strategy,
             2,
             np.random.default_rng(0),
-            params=strategy.make_params(params),
+            params=t.strategy_params(),
             weights=t.weights,
         )  # type: ignore[arg-type]
         sim.run(10)

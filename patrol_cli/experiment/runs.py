@@ -49,9 +49,7 @@ def simulate(
     """
     strategy = strategies.get(task.strategy)
     graph = cached_map(task.map)
-    params = strategy.resolve_params(dict(task.params))
-    if strategy.learner:
-        params = {**task.learning, **params}
+    params = task.strategy_params()
     rng = task.rng()
     events = events_of(task.events)
     train_events = [e for e in events if e.phase == "train"] if strategy.learner else []
@@ -63,7 +61,7 @@ def simulate(
             strategy,
             task.agents,
             rng,
-            params=strategy.make_params(params),
+            params=params,
             weights=task.weights,  # type: ignore[arg-type]
             speed=task.speed,
             start=task.start if isinstance(task.start, str) else list(task.start),

@@ -275,10 +275,8 @@ class Spec(_Model):
             except PatrolError as e:
                 raise ValueError(f"strategies.{i}.name: {e}") from None
             try:
-                # A learner's parameters are the learning block under its own (and its
-                # preset's), as the run merges them: options combine.
-                base = self.learning.model_dump() if strategy.learner else {}
-                strategy.make_params({**base, **strategy.resolve_params(s.params)})
+                # Merged as every run merges them: options combine with the learning block.
+                strategy.make_params(s.params, self.learning.model_dump())
             except ValidationError as e:
                 raise ValueError(f"strategies.{i} ({s.name}): {_first_error(e)}") from None
             except PatrolError as e:

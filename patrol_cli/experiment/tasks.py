@@ -11,12 +11,12 @@ from __future__ import annotations
 import hashlib
 import itertools
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from patrol_cli import strategies
 from patrol_cli.errors import PatrolError
@@ -46,7 +46,7 @@ class RunTask:
     train: dict = field(default_factory=dict, compare=False, hash=False)
     learning: dict = field(default_factory=dict, compare=False, hash=False)
     eval_start: str = "continue"
-    # Issue #13 (defaults: a static world; left out of spec.yaml when at their default).
+    # A changing world (defaults: a static one; left out of spec.yaml when at their default).
     events: tuple = field(default=(), compare=False, hash=False)
     allow_disconnect: bool = False
     eval_learning: bool = False
@@ -54,6 +54,8 @@ class RunTask:
     series: bool = False
     series_every: int = 100
     steady_windows: int = 10
+    #: The strategy's validated parameters (:meth:`strategy_params`), made once by :func:`expand`.
+    model: BaseModel | None = field(default=None, compare=False, hash=False, repr=False)
 
     @property
     def params_str(self) -> str:
@@ -95,10 +97,30 @@ class RunTask:
         d["params"] = dict(self.params)
         d["start"] = list(self.start) if isinstance(self.start, tuple) else self.start
         d["events"] = [dict(e) for e in self.events]
+        del d["model"]
         for name, default in _DYNAMIC_DEFAULTS.items():
             if d[name] == default:
                 del d[name]  # a static run's spec.yaml stays as it was
         return d
+
+    def strategy_params(self) -> BaseModel:
+        """The strategy's parameters for this run, validated (the model ``prepare`` gets).
+
+        Parameters are checked per run: a sweep can combine values that are valid alone.
+        """
+        if self.model is not None:
+            return self.model
+        strategy = strategies.get(self.strategy)
+        try:
+            return strategy.make_params(dict(self.params), self.learning)
+        except ValidationError as e:
+            err = e.errors()[0]
+            where = ".".join(str(x) for x in err["loc"])
+            msg = err["msg"].removeprefix("Value error, ")
+            raise PatrolError(
+                f"sweep: run {self.run_id} combines invalid parameters: "
+                f"{where + ': ' if where else ''}{msg}"
+            ) from None
 
     @property
     def has_events(self) -> bool:
@@ -154,7 +176,7 @@ def _task(
     seed: int,
     start: str | tuple[str, ...],
 ) -> RunTask:
-    return RunTask(
+    task = RunTask(
         spec=spec.name,
         map=map_name,
         weights=weights,
@@ -178,6 +200,7 @@ def _task(
         series_every=spec.eval.series_every,
         steady_windows=spec.eval.steady_windows,
     )
+    return replace(task, model=task.strategy_params())
 
 
 @lru_cache(maxsize=64)
@@ -194,18 +217,7 @@ def check_tasks(tasks: Iterable[RunTask]) -> None:
     """
     checked: set[tuple[str, int]] = set()
     for t in tasks:
-        strategy = strategies.get(t.strategy)
-        params = strategy.resolve_params(dict(t.params))
-        try:
-            strategy.make_params({**t.learning, **params} if strategy.learner else params)
-        except ValidationError as e:
-            err = e.errors()[0]
-            where = ".".join(str(x) for x in err["loc"])
-            msg = err["msg"].removeprefix("Value error, ")
-            raise PatrolError(
-                f"sweep: run {t.run_id} combines invalid parameters: "
-                f"{where + ': ' if where else ''}{msg}"
-            ) from None
+        t.strategy_params()
         graph = cached_map(t.map)
         if t.start == "random" and t.agents > graph.n_nodes:
             raise PatrolError(

@@ -1,4 +1,9 @@
-"""Records -> CSV, aggregation over seeds and statistics."""
+"""Result tables: aggregation over seeds, summaries and training curves.
+
+The ``results.csv`` format itself (its columns, writing and reading it) belongs to the
+experiment that writes it (:mod:`patrol_cli.experiment.records`); its names are
+re-exported here for the readers.
+"""
 
 from __future__ import annotations
 
@@ -8,46 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from patrol_cli import atomic
-
-#: The columns every results.csv starts with, in this order.
-COLUMNS = [
-    "spec", "map", "weights", "strategy", "params", "agents", "seed", "warmup", "cycles",
-    "average_idleness", "worst_idleness", "normalized_average_idleness",
-    "normalized_worst_idleness", "interval_mean", "interval_qmean", "interval_max",
-    "node_idleness_std", "unvisited_nodes", "decisions", "wall_s", "run_id",
-]
-GROUP = ["map", "weights", "strategy", "params", "agents"]
-
-
-def to_frame(records: list[dict]) -> pd.DataFrame:
-    """Completed records as a DataFrame, the standard columns first."""
-    rows = [{k: v for k, v in r.items() if k not in ("status", "error")}
-            for r in records if r.get("status", "COMPLETED") == "COMPLETED"]
-    df = pd.DataFrame(rows)
-    if df.empty:
-        return pd.DataFrame(columns=COLUMNS)
-    if "params" in df:
-        df["params"] = df["params"].fillna("")
-    first = [c for c in COLUMNS[:-1] if c in df.columns]
-    rest = [c for c in df.columns if c not in first and c != "run_id"]
-    return df[first + rest + (["run_id"] if "run_id" in df.columns else [])]
-
-
-def write_csv(df: pd.DataFrame, path: str | Path) -> None:
-    """Write a results table atomically, rows in a stable order."""
-    order = [c for c in GROUP + ["seed"] if c in df.columns]
-    if order:
-        df = df.sort_values(order, kind="stable")
-    atomic.write_text(path, df.to_csv(index=False))
-
-
-def read_csv(path: str | Path) -> pd.DataFrame:
-    """Read a results table written by :func:`write_csv`."""
-    df = pd.read_csv(path, dtype={"params": str})
-    if "params" in df:
-        df["params"] = df["params"].fillna("")
-    return df
+from patrol_cli.experiment.records import COLUMNS, GROUP, read_csv, to_frame, write_csv
 
 
 def t_critical(dof: int, level: float = 0.95) -> float:
@@ -125,3 +91,16 @@ def load_curves(out_dir: str | Path) -> pd.DataFrame:
         d["run_id"] = curve.parent.name
         frames.append(d)
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+__all__ = [
+    "COLUMNS",
+    "GROUP",
+    "load_curves",
+    "read_csv",
+    "summarize",
+    "summary_table",
+    "t_critical",
+    "to_frame",
+    "write_csv",
+]

@@ -142,9 +142,7 @@ class Strategy:
     def resolve_params(self, values: dict | None = None) -> dict[str, Any]:
         """Expand a ``preset`` key: the preset's values, then the other values over them.
 
-        Explicit parameters (and a spec's ``sweep:`` values) override the preset's;
-        the preset's override the spec's ``learning:`` block, which the runner merges
-        under the result.
+        Explicit parameters (and a spec's ``sweep:`` values) override the preset's.
         """
         values = dict(values or {})
         name = values.pop("preset", None)
@@ -157,9 +155,17 @@ class Strategy:
             )
         return {**self.presets[name], **values}
 
-    def make_params(self, values: dict | None = None) -> BaseModel:
-        """Validate parameter values (after expanding a preset) against the strategy's model."""
-        return self.params(**self.resolve_params(values))
+    def make_params(self, values: dict | None = None, learning: dict | None = None) -> BaseModel:
+        """The strategy's validated parameters: the one place they are merged.
+
+        A learner's parameters are the spec's ``learning:`` block, under the preset's
+        values, under the strategy's own (and a sweep's); other strategies ignore
+        ``learning``. Raises pydantic's ``ValidationError`` on a bad value.
+        """
+        resolved = self.resolve_params(values)
+        if self.learner and learning:
+            resolved = {**learning, **resolved}
+        return self.params(**resolved)
 
 
 def keep_state(change: Change) -> tuple:

@@ -13,12 +13,11 @@ Three output directories, one per committed spec:
 Every number and verdict is computed from the ``results.csv`` files; the hand-written
 notes (``--notes``) are appended as they are.
 
-    python -m patrol_cli.studies.beyond --goal DIR --ablation DIR --maps DIR --out DIR
+    patrol study beyond [--workers N] [--resume] [--report-only]
 """
 
 from __future__ import annotations
 
-import argparse
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -28,6 +27,9 @@ from patrol_cli import atomic, machine
 from patrol_cli.errors import PatrolError
 from patrol_cli.reporting import figures, results
 from patrol_cli.reporting.report import strategy_table
+
+#: The study's specs (under ``configs/``): the goal, the ablation, the other maps.
+SPECS = ("beyond", "beyond-ablation", "beyond-maps")
 
 VALUE = "normalized_average_idleness"
 PRESET = "preset=beyond"
@@ -225,20 +227,3 @@ def write(goal: Path, ablation: Path | None, maps: Path | None, out: Path,
     path = out / "BEYOND.md"
     atomic.write_text(path, "\n".join(lines) + "\n")
     return path
-
-
-def main() -> None:
-    """The command line (``make reproduce-beyond`` calls it)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--goal", type=Path, required=True)
-    ap.add_argument("--ablation", type=Path)
-    ap.add_argument("--maps", type=Path)
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--wall", type=float)
-    ap.add_argument("--notes", type=Path)
-    a = ap.parse_args()
-    print(write(a.goal, a.ablation, a.maps, a.out, a.wall, a.notes))
-
-
-if __name__ == "__main__":
-    main()

@@ -11,17 +11,15 @@ train the same tables. The report, ``DYNAMIC.md``, is computed from the results:
 per scenario a recovery table (median and IQR over seeds of the per-event columns of
 ``patrol_cli.experiment.recovery``) and a timeline (``patrol_cli.reporting.timeline``).
 
-    python -m patrol_cli.studies.dynamics --config configs/dynamic.yaml [--workers N] [--resume]
-    python -m patrol_cli.studies.dynamics --config configs/dynamic.yaml --report-only [--wall S]
+    patrol study dynamics --config configs/dynamic.yaml [--workers N] [--resume]
+    patrol study dynamics --config configs/dynamic.yaml --report-only [--wall S]
 """
 
 from __future__ import annotations
 
-import argparse
 import copy
 import os
 import platform
-import time
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -196,27 +194,3 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
     path = out / "DYNAMIC.md"
     atomic.write_text(path, "\n".join(lines) + "\n")
     return path
-
-
-def main() -> None:
-    """``python -m patrol_cli.studies.dynamics``: run the study, then write DYNAMIC.md."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default="configs/dynamic.yaml")
-    ap.add_argument("--out", default=None)
-    ap.add_argument("--workers", type=int, default=0)
-    ap.add_argument("--resume", action="store_true")
-    ap.add_argument("--report-only", action="store_true")
-    ap.add_argument("--wall", type=float, default=None)
-    ap.add_argument("--notes", default="docs/dynamic-notes.md")
-    a = ap.parse_args()
-    study = load_study(a.config)
-    out = Path(a.out or study.get("output", "results/dynamic"))
-    start = time.perf_counter()
-    if not a.report_only:
-        run(study, a.config, out, a.workers, a.resume)
-    wall = a.wall if a.report_only else time.perf_counter() - start
-    print(write(study, out, wall, Path(a.notes), a.config))
-
-
-if __name__ == "__main__":
-    main()

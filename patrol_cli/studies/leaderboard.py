@@ -14,13 +14,11 @@ computed from the results table:
   mean rank, its standard deviation, the median and the best and worst rank, and a
   heatmap of the mean rank per map.
 
-Run as ``python -m patrol_cli.studies.leaderboard --runs DIR --out DIR [--wall SECONDS]``.
+Run as ``patrol study leaderboard [--workers N] [--resume] [--report-only]``.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -216,26 +214,4 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
     return path
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command line (see the module docstring): ``python -m patrol_cli.studies.leaderboard``."""
-    ap = argparse.ArgumentParser(prog="python -m patrol_cli.studies.leaderboard",
-                                 description="Write LEADERBOARD.md from a leaderboard run.")
-    ap.add_argument("--runs", type=Path, default=Path("results/leaderboard/runs"),
-                    help="Output directory of the leaderboard spec (holds results.csv).")
-    ap.add_argument("--out", type=Path, default=Path("results/leaderboard"),
-                    help="Where LEADERBOARD.md and the figure go.")
-    ap.add_argument("--wall", type=float, default=None, help="Measured wall time (s) to print.")
-    args = ap.parse_args(argv)
-    try:
-        path = write_leaderboard(args.runs, args.out, args.wall)
-    except PatrolError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print(f"leaderboard -> {path}")
-    return 0
-
-
-__all__ = ["main", "rank_table", "ranks", "write_leaderboard"]
-
-if __name__ == "__main__":
-    sys.exit(main())
+__all__ = ["rank_table", "ranks", "write_leaderboard"]

@@ -8,13 +8,11 @@ non-learner of the cell, Single Cycle and the Heuristic Coordinator, and gives e
 learner's place on the board: 1 + the number of the board's strategies whose median is
 strictly lower.
 
-Run as ``python -m patrol_cli.studies.leaderboard_learners --runs DIR --board DIR --out DIR``.
+Run as ``patrol study leaderboard-learners`` (after ``patrol study leaderboard``).
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -159,28 +157,4 @@ def write_learners(runs: Path, board_runs: Path, out: Path, wall_s: float | None
     return path
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m patrol_cli.studies.leaderboard_learners --runs D --board D``."""
-    ap = argparse.ArgumentParser(prog="python -m patrol_cli.studies.leaderboard_learners",
-                                 description="Write LEARNERS.md from the learners' runs.")
-    ap.add_argument("--runs", type=Path, default=Path("results/leaderboard/learners"),
-                    help="Output directory of configs/leaderboard-learners.yaml.")
-    ap.add_argument("--board", type=Path, default=Path("results/leaderboard/runs"),
-                    help="Output directory of the main leaderboard's runs.")
-    ap.add_argument("--out", type=Path, default=Path("results/leaderboard"),
-                    help="Where LEARNERS.md goes.")
-    ap.add_argument("--wall", type=float, default=None, help="Measured wall time (s) to print.")
-    args = ap.parse_args(argv)
-    try:
-        path = write_learners(args.runs, args.board, args.out, args.wall)
-    except PatrolError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print(f"learners -> {path}")
-    return 0
-
-
-__all__ = ["main", "places", "write_learners"]
-
-if __name__ == "__main__":
-    sys.exit(main())
+__all__ = ["places", "write_learners"]

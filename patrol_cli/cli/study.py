@@ -1,0 +1,197 @@
+"""``patrol study ...``: the studies, each a set of specs and a report; it only parses and calls.
+
+Each study runs its committed specs (skipping runs already COMPLETED with
+``--resume``) and then writes its report from the results; ``--report-only`` writes
+the report from results already on disk.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from patrol_cli.errors import PatrolError
+
+study_app = typer.Typer(no_args_is_help=True, add_completion=False,
+                        pretty_exceptions_enable=False)
+
+WorkersOpt = Annotated[
+    int, typer.Option(help="Worker processes (1 = serial in-process; 0 = all cores).")
+]
+ResumeOpt = Annotated[bool, typer.Option(help="Skip runs already COMPLETED in the output.")]
+ReportOnlyOpt = Annotated[bool, typer.Option(
+    help="Only write the report from the results already on disk.")]
+WallOpt = Annotated[float | None, typer.Option(
+    help="Only with --report-only: the study's wall time (s) to record (a full run "
+    "measures its own).")]
+
+
+def _check_wall(report_only: bool, wall: float | None) -> None:
+    if wall is not None and not report_only:
+        raise PatrolError("--wall: only with --report-only (a run measures its own wall time)")
+
+
+def _wall(report_only: bool, wall: float | None, t0: float) -> float | None:
+    """The wall time to report: given (``--report-only``) or measured since ``t0``."""
+    return wall if report_only else time.perf_counter() - t0
+
+
+def readings_cmd(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output directory.")] = Path(
+        "results/readings"),
+    specs: Annotated[Path, typer.Option(help="Directory of the study's committed specs.",
+                                        file_okay=False)] = Path("configs/readings"),
+    workers: Annotated[
+        int, typer.Option(help="Worker processes (1 = serial in-process; 0 = all cores).")
+    ] = 0,
+    resume: Annotated[
+        bool, typer.Option(help="Skip runs already COMPLETED in the output.")
+    ] = False,
+    train_cycles: Annotated[int | None, typer.Option(
+        help="Dry run: override every spec's train.cycles (the report says DRY RUN).")] = None,
+    report_only: Annotated[bool, typer.Option(
+        help="Only write READINGS.md from the results already in OUTPUT.")] = False,
+    wall: Annotated[float | None, typer.Option(
+        help="Only with --report-only: the study's wall time (s) to record (a full run "
+        "measures its own).")] = None,
+    notes: Annotated[Path | None, typer.Option(
+        help="Markdown appended as 'What the claims depend on'.")] = Path("docs/readings-notes.md"),
+) -> None:
+    """Run every reading of the paper (configs/readings) and write OUTPUT/READINGS.md.
+
+    Phase 1 runs the committed specs; then the combined reading (chosen after the fact
+    by the rule in docs/readings.md) runs whatever arms it still needs.
+    """
+    from patrol_cli.studies import readings
+
+    t0 = time.perf_counter()
+    if report_only:
+        if train_cycles is not None:
+            raise PatrolError("--train-cycles: only for a run; --report-only reads the "
+                              "training cycles from the results")
+        data = readings.load_study(out)
+        by = f"`patrol study readings --report-only` (results already in {out.as_posix()})"
+    else:
+        if wall is not None:
+            raise PatrolError("--wall: only with --report-only (a run measures its own wall "
+                              "time)")
+        data = readings.run_study(out, specs, workers, resume, train_cycles)
+        wall = time.perf_counter() - t0
+        by = ("`patrol study readings` (what `make reproduce-readings` runs)"
+              if train_cycles is None else f"`patrol study readings --train-cycles {train_cycles}`")
+    path = readings.write(out, data, wall_s=wall, notes=notes, specs=specs, generated_by=by)
+    typer.echo(f"readings -> {path}")
+
+
+def dynamics_cmd(
+    config: Annotated[Path, typer.Option(help="The study file: base spec, arms, scenarios.",
+                                         dir_okay=False)] = Path("configs/dynamic.yaml"),
+    out: Annotated[Path | None, typer.Option(
+        "--out", "-o", help="Output directory (default: the study file's output).")] = None,
+    workers: WorkersOpt = 0,
+    resume: ResumeOpt = False,
+    report_only: ReportOnlyOpt = False,
+    wall: WallOpt = None,
+    notes: Annotated[Path | None, typer.Option(
+        help="Markdown appended as 'What the numbers say'.")] = Path("docs/dynamic-notes.md"),
+) -> None:
+    """Recovery after scripted events on Map B: run every scenario, write OUTPUT/DYNAMIC.md."""
+    from patrol_cli.studies import dynamics
+
+    study = dynamics.load_study(config)
+    out_dir = Path(out or study.get("output", "results/dynamic"))
+    t0 = time.perf_counter()
+    _check_wall(report_only, wall)
+    if not report_only:
+        dynamics.run(study, str(config), out_dir, workers, resume)
+    path = dynamics.write(study, out_dir, _wall(report_only, wall, t0), notes, str(config))
+    typer.echo(f"dynamics -> {path}")
+
+
+def beyond_cmd(
+    specs: Annotated[list[Path] | None, typer.Option(
+        "--spec", help="The goal, ablation and maps specs, in this order.")] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where BEYOND.md goes.")] = Path(
+        "results/beyond"),
+    workers: WorkersOpt = 0,
+    resume: ResumeOpt = False,
+    report_only: ReportOnlyOpt = False,
+    wall: WallOpt = None,
+    notes: Annotated[Path | None, typer.Option(
+        help="Markdown appended to the report.")] = Path("docs/beyond-notes.md"),
+) -> None:
+    """The learners beyond the paper: the preset, its ablation, other maps -> OUTPUT/BEYOND.md."""
+    from patrol_cli.experiment.spec import load_spec
+    from patrol_cli.studies import beyond
+    from patrol_cli.studies.committed import run_committed
+
+    paths = specs or [Path(f"configs/{s}.yaml") for s in beyond.SPECS]
+    if len(paths) != len(beyond.SPECS):
+        raise PatrolError(f"--spec: give {len(beyond.SPECS)} specs "
+                          f"({', '.join(beyond.SPECS)}), got {len(paths)}")
+    t0 = time.perf_counter()
+    _check_wall(report_only, wall)
+    if not report_only:
+        for path in paths:
+            run_committed(path, workers, resume)
+    goal, ablation, maps = (load_spec(p).output_dir() for p in paths)
+    path = beyond.write(goal, ablation, maps, out, _wall(report_only, wall, t0), notes)
+    typer.echo(f"beyond -> {path}")
+
+
+def leaderboard_cmd(
+    spec: Annotated[Path, typer.Option(help="The leaderboard's spec.", dir_okay=False)] = Path(
+        "configs/leaderboard.yaml"),
+    runs: Annotated[Path | None, typer.Option(
+        help="The spec's output directory (default: the spec's output).", file_okay=False)] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where LEADERBOARD.md goes.")] = Path(
+        "results/leaderboard"),
+    workers: WorkersOpt = 0,
+    resume: ResumeOpt = False,
+    report_only: ReportOnlyOpt = False,
+    wall: WallOpt = None,
+) -> None:
+    """Every non-learning strategy x every map x team sizes -> OUTPUT/LEADERBOARD.md."""
+    from patrol_cli.experiment.spec import load_spec
+    from patrol_cli.studies import leaderboard
+    from patrol_cli.studies.committed import run_committed
+
+    t0 = time.perf_counter()
+    _check_wall(report_only, wall)
+    if not report_only:
+        runs = run_committed(spec, workers, resume, figures=False)
+    runs = runs or load_spec(spec).output_dir()
+    path = leaderboard.write_leaderboard(runs, out, _wall(report_only, wall, t0))
+    typer.echo(f"leaderboard -> {path}")
+
+
+def leaderboard_learners_cmd(
+    spec: Annotated[Path, typer.Option(help="The learners' spec.", dir_okay=False)] = Path(
+        "configs/leaderboard-learners.yaml"),
+    runs: Annotated[Path | None, typer.Option(
+        help="The spec's output directory (default: the spec's output).", file_okay=False)] = None,
+    board: Annotated[Path, typer.Option(
+        help="Output directory of the leaderboard's runs (patrol study leaderboard).",
+        file_okay=False)] = Path("results/leaderboard/runs"),
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where LEARNERS.md goes.")] = Path(
+        "results/leaderboard"),
+    workers: WorkersOpt = 0,
+    resume: ResumeOpt = False,
+    report_only: ReportOnlyOpt = False,
+    wall: WallOpt = None,
+) -> None:
+    """BBLA, GBLA and the beyond presets trained per map, placed on the board -> LEARNERS.md."""
+    from patrol_cli.experiment.spec import load_spec
+    from patrol_cli.studies import leaderboard_learners
+    from patrol_cli.studies.committed import run_committed
+
+    t0 = time.perf_counter()
+    _check_wall(report_only, wall)
+    if not report_only:
+        runs = run_committed(spec, workers, resume)
+    runs = runs or load_spec(spec).output_dir()
+    path = leaderboard_learners.write_learners(runs, board, out, _wall(report_only, wall, t0))
+    typer.echo(f"learners -> {path}")
