@@ -155,7 +155,8 @@ def test_every_cached_function_of_the_package_has_the_guarded_cache():
     import patrol_cli
 
     for info in pkgutil.walk_packages(patrol_cli.__path__, "patrol_cli."):
-        importlib.import_module(info.name)
+        if info.name != "patrol_cli.strategies.base":  # a deprecated alias, warns on import
+            importlib.import_module(info.name)
     guarded = CPUDispatcher._patrol_package_cache
     cached = [(m.__name__, name, obj) for m in list(sys.modules.values())
               if getattr(m, "__name__", "").startswith("patrol_cli")

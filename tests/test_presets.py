@@ -21,8 +21,7 @@ def with_presets(monkeypatch):
     gbla = dataclasses.replace(
         strategies.REGISTRY["gbla"], presets={"p": {"gamma": 0.5, "reward": "team"}}
     )
-    monkeypatch.setitem(strategies.REGISTRY, "hc", hc)
-    monkeypatch.setitem(strategies.REGISTRY, "gbla", gbla)
+    monkeypatch.setattr(strategies, "REGISTRY", {**strategies.REGISTRY, "hc": hc, "gbla": gbla})
 
 
 def test_a_preset_expands_and_explicit_values_win(with_presets):
