@@ -218,7 +218,8 @@ def _csr(
     return offsets, dst[order], lng[order]
 
 
-def _reach(start: int, offsets: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+def reach(start: int, offsets: np.ndarray, neighbors: np.ndarray) -> np.ndarray:
+    """``bool[n]``: the nodes reachable from ``start`` along the CSR's edges."""
     seen = np.zeros(offsets.size - 1, dtype=bool)
     seen[start] = True
     stack = [start]
@@ -231,7 +232,8 @@ def _reach(start: int, offsets: np.ndarray, neighbors: np.ndarray) -> np.ndarray
     return seen
 
 
-def _transpose(offsets: np.ndarray, neighbors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def transpose(offsets: np.ndarray, neighbors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR of the reversed edges (``offsets``, ``neighbors``), sources in order."""
     n = offsets.size - 1
     src = np.repeat(np.arange(n, dtype=np.int64), np.diff(offsets))
     order = np.lexsort((src, neighbors))
@@ -249,8 +251,8 @@ def _check_connected(
 ) -> None:
     n = offsets.size - 1
     if directed:
-        forward = _reach(0, offsets, neighbors)
-        backward = _reach(0, *_transpose(offsets, neighbors))
+        forward = reach(0, offsets, neighbors)
+        backward = reach(0, *transpose(offsets, neighbors))
         if forward.all() and backward.all():
             return
         components = _strong_components(offsets, neighbors)
@@ -260,7 +262,7 @@ def _check_connected(
         components = []
         unseen = np.ones(n, dtype=bool)
         while unseen.any():
-            comp = _reach(int(np.argmax(unseen)), offsets, neighbors)
+            comp = reach(int(np.argmax(unseen)), offsets, neighbors)
             components.append(sorted(np.flatnonzero(comp).tolist()))
             unseen &= ~comp
         if len(components) == 1:

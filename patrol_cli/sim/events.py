@@ -18,8 +18,8 @@ import numpy as np
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Graph
-from patrol_cli.maps.validate import _reach as reach_from
-from patrol_cli.maps.validate import _transpose as transpose
+from patrol_cli.maps.validate import reach as reach_from
+from patrol_cli.maps.validate import transpose
 from patrol_cli.sim.state import PARKED as PARKED  # re-exported (events park agents)
 
 Phase = Literal["train", "eval"]
