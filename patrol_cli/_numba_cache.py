@@ -34,7 +34,7 @@ def configure() -> None:
     if "numba" in sys.modules:
         from numba.core import config
 
-        config.CACHE_DIR = str(cache)
+        config.CACHE_DIR = str(cache)  # type: ignore[attr-defined]
 
 
 # --- Strategies from outside the package never reach the shared cache -------------
@@ -75,8 +75,9 @@ def foreign_modules(obj: object) -> set[str]:
             self.modules: set[str] = set()
 
         def save_global(self, obj, name=None) -> None:
-            self.modules.add(getattr(obj, "__module__", None) or pickle.whichmodule(obj, name))
-            super().save_global(obj, name)
+            module = getattr(obj, "__module__", None)
+            self.modules.add(module or pickle.whichmodule(obj, name))  # type: ignore[attr-defined]
+            super().save_global(obj, name)  # type: ignore[misc]
 
     recorder = _Recorder(io.BytesIO())
     try:
@@ -149,6 +150,6 @@ def guard_package_caches() -> None:
         else:
             original(self)
 
-    dispatcher.Dispatcher.enable_caching = enable_caching
-    dispatcher.Dispatcher._patrol_package_cache = PackageFunctionCache
+    dispatcher.Dispatcher.enable_caching = enable_caching  # type: ignore[method-assign]
+    dispatcher.Dispatcher._patrol_package_cache = PackageFunctionCache  # type: ignore[attr-defined]
     _installed = True

@@ -40,8 +40,8 @@ def warm_cache(tasks: list[RunTask]) -> None:
             2,
             np.random.default_rng(0),
             params=t.strategy_params(),
-            weights=t.weights,
-        )  # type: ignore[arg-type]
+            weights=t.weights,  # type: ignore[arg-type]
+        )
         sim.run(10)
 
 

@@ -52,7 +52,7 @@ def _static() -> dict:
         dirty = bool(status.strip()) if commit else None
     except (OSError, subprocess.SubprocessError):
         pass
-    versions = {}
+    versions: dict[str, str | None] = {}
     for pkg in ("patrol", "numpy", "numba", "pandas", "networkx", "pydantic"):
         try:
             versions[pkg] = md.version(pkg)

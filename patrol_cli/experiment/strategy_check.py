@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 from pydantic import ValidationError
@@ -61,7 +62,7 @@ def compare_runs(kernel: Simulation, ref: Simulation) -> str:
     for name, x, y in zip(kernel.state._fields, kernel.state, ref.state, strict=True):
         if not np.array_equal(x, y):
             return f"simulator state {name} differs"
-    for name in kernel.ss._fields:
+    for name in cast(Any, kernel.ss)._fields:
         if name.startswith("scratch"):  # kernel-only work space
             continue
         x, y = getattr(kernel.ss, name), getattr(ref.ss, name)

@@ -91,7 +91,7 @@ def sweep(
                 done.append(record)
                 bar.update(1)
 
-            def run_progress(task: RunTask) -> Callable[[int], object] | None:
+            def run_progress(task: RunTask) -> Callable[[int], None] | None:
                 # Serial runs: a second bar over the training cycles of each learner run.
                 nonlocal cycle_bar
                 if not strategies.get(task.strategy).learner or policy is not None:

@@ -16,7 +16,7 @@ applies its events through a World of its own, so both follow one set of rules.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from pydantic import BaseModel
@@ -257,13 +257,14 @@ class Simulation:
             while t < start + cycles:
                 t_next = min(t + series_every, start + cycles)
                 part = self.advance(t_next, measure_from=t)
-                self.series.append(self._series_row(t, t_next, start, part, self.last_weighted))
-                weighted.merge(self.last_weighted)
+                window = cast(WeightedSums, self.last_weighted)  # advance() set it
+                self.series.append(self._series_row(t, t_next, start, part, window))
+                weighted.merge(window)
                 acc = part if acc is None else _merge(acc, part)
                 t = t_next
         self.last_window = acc  # kept for per-agent figures (territories)
         self.last_weighted = weighted
-        return window_metrics(acc, cycles, weighted, agents=self.start_agents)
+        return window_metrics(cast(Acc, acc), cycles, weighted, agents=self.start_agents)
 
     def _series_row(self, t0: int, t1: int, origin: int, acc: Acc, w: WeightedSums) -> dict:
         n, cycles = self.graph.n_nodes, t1 - t0
@@ -286,7 +287,8 @@ class Simulation:
 
     def apply(self, e: Event) -> None:
         """Apply one event now, between cycles ``sim.t`` and ``sim.t + 1``."""
-        self.ss, _ = self.world.apply(e, self.rng, self.strategy, self.ss, self.params)
+        ss, _ = self.world.apply(e, self.rng, self.strategy, self.ss, self.params)
+        self.ss = cast(tuple, ss)  # with a strategy, the state after its hook
 
     def extra(self) -> dict:
         """Per-run figures the strategy reports (e.g. Single Cycle's tour)."""
@@ -298,7 +300,7 @@ class Simulation:
         The arrays themselves, not copies (a checkpoint writes them out).
         """
         out = {f"sim.{k}": v for k, v in self.state._asdict().items()}
-        for k, v in self.ss._asdict().items():
+        for k, v in cast(Any, self.ss)._asdict().items():
             if isinstance(v, np.ndarray):
                 out[f"strategy.{k}"] = v
         if self.has_events:
@@ -404,8 +406,9 @@ class World:
         if strategy is not None and strategy.on_change is not None:
             try:
                 ss = strategy.on_change(Change(
-                    graph=self.graph, g=self.g, g_full=self.g_full, sim=self.state, ss=ss,
-                    params=params, rng=rng, kind=e.kind, agents=tuple(changed),
+                    graph=self.graph, g=self.g, g_full=self.g_full, sim=self.state,
+                    ss=cast(tuple, ss), params=cast(BaseModel, params), rng=rng, kind=e.kind,
+                    agents=tuple(changed),
                     active=self.active, edge_open=self.edge_open, priority=self.priority,
                     csr_index=self.csr_index,
                 ))

@@ -6,7 +6,7 @@ every field stays mutable in place. Scalars that change live in one-element arra
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -125,7 +125,8 @@ def new_acc(n_nodes: int, n_agents: int) -> Acc:
 
 def copy_tuple(tup: NamedTuple) -> NamedTuple:
     """A deep copy of a NamedTuple of arrays (and scalars)."""
-    return type(tup)(*(np.array(x, copy=True) if isinstance(x, np.ndarray) else x for x in tup))
+    cls: Any = type(tup)
+    return cls(*(np.array(x, copy=True) if isinstance(x, np.ndarray) else x for x in tup))
 
 
 def start_nodes(
