@@ -5,7 +5,7 @@ The paper's largest tables are GBLA's on Map A (§5.2's Fig. 4 populations 2-25,
 This runs those five runs (seed 0, real weights) through ``patrol run`` with two
 workers, as the reproduction does, and reads each run's ``peak_rss_mb`` from its
 ``run.json`` (the run's own high-water mark: the worker resets it at the start of
-each run). Target (issue #11): <= 300 MB per run. Prints the machine, one JSON object
+each run). Target: <= 300 MB per run. Prints the machine, one JSON object
 per run, then a table.
 
     python bench/bench_memory.py [--strategy gbla] [--map map_a] [--cycles N]

@@ -184,7 +184,7 @@ def test_bad_input_on_an_output_directory(tmp_path, trained, case):
     assert _snapshot(out) == before
 
 
-# --out that cannot be a directory (review finding 5): a file, a path under a file, a
+# --out that cannot be a directory: a file, a path under a file, a
 # path the kernel refuses. (name: how to make the path from tmp_path)
 OUT_PATH_CASES = {
     "out-is-a-file": lambda tmp: _touch(tmp / "afile"),
@@ -244,7 +244,7 @@ def test_a_locked_output_directory_stops_the_second_process(tmp_path):
 
 
 def test_resume_is_compared_under_the_lock(tmp_path, trained):
-    """Regression (review finding 4): another process on the output directory stops
+    """Regression: another process on the output directory stops
     --resume before it compares the runs (they may be changing under it)."""
     out = _copy(trained, tmp_path)
     spec = _write(tmp_path / "s.yaml", {**LEARN, "strategies": ["bbla", "cr"],
@@ -260,7 +260,7 @@ def test_resume_is_compared_under_the_lock(tmp_path, trained):
 
 
 def test_a_left_over_lock_is_taken_by_one_holder_only(tmp_path):
-    """Regression (review finding 3): whatever the left-over file says (here a live pid that
+    """Regression: whatever the left-over file says (here a live pid that
     was reused), the lock is the kernel's: one holder at a time, the second stops at once."""
     out = tmp_path / "out"
     out.mkdir()
@@ -280,7 +280,7 @@ def test_a_left_over_lock_is_taken_by_one_holder_only(tmp_path):
 
 
 def test_the_lock_file_of_another_process_is_never_removed(tmp_path):
-    """Regression (review finding 3): on exit only our own lock file is removed."""
+    """Regression: on exit only our own lock file is removed."""
     out = tmp_path / "out"
     out.mkdir()
     with outdirs.lock(out):
@@ -415,7 +415,7 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_one(tmp_path, trained):
 
 @pytest.mark.parametrize(("strategy", "changed"), [("cr", False), ("bbla", True)])
 def test_eval_start_is_compared_for_learners_only(strategy, changed):
-    """Regression (review finding 7): ``eval.start`` acts on learners only, so for cr a
+    """Regression: ``eval.start`` acts on learners only, so for cr a
     saved run with ``continue`` is the run a spec with ``fresh`` describes."""
     from patrol_cli.experiment import preflight, tasks
     from patrol_cli.experiment.spec import parse_spec

@@ -1,4 +1,4 @@
-"""Priorities and events (issue #13): known answers, kernel == reference, recovery figures."""
+"""Priorities and events: known answers, kernel == reference, recovery figures."""
 
 from __future__ import annotations
 

@@ -107,7 +107,7 @@ def test_non_learners_ignore_it():
 
 
 def test_fresh_metrics_are_the_same_trained_or_from_the_saved_policy(tmp_path):
-    """Regression (review finding 1): ``eval`` of a fresh spec, and ``eval --policy`` of the
+    """Regression: ``eval`` of a fresh spec, and ``eval --policy`` of the
     policy its continue twin saved, are the same evaluation: same numbers, bit for bit."""
     fresh = tasks.expand(_spec("fresh"))[0]
     cont = tasks.expand(_spec("continue"))[0]

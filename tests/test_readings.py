@@ -81,7 +81,7 @@ def test_literal_passes_c1_only_against_the_published_baselines(data):
 
 
 def test_unvisited_counts_each_run_once(data):
-    """Regression (review finding 2): on unit weights the 10-agent SU runs are both Fig. 4
+    """Regression: on unit weights the 10-agent SU runs are both Fig. 4
     learners and C5's SU arm; they are one set of runs. 2 learners x 3 populations x 3 seeds
     in Fig. 4 (SU at 10 agents among them) + 2 x 3 WLU runs = 24, not 30."""
     for row in readings.judge(_reading("unit_weights"), data):
@@ -153,7 +153,7 @@ def _with_training(data, cycles):
 
 @pytest.mark.parametrize(("cycles", "dry"), [(1000, True), (6_000_000, False)])
 def test_write_reads_a_dry_run_from_the_results(tmp_path, data, cycles, dry):
-    """Regression (review finding 6): --report-only after a dry run is still a dry run:
+    """Regression: --report-only after a dry run is still a dry run:
     the banner and the left-out notes follow the results' train_cycles, not the command."""
     notes = tmp_path / "notes.md"
     notes.write_text("HAND-WRITTEN NOTE\n")
@@ -167,7 +167,7 @@ def test_write_reads_a_dry_run_from_the_results(tmp_path, data, cycles, dry):
 
 
 def test_a_broken_committed_spec_is_one_line_not_a_traceback(tmp_path):
-    """Regression (review finding 10): the committed spec is loaded by load_spec first."""
+    """Regression: the committed spec is loaded by load_spec first."""
     from patrol_cli.errors import PatrolError
 
     (tmp_path / "fig4-real.yaml").write_text("name: [unclosed\n")
@@ -188,7 +188,7 @@ def test_wall_is_only_for_report_only(tmp_path):
 
 
 def test_run_spec_compares_resume_under_the_lock(tmp_path):
-    """Regression (review finding 4): with another process on the output directory, the
+    """Regression: with another process on the output directory, the
     resume comparison is not made (the lock stops first) and nothing is written."""
     import subprocess
     import sys

@@ -1,4 +1,4 @@
-"""Issue #10, round two of the preset search: the pre-registered selection rule, computed.
+"""The preset search's second stage: the pre-registered selection rule, computed.
 
 Reads the ``results.csv`` of the round-two screens (stage 1, and stage 2 if it ran) and
 prints, per arm, the median / Single Cycle in every (map, population) cell, the runs that

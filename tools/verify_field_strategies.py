@@ -1,4 +1,4 @@
-"""Why gbs and cbls rank low on the leaderboard: their rule's parts, arm by arm (issue #12).
+"""Why gbs and cbls rank low on the leaderboard: their rule's parts, arm by arm.
 
 Design (fixed before the first run): maps 1r5, grid, cumberland, example, map_a, map_b;
 team sizes 1, 2, 4, 8; seeds 0, 1, 2; 23,000 measured cycles after 2,000 of warm-up,

@@ -1,4 +1,4 @@
-r"""Recovery after events: ``series.csv`` and the per-event columns of ``results.csv`` (issue #13).
+r"""Recovery after events: ``series.csv`` and the per-event columns of ``results.csv``.
 
 The evaluation's measured window is cut into blocks of ``w = eval.series_every`` cycles;
 block ``j`` covers cycles ``(j·w, (j+1)·w]`` after the window's origin, and ``series.csv``

@@ -41,7 +41,7 @@ class EvalSpec(_Model):
     learning: bool = Field(
         False,
         description="Learners only: keep learning (Q updates, exploration) during evaluation; "
-        "the paper evaluates frozen greedy policies (false). Issue #13.",
+        "the paper evaluates frozen greedy policies (false).",
     )
     epsilon: float | None = Field(
         None, ge=0, le=1,
@@ -75,7 +75,7 @@ class AddAgentsSpec(_Model):
 
 
 class EventSpec(_Model):
-    """One scheduled change (issue #13; rules in patrol_cli/sim/semantics.py)."""
+    """One scheduled change (rules in patrol_cli/sim/semantics.py)."""
 
     at: int = Field(ge=0, description="Cycles after the phase's origin (eval: after warm-up).")
     phase: Literal["train", "eval"] = Field("eval", description="train or eval.")
@@ -213,7 +213,7 @@ class Spec(_Model):
     events: list[EventSpec] = Field(
         default_factory=list,
         description="Scheduled changes: blocked / reopened edges, priorities, agents removed "
-        "and added (issue #13).",
+        "and added.",
     )
     allow_disconnect: bool = Field(
         False, description="Blocked edges may disconnect the graph (each node keeps an edge)."

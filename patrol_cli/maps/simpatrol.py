@@ -8,7 +8,7 @@
 ```
 
 SimPatrol stores no coordinates. A node's optional ``priority`` attribute is its
-priority (issue #13; absent: 1; it must be a positive number). The files list
+priority (absent: 1; it must be a positive number). The files list
 nodes in an arbitrary order (a Java hash-set artefact), so nodes are indexed in
 natural order of their ids (``v1, v2, ..., v10``), which is what a reader of the
 paper expects.

@@ -1,4 +1,4 @@
-"""The ``timeline`` plot (issue #13): windowed idleness over time, one line per arm.
+"""The ``timeline`` plot: windowed idleness over time, one line per arm.
 
 Takes a DataFrame of ``series.csv`` rows (``arm``, ``seed``, ``cycle`` and a value
 column) and returns a Figure: the median over seeds per window, the interquartile

@@ -85,7 +85,7 @@ def calendar(arrive_at, travel):
 
     The bucket of cycle c is ``c & mask``: the number of buckets is a power of two
     (a modulo by any other number is an integer division, ~20 ns, at every decision).
-    A parked agent (``arrive_at >= PARKED``: not in the patrol, issue #13) gets no bit:
+    A parked agent (``arrive_at >= PARKED``: not in the patrol) gets no bit:
     it never arrives.
     """
     lo = PARKED

@@ -55,7 +55,7 @@ Event-driven evaluation
     reference (:mod:`patrol_cli.sim.reference`) instead steps every cycle and sums
     every node's idleness explicitly; tests assert both agree exactly.
 
-Priorities (issue #13)
+Priorities
     Every node has a priority ``p_v > 0`` (default 1; a map's ``priority:`` field, the
     SimPatrol XML's node ``priority``, a ``priority`` event). The *weighted* idleness of
     a node is ``p_v · I_v(t)`` with the priority in force at cycle ``t``. The weighted
@@ -70,7 +70,7 @@ Priorities (issue #13)
     each weighted column equals its plain column exactly. Priorities change nothing in
     the simulation itself; strategies that read them say so (``patrol strategies``).
 
-Events at cycle boundaries (issue #13)
+Events at cycle boundaries
     An event ``{at: c, phase: train|eval, ...}`` happens *between* cycles: after every
     arrival, visit and decision of cycle ``T + c`` and before cycle ``T + c + 1``,
     where ``T`` is the phase's origin (training: cycle 0 of training; evaluation: the

@@ -5,7 +5,7 @@ draws the start positions, lets the strategy prepare its state, and runs the
 kernel (or the reference loop) segment by segment. Everything above it (runner,
 environment, animation) goes through this class.
 
-Scheduled events (issue #13, :mod:`patrol_cli.sim.events`) are applied here, between
+Scheduled events (:mod:`patrol_cli.sim.events`) are applied here, between
 segments: :meth:`Simulation.advance` runs the loop up to an event's cycle, applies it
 in Python and runs on; the windows measured across the cut are merged exactly (sums
 and maxima of the same tallies), so one simulator serves static and dynamic runs.
@@ -339,7 +339,7 @@ class Simulation:
 
 
 class World:
-    """What events change in a run, and the one place they are changed (issue #13).
+    """What events change in a run, and the one place they are changed.
 
     The open edges (and the open graph built from them), the node priorities and the
     agents patrolling, over one run's state arrays. :class:`Simulation` applies its

@@ -13,7 +13,7 @@ import numpy as np
 from patrol_cli.errors import PatrolError
 
 #: ``arrive_at`` of an agent that is not (or no longer) in the patrol: never reached
-#: (issue #13; the kernel's calendar leaves it out).
+#: (the kernel's calendar leaves it out).
 PARKED = np.int64(2**62)
 
 
@@ -59,7 +59,7 @@ class Acc(NamedTuple):
 
 
 class NodeAcc(NamedTuple):
-    """Per-node accumulators of one window, for the priority-weighted metrics (issue #13).
+    """Per-node accumulators of one window, for the priority-weighted metrics.
 
     With these and ``Acc.node_integral`` any priority vector weights a window after
     the fact: weighted figures are sums and maxima over nodes of ``p_v`` x a node's own.

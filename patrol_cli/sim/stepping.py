@@ -24,7 +24,7 @@ environment driven by a strategy reproduces ``patrol eval`` exactly (tested in
   arrives there in the same cycle or has it as its announced target;
 * ``TEAM``: every visit's ``phi``, by any agent, during the agent's action.
 
-Each visit's ``phi`` counts times the node's priority in force (issue #13), as in the
+Each visit's ``phi`` counts times the node's priority in force, as in the
 learners' reward; with every priority 1 (the default) that is the paper's reward.
 
 One environment step, compiled (the PettingZoo environment and every environment
@@ -104,7 +104,7 @@ def next_cycle(
         pending: ``float64[r]``, every agent's reward accrued since its last decision.
         found: ``int64[r]``, set to the idleness each arriving agent finds (its ``phi``).
         priority: ``float64[nodes]``, the node priorities in force: a visit's reward is
-            ``priority[v] * phi`` (issue #13; the learners' form, priority 1: the paper's).
+            ``priority[v] * phi`` (the learners' form, priority 1: the paper's).
 
     Returns:
         How many agents arrived (and must decide); 0 when no arrival is due by
@@ -150,7 +150,7 @@ def next_cycle(
         reward = priority[v] * phi
         if reward_model == WONDERFUL_LIFE and phi > 0:
             # Every other agent is arriving now or in transit (position is its target), or
-            # parked (out of the patrol, issue #13).
+            # parked (out of the patrol).
             for b in range(r):
                 if b != a and position[b] == v and sim.arrive_at[b] != PARKED:
                     reward *= 1.0 - wlu_penalty
@@ -265,7 +265,7 @@ def paper_features(offsets, neighbors, position, origin, edge, arrive_at, last_v
     heading = np.zeros(last_visit.size, np.int64)  # agents in transit to each node
     if with_intentions:
         for b in range(r):
-            if t < arrive_at[b] < PARKED:  # a parked agent (issue #13) is heading nowhere
+            if t < arrive_at[b] < PARKED:  # a parked agent is heading nowhere
                 heading[position[b]] += 1
     for a in range(r):
         v = position[a]
@@ -413,7 +413,7 @@ def env_start(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending
     """The next arrival cycle, then the outputs.
 
     Cycle 0 of an episode whose start is set, or the rest of a step whose departures
-    (and events, issue #13) were made outside.
+    (and events) were made outside.
 
     Returns 1 when the episode is over (nobody arrives by ``t_end``), else 0.
     """

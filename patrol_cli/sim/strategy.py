@@ -53,7 +53,7 @@ class Setup:
 
 @dataclass(frozen=True)
 class Change:
-    """What a strategy's ``on_change`` hook gets after an event (issue #13).
+    """What a strategy's ``on_change`` hook gets after an event.
 
     Attributes:
         graph: The map.
@@ -114,7 +114,7 @@ class Strategy:
             measure_from, nacc)``: :func:`patrol_cli.sim.kernel.event_loop` with this
             strategy's hooks inlined (for hooks too large for LLVM to inline; same
             results as ``kernel.run_segment(on_visit, decide, ...)``, tested).
-        on_change: ``on_change(change) -> ss`` after every event (issue #13): re-plan on
+        on_change: ``on_change(change) -> ss`` after every event: re-plan on
             the open graph, release removed agents, set up added ones. None: the strategy
             supports ``priority`` events only.
         masks_edges: True when ``decide`` runs on the map's CSR and skips blocked edges

@@ -21,7 +21,7 @@ connected map. An agent whose start node the walk passes more than once starts f
 the first pass (the walk's order from node 0). Agents start moving at cycle 0 (no
 waits, unlike ``sc``).
 
-Events (issue #13): on a blocked or reopened edge the walk is recomputed on the open
+Events: on a blocked or reopened edge the walk is recomputed on the open
 graph and every agent joins it at the first pass through its node (the one it stands
 on or is heading for); an added agent joins the walk at its node; removed agents
 leave gaps. The agents are re-planned, never re-spaced (no waits): the gaps stay

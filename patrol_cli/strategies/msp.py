@@ -27,7 +27,7 @@ made); an agent without a part then shares the route of the region with the most
 nodes per agent (it joins that region's walk like any other agent).
 Directed maps are partitioned on their undirected version.
 
-Events (issue #13): after every structural event (an edge blocked or reopened, agents
+Events: after every structural event (an edge blocked or reopened, agents
 removed or added) the open graph is partitioned again among the agents patrolling
 now, exactly as at t = 0 (r the number of active agents, their nodes as the starts):
 each agent finishes the edge it is on and then approaches its new region. The cost
@@ -211,7 +211,7 @@ def prepare(setup: Setup) -> MspState:
 
 
 def replan(change: Change) -> MspState:
-    """After a structural event (issue #13): re-partition the open graph among the agents now.
+    """After a structural event: re-partition the open graph among the agents now.
 
     Every active agent's new plan starts at its node (the one it stands on or is
     heading for), so it finishes its current edge and then approaches its new region.

@@ -15,7 +15,7 @@ From then on each agent moves along the walk, always in the same direction, exac
 as if it had been at ``p_a`` at t = 0, so the spacing ⌊C/r⌋ or ⌈C/r⌉ is kept for
 ever. Between events agents never wait after their first arrival.
 
-Re-spacing after an event (issue #13). After every structural event (an edge blocked
+Re-spacing after an event. After every structural event (an edge blocked
 or reopened, agents removed or added) the r agents patrolling now are spaced evenly
 again, for the new r (and the new walk), with the same device as at t = 0: waits.
 
@@ -180,7 +180,7 @@ def respace(ss: SingleCycleState, g, sim, active: np.ndarray) -> None:
 
 
 def replan(change: Change) -> SingleCycleState:
-    """After an event (issue #13): re-plan on the open graph and re-space (module docstring).
+    """After an event: re-plan on the open graph and re-space (module docstring).
 
     On a blocked or reopened edge, the walk of the open graph, which every active agent
     joins; an added agent joins the walk; then, after every structural event, the active

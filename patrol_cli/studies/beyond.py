@@ -1,4 +1,4 @@
-"""BEYOND.md: issue #10's study of the learners beyond the paper, from its results.
+"""BEYOND.md: the study of the learners beyond the paper, from its results.
 
 Three output directories, one per committed spec:
 
@@ -33,7 +33,7 @@ SPECS = ("beyond", "beyond-ablation", "beyond-maps")
 
 VALUE = "normalized_average_idleness"
 PRESET = "preset=beyond"
-#: The goal (issue #10): within 10 % of Single Cycle, better than HC, no starved node.
+#: The goal: within 10 % of Single Cycle, better than HC, no starved node.
 SC_MARGIN = 1.10
 
 
@@ -160,7 +160,7 @@ def write(goal: Path, ablation: Path | None, maps: Path | None, out: Path,
     g = _load(goal)
     sources = [str(d) for d in (goal, ablation, maps)
                if d is not None and (Path(d) / "results.csv").is_file()]
-    lines = ["# Beyond the paper: average reward, idleness levels, coordination (issue #10)", "",
+    lines = ["# Beyond the paper: average reward, idleness levels, coordination", "",
              f"Generated {datetime.now(timezone.utc).isoformat(timespec='seconds')} by "
              "`patrol_cli.studies.beyond` (the last step of `make reproduce-beyond`). "
              "Every "

@@ -1,4 +1,4 @@
-"""The dynamic-world study (issue #13): who recovers from scripted changes, and how fast.
+"""The dynamic-world study: who recovers from scripted changes, and how fast.
 
 ``configs/dynamic.yaml`` holds a ``base`` spec (map, population, seeds, phases, the
 strategies), the arms that keep learning during evaluation (``learning_on``) and the
@@ -150,7 +150,7 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
 
     base = study["base"]
     lines = [
-        "# A changing world: recovery after scripted events (issue #13)",
+        "# A changing world: recovery after scripted events",
         "",
         f"Generated {datetime.now(timezone.utc):%Y-%m-%d %H:%M UTC} by `make reproduce-dynamic` "
         f"from `{config}`; machine {platform.node()}, {os.cpu_count()} cores"

@@ -1,4 +1,4 @@
-"""The readings study (issue #9): which reading of Santana et al. (2004) its claims hinge on.
+"""The readings study: which reading of Santana et al. (2004) its claims hinge on.
 
 The paper leaves choices open (the discount, the weights of Fig. 4, how evaluation
 starts, what the wonderful-life penalty is). Each *reading* changes one choice from
@@ -508,7 +508,7 @@ def write(out: Path, data: dict[str, pd.DataFrame], wall_s: float | None = None,
     rows = [row for rd in readings for row in judge(rd, data)]
     figures.save(figure(data, readings), out / "readings")
     n_runs = sum(len(df) for df in data.values())
-    lines = ["# Which reading of Santana et al. (2004) reproduces it (issue #9)", ""]
+    lines = ["# Which reading of Santana et al. (2004) reproduces it", ""]
     if dry:
         shown = ", ".join(str(c) for c in cycles) or "none recorded"
         lines += [f"**DRY RUN: train.cycles = {shown}, not the paper's 6 000 000. "
