@@ -12,7 +12,7 @@ TEST_WORKERS ?= auto
 RESUME ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help install lock test lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners clean
+.PHONY: help install lock test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-16s\033[0m %s\n", $$1, $$2}'
@@ -29,17 +29,23 @@ install: $(STAMP) ## Create .venv: the locked dependencies (requirements.lock), 
 lock: ## Regenerate requirements.lock from pyproject.toml's ranges (newest allowed versions)
 	test -x $(BIN)/pip || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet uv
-	$(BIN)/uv pip compile pyproject.toml --extra dev --universal --python-version 3.10 \
+	$(BIN)/uv pip compile pyproject.toml --extra dev --universal --python-version 3.11 \
 		--generate-hashes --quiet -o $(LOCK)
 
-lint: install ## ruff
-	$(BIN)/ruff check patrol_cli tests bench tools
+LINTED := patrol_cli tests bench tools examples
+TYPED  := patrol_cli/maps patrol_cli/sim patrol_cli/strategies patrol_cli/experiment
 
-typecheck: install ## mypy (advisory)
-	$(BIN)/mypy patrol_cli
+lint: install ## ruff check and ruff format --check
+	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
 
-test: install ## ruff + the test suite
-	$(BIN)/ruff check patrol_cli tests bench tools
+typecheck: install ## mypy on maps, sim, strategies and experiment (zero errors)
+	$(BIN)/mypy $(TYPED)
+
+test: lint typecheck ## Lint, types and the test suite without the slow tests (under 5 minutes on 2 cores)
+	$(BIN)/pytest -q -n $(TEST_WORKERS) -m "not slow"
+
+test-all: lint typecheck ## Lint, types and every test, the slow ones included (what CI runs)
 	$(BIN)/pytest -q -n $(TEST_WORKERS)
 
 demo: install ## Evaluate the baselines on Maps A and B and print the table

@@ -24,7 +24,7 @@ import socket
 import sys
 import warnings
 from collections.abc import Iterator
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from patrol_cli.errors import PatrolError
@@ -34,7 +34,7 @@ LOCK = ".patrol.lock"
 
 def _record() -> str:
     info = {"pid": os.getpid(), "host": socket.gethostname(),
-            "start": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "start": datetime.now(UTC).isoformat(timespec="seconds"),
             "command": " ".join(sys.argv)}
     return json.dumps(info) + "\n"
 

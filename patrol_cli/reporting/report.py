@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -329,7 +329,7 @@ def write_report(fig3_dir: Path, fig4_dir: Path, out: Path, wall_s: float | None
     lines = [
         "# Reproduction report: Santana et al., *Multi-Agent Patrolling with RL* (AAMAS 2004)",
         "",
-        f"Generated {datetime.now(timezone.utc).isoformat(timespec='seconds')} by "
+        f"Generated {datetime.now(UTC).isoformat(timespec='seconds')} by "
         "`make reproduce-paper` from the committed specs `configs/paper-fig3.yaml` and "
         "`configs/paper-fig4.yaml`. Every number and verdict below is computed from "
         f"`{fig3_dir}/results.csv` and `{fig4_dir}/results.csv`.",

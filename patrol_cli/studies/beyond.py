@@ -18,7 +18,7 @@ notes (``--notes``) are appended as they are.
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import pandas as pd
@@ -161,7 +161,7 @@ def write(goal: Path, ablation: Path | None, maps: Path | None, out: Path,
     sources = [str(d) for d in (goal, ablation, maps)
                if d is not None and (Path(d) / "results.csv").is_file()]
     lines = ["# Beyond the paper: average reward, idleness levels, coordination", "",
-             f"Generated {datetime.now(timezone.utc).isoformat(timespec='seconds')} by "
+             f"Generated {datetime.now(UTC).isoformat(timespec='seconds')} by "
              "`patrol_cli.studies.beyond` (the last step of `make reproduce-beyond`). "
              "Every "
              "number and verdict below is computed from the `results.csv` of: "

@@ -20,7 +20,7 @@ from __future__ import annotations
 import copy
 import os
 import platform
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -152,7 +152,7 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
     lines = [
         "# A changing world: recovery after scripted events",
         "",
-        f"Generated {datetime.now(timezone.utc):%Y-%m-%d %H:%M UTC} by `make reproduce-dynamic` "
+        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M UTC} by `make reproduce-dynamic` "
         f"from `{config}`; machine {platform.node()}, {os.cpu_count()} cores"
         + (f"; wall time {wall_s:.0f} s." if wall_s is not None else "."),
         "",

@@ -19,7 +19,7 @@ Run as ``patrol study leaderboard [--workers N] [--resume] [--report-only]``.
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -163,7 +163,7 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
     lines = [
         "# Leaderboard: every strategy, every shipped map, every team size",
         "",
-        f"Generated {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC by `make leaderboard` "
+        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by `make leaderboard` "
         "from `configs/leaderboard.yaml` (edit it to add a strategy: one line).",
         "",
         f"- {n_runs} runs: {df['entry'].nunique()} strategies × {len(maps)} maps × team sizes "

@@ -13,7 +13,7 @@ Run as ``patrol study leaderboard-learners`` (after ``patrol study leaderboard``
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -104,7 +104,7 @@ def write_learners(runs: Path, board_runs: Path, out: Path, wall_s: float | None
     lines = [
         "# Learners on the leaderboard: trained per map",
         "",
-        f"Generated {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC by "
+        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by "
         "`make leaderboard-learners` from `configs/leaderboard-learners.yaml`; the "
         "non-learners' numbers are the main board's (`make leaderboard`, "
         "[LEADERBOARD.md](LEADERBOARD.md)).",

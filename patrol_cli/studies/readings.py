@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -514,7 +514,7 @@ def write(out: Path, data: dict[str, pd.DataFrame], wall_s: float | None = None,
         lines += [f"**DRY RUN: train.cycles = {shown}, not the paper's 6 000 000. "
                   "These numbers mean nothing.**", ""]
     lines += [
-        f"Generated {datetime.now(timezone.utc).isoformat(timespec='seconds')} by "
+        f"Generated {datetime.now(UTC).isoformat(timespec='seconds')} by "
         f"{generated_by} from the results of the committed specs `{Path(specs).as_posix()}/*.yaml` "
         "(design, baselines as published and the combined rule: `docs/readings.md`). Every "
         "verdict is computed from the `results.csv` of the arms, with "
