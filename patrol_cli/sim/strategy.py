@@ -36,7 +36,7 @@ class Setup:
     graph: Graph
     g: KGraph
     sim: SimState
-    params: BaseModel
+    params: Any  # the strategy's own parameter model (an instance of Strategy.params)
     rng: np.random.Generator
     active_agents: int | None = None
 
@@ -78,7 +78,7 @@ class Change:
     g_full: KGraph
     sim: SimState
     ss: tuple
-    params: BaseModel
+    params: Any  # the strategy's own parameter model
     rng: np.random.Generator
     kind: str
     agents: tuple[int, ...]
@@ -126,16 +126,16 @@ class Strategy:
     name: str
     summary: str
     params: type[BaseModel]
-    prepare: Callable[[Setup], tuple]
+    prepare: Callable[[Setup], Any]
     decide: Any
     decide_py: Callable
     on_visit: Any = noop_visit
     on_visit_py: Callable = _noop_visit_py
     learner: bool = False
-    extra: Callable[[tuple], dict] | None = None
+    extra: Callable[[Any], dict] | None = None
     presets: dict[str, dict[str, Any]] = field(default_factory=dict)
     run_segment: Any = None
-    on_change: Callable[[Change], tuple] | None = None
+    on_change: Callable[[Change], Any] | None = None
     masks_edges: bool = False
     priorities: str = "ignored (no published priority-aware form found)"
 
