@@ -34,7 +34,7 @@ def configure() -> None:
     if "numba" in sys.modules:
         from numba.core import config
 
-        config.CACHE_DIR = str(cache)  # type: ignore[attr-defined]
+        config.CACHE_DIR = str(cache)
 
 
 # --- Strategies from outside the package never reach the shared cache -------------

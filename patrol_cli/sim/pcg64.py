@@ -200,7 +200,7 @@ def uniform(rng) -> float:
     return random_py(rng)
 
 
-@overload(uniform, jit_options={"cache": True})  # type: ignore[typeddict-unknown-key]
+@overload(uniform, jit_options={"cache": True})
 def _uniform(rng):
     if isinstance(rng, types.NumPyRandomGeneratorType):
         return lambda rng: rng.random()

@@ -340,8 +340,8 @@ def posterior_py(g, sim, ss, agent: int, t: int) -> tuple[list[int], list[float]
                 prior = w_first * own + (1.0 - w_first) * m
         priors.append(prior)
     total = 0.0
-    for x in priors:
-        total += x
+    for value in priors:
+        total += value
     k = len(cands)
     post = [(x / total if total > 0.001 else 1.0 / k) * float(ss.hist[agent, e])
             for x, e in zip(priors, cands, strict=True)]

@@ -819,6 +819,8 @@ def auction_py(ss, rng, agent: int) -> bool:
         if b == agent:
             continue
         for kind, x, y in bids_py(ss, agent, b, o1, o2):
+            gives: tuple[int, ...]
+            gets: tuple[int, ...]
             if kind == FIRST:
                 gives, gets = (o1,), (x,)
             elif kind == SECOND:

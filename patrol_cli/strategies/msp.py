@@ -174,14 +174,14 @@ def plan(g, position: np.ndarray, active: np.ndarray) -> MspState:
             agent_region[a] = p
             taken.add(p)
     sizes = np.bincount(region, minlength=r)
-    for a in ids:  # agents left without a part (METIS left it empty)
+    for a in ids.tolist():  # agents left without a part (METIS left it empty)
         if agent_region[a] < 0:
             crowd = np.bincount(agent_region[agent_region >= 0], minlength=r)
             share = np.where(sizes > 0, sizes / np.maximum(crowd + 1, 1), -1.0)
             agent_region[a] = int(np.argmax(share))
     plans: list[list[int]] = [[] for _ in range(slots)]
     prefix = np.zeros(slots, np.int64)
-    for a in ids:
+    for a in ids.tolist():
         p = int(agent_region[a])
         nodes = route_nodes[p]
         j = int(np.argmin(dist[starts[a]][nodes]))  # nearest node of the route, first pass

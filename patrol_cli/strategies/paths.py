@@ -482,8 +482,8 @@ def _initial_tours(dist: np.ndarray, symmetric: bool) -> list[np.ndarray]:
         for s in range(min(n, 10)):
             tour, left = [s], set(range(n)) - {s}
             while left:
-                u = tour[-1]
-                tour.append(min(left, key=lambda v, u=u: (dist[u, v], v)))
+                row = dist[tour[-1]]
+                tour.append(min(left, key=lambda v: (row[v], v)))
                 left.remove(tour[-1])
             tours.append(tour)
     return [np.asarray(t, np.int64) for t in tours]
@@ -500,12 +500,14 @@ def tsp_tour(dist: np.ndarray, symmetric: bool) -> np.ndarray:
         return np.arange(n, dtype=np.int64)
     rng = np.random.default_rng(TOUR_SEED)
     kicks = TOUR_KICKS if n <= 200 else max(20, TOUR_KICKS * 200 // n)
-    best, best_cost = None, None
+    best: np.ndarray | None = None
+    best_cost = 0
     for tour in _initial_tours(dist, symmetric):
         t = _iterated_local_search(tour, dist, symmetric, kicks, rng)
         c = int(_tour_cost(t, dist))
-        if best_cost is None or c < best_cost:
+        if best is None or c < best_cost:
             best, best_cost = t, c
+    assert best is not None  # _initial_tours gives at least one tour
     # Start at node 0 so the walk does not depend on where the search ended.
     return np.roll(best, -int(np.flatnonzero(best == 0)[0]))
 

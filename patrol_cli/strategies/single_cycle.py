@@ -157,6 +157,7 @@ def respace_waits(x: np.ndarray, ids: np.ndarray, c: int) -> np.ndarray:
             key = (int(w.sum()), int(w.max()), int(ids[order[k0]]), s)
             if best is None or key < best[0]:
                 best = (key, k0, w)
+    assert best is not None  # r >= 1: the loops ran
     _, k0, w = best
     out = np.empty(r, np.int64)
     out[order[(k0 + i) % r]] = w
