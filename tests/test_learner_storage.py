@@ -24,7 +24,7 @@ OPTIONS = [
 
 def make(name, params, compact, monkeypatch, agents=4, seed=5, backend="kernel",
          map_name="map_b", weights="real"):
-    monkeypatch.setattr(learners, "COMPACT_ABOVE", -1 if compact else 2**62)
+    monkeypatch.setattr(learners.kernel, "COMPACT_ABOVE", -1 if compact else 2**62)
     s = strategies.get(name)
     sim = Simulation(load_map(map_name), s, agents, np.random.default_rng(seed),
                      params=s.make_params(params), weights=weights, backend=backend)

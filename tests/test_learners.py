@@ -94,7 +94,7 @@ def test_discount_table_is_the_scalar_pow_on_every_cpu(monkeypatch):
     def no_vector_power(*args, **kwargs):
         raise AssertionError("discount_table called np.power")
 
-    monkeypatch.setattr(learners.np, "power", no_vector_power)
+    monkeypatch.setattr(learners.kernel.np, "power", no_vector_power)
     for gamma in (0.9, 0.98685, 0.5):
         table = learners.discount_table(gamma, "smdp", 64)
         assert table.dtype == np.float64 and table.shape == (65,)

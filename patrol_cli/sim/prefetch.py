@@ -2,7 +2,7 @@
 
 A learner's decision reads a table entry it could have asked for long before: the
 visit count of the action it takes is read again only when the action ends, at its
-next decision (:func:`patrol_cli.strategies.learners._decide`). In a table larger
+next decision (:func:`patrol_cli.strategies.learners.kernel._decide`). In a table larger
 than the caches that read is a miss; asked for when the action starts, the line is
 in the cache when the action ends. A prefetch is a hint: it changes no value, raises
 nothing for any address, and costs one instruction.
