@@ -1,4 +1,4 @@
-# Issue #10's goal: the `beyond2` preset (patrol_cli/strategies/learners.py BEYOND2: `beyond` with
+# Issue #10's goal: the `beyond2` preset (patrol_cli/strategies/learners/presets.py BEYOND2: `beyond` with
 # epsilon 0.05, the winner of round two's pre-registered screen; it replaced `beyond` here) on
 # Maps A and B with real weights, 2-25 agents, 10 seeds, the paper's 6 M training cycles and
 # 23 k evaluation cycles, against Single Cycle, the tuned Heuristic Coordinator and CR.

@@ -40,6 +40,7 @@ from patrol_cli.experiment import training  # noqa: E402
 from patrol_cli.maps import load_map  # noqa: E402
 from patrol_cli.sim import Simulation  # noqa: E402
 from patrol_cli.strategies import learners  # noqa: E402
+from patrol_cli.strategies.learners import layout  # noqa: E402
 
 LEARNER_OPTIONS: list[dict] = [
     {},
@@ -94,7 +95,7 @@ def _tables(ss) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     dense = getattr(learners, "dense_tables", None)
     if dense is not None:
         return dense(ss)
-    return ss.q, ss.visits, ss.segment(learners.PREV, ss.n_agents)
+    return ss.q, ss.visits, ss.segment(layout.PREV, ss.n_agents)
 
 
 def _unweighted(metrics: dict) -> dict:

@@ -40,6 +40,7 @@ from patrol_cli.errors import DamagedFileError, PatrolError
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.metrics import window_metrics
 from patrol_cli.strategies import learners
+from patrol_cli.strategies.learners import layout
 
 CHECKPOINT = "checkpoint.npz"
 POLICY = "policy.npz"
@@ -121,7 +122,7 @@ def train(sim: Simulation, train: dict, run_dir: Path | None = None,
         "train_cycles": cycles,
         "train_resumed_from": start,
         "train_final_normalized_average": curve[-1][2] if curve else float("nan"),
-        "train_messages": int(sim.ss.cfg[learners.MESSAGES]),
+        "train_messages": int(sim.ss.cfg[layout.MESSAGES]),
         "train_decisions": decisions,
         "train_wall_s": round(time.perf_counter() - t0, 4),
     }
@@ -130,8 +131,8 @@ def train(sim: Simulation, train: dict, run_dir: Path | None = None,
 def evaluation_mode(sim: Simulation) -> None:
     """Learning and exploration off: greedy choices, random tie-breaks still seeded."""
     ss = _learner_state(sim)
-    ss.cfg[learners.LEARNING] = 0
-    ss.floats[learners.EPSILON] = 0.0
+    ss.cfg[layout.LEARNING] = 0
+    ss.floats[layout.EPSILON] = 0.0
 
 
 def learning_mode(sim: Simulation, epsilon: float | None = None) -> None:
@@ -140,9 +141,9 @@ def learning_mode(sim: Simulation, epsilon: float | None = None) -> None:
     Q updates continue and exploration is ``epsilon`` (None: the learning block's).
     """
     ss = _learner_state(sim)
-    ss.cfg[learners.LEARNING] = 1
+    ss.cfg[layout.LEARNING] = 1
     if epsilon is not None:
-        ss.floats[learners.EPSILON] = float(epsilon)
+        ss.floats[layout.EPSILON] = float(epsilon)
 
 
 def fresh_start(trained: Simulation, fresh: Simulation) -> Simulation:
