@@ -13,7 +13,6 @@ from patrol_cli.experiment.spec import parse_spec
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
 from patrol_cli.strategies import learners
-from patrol_cli.strategies.learners import layout
 
 
 def make(graph, name="bbla", agents=1, seed=0, backend="kernel", start="random", **params):
@@ -58,7 +57,7 @@ def _first_q(graph, start, agents, backend, **params):
     sim = make(graph, "bbla", agents=agents, start=start, backend=backend,
                reward="wonderful_life", **params)
     sim.advance(0)
-    first = sim.ss.segment(layout.PREV, agents).copy()
+    first = sim.ss.prev.copy()
     sim.advance(1)
     return [float(sim.ss.q[a, first[a]]) for a in range(agents)]
 

@@ -25,7 +25,7 @@ OPTIONS = [
 
 def make(name, params, compact, monkeypatch, agents=4, seed=5, backend="kernel",
          map_name="map_b", weights="real"):
-    monkeypatch.setattr(learners.layout, "COMPACT_ABOVE", -1 if compact else 2**62)
+    monkeypatch.setattr(layout, "COMPACT_ABOVE", -1 if compact else 2**62)
     s = strategies.get(name)
     sim = Simulation(load_map(map_name), s, agents, np.random.default_rng(seed),
                      params=s.make_params(params), weights=weights, backend=backend)
@@ -47,7 +47,7 @@ def test_compact_tables_give_the_full_tables_runs(name, params, monkeypatch):
     full, compact = (make(name, params, c, monkeypatch) for c in (False, True))
     assert full.run(4000) == compact.run(4000)
     assert_same_run(full, compact)
-    used = compact.ss.segment(layout.USED, 4 + 1)
+    used = compact.ss.used
     assert 0 < used[:4].max() < compact.ss.layout[1] // 4  # stored: a small part of the layout
     assert used[4] == used[:4].sum()  # one pool, filled without gaps (no state near a row's end)
     slots = compact.ss.slots
@@ -68,7 +68,7 @@ def test_compact_kernel_equals_reference(name, one_action_slots, monkeypatch):
     runs = [make(name, {"reward": "wonderful_life"}, True, monkeypatch, agents=3,
                  backend=b, map_name="map_a") for b in ("kernel", "reference")]
     for sim in runs:
-        assert sim.ss.cfg[layout.ONE_BITS] == 3  # map_a: at most 7 actions
+        assert sim.ss.one_bits == 3  # map_a: at most 7 actions
         if not one_action_slots:  # what a pool too large for them does: whole rows only
             sim.ss.cfg[layout.ONE_BITS] = 0
     assert runs[0].run(1500) == runs[1].run(1500)
@@ -133,7 +133,7 @@ def test_fresh_start_copies_compact_tables(monkeypatch):
     trained.run(3000)
     fresh = make("bbla", {}, True, monkeypatch, seed=6)
     fresh.run(500)  # its own tables, overwritten below
-    fresh.ss.segment(layout.PREV, fresh.n_agents)[...] = -1  # as a new simulation's
+    fresh.ss.prev[...] = -1  # as a new simulation's
     training.fresh_start(trained, fresh)
     for x, y in zip(learners.dense_tables(trained.ss)[:2], learners.dense_tables(fresh.ss)[:2],
                     strict=True):
@@ -148,9 +148,9 @@ def test_ranks_of_a_state_by_hand(monkeypatch):
     """rank(s, a) = how many of the state's actions have a smaller Q; ties share a rank."""
     sim = make("bbla", {}, False, monkeypatch)
     ss = sim.ss
-    degree = np.diff(ss.segment(layout.OFFSETS, sim.graph.n_nodes + 1))
+    degree = ss.degree
     v3, v4 = (int(np.flatnonzero(degree == k)[0]) for k in (3, 4))
-    q_offset = ss.segment(layout.Q_OFFSET, sim.graph.n_nodes)
+    q_offset = ss.q_offset
     n_q = ss.q.shape[1]
     rows = {(1, int(q_offset[v4]) + 4 * 2): ([3.0, 1.0, 3.0, -2.0], [2, 1, 2, 0]),
             (0, int(q_offset[v3]) + 3 * 5): ([0.5, 0.5, 0.5], [0, 0, 0]),

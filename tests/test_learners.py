@@ -20,7 +20,7 @@ from patrol_cli.maps import load_map
 from patrol_cli.reporting import results
 from patrol_cli.sim import Simulation
 from patrol_cli.strategies import learners
-from patrol_cli.strategies.learners import LearnerParams, layout
+from patrol_cli.strategies.learners import LearnerParams
 
 LEARNERS = ["bbla", "gbla"]
 GAMMA = 0.8  # Fig. 1's example
@@ -39,7 +39,7 @@ def entry(sim, node, came, hi, lo, action, mask=None):
     local = (came * k + hi) * k + lo
     if mask is not None:
         local = local * 2**k + mask
-    q_offset = sim.ss.segment(layout.Q_OFFSET, sim.graph.n_nodes)
+    q_offset = sim.ss.q_offset
     return int(q_offset[node]) + local * k + action
 
 
@@ -141,7 +141,7 @@ def test_gbla_intention_bits_follow_the_agents_in_transit():
     g = load_map("map_b")
     sim = make(g, "gbla", agents=6, seed=4)
     sim.advance(500, measure_from=500)
-    intent = sim.ss.segment(layout.INTENT, g.n_nodes)
+    intent = sim.ss.intent
     moving = sim.state.arrive_at > sim.t
     expected = np.bincount(sim.state.position[moving], minlength=g.n_nodes)
     np.testing.assert_array_equal(intent, expected)
@@ -182,9 +182,9 @@ def test_reward_of_one_action_by_hand(hook, write_map):
     for reward in learners.REWARDS:
         sim = make(g, "bbla", agents=2, start=["x", "y"], reward=reward, gamma=gamma)
         s, ss = sim.state, sim.ss
-        depart = ss.segment(layout.DEPART, 2)
-        prev = ss.segment(layout.PREV, 2)
-        intent = ss.segment(layout.INTENT, g.n_nodes)
+        depart = ss.depart
+        prev = ss.prev
+        intent = ss.intent
         # Agent 0 left at cycle 10 towards y (1), agent 1 at cycle 11 towards z (2).
         s.depart_at[:] = depart[:] = [10, 11]
         s.edge[:] = prev[:] = [0, 0]  # both have decided once
@@ -495,21 +495,21 @@ def test_levels_state_by_hand(name, hook):
     s, ss = sim.state, sim.ss
     s.last_visit[:] = [9, 0, 8]  # at t = 10: node 0 idle 1 (level 0), node 2 idle 2 (level 1)
     if name == "gbla":
-        ss.segment(layout.INTENT, 3)[2] = 1  # someone heads to node 2: digit L = 3
+        ss.intent[2] = 1  # someone heads to node 2: digit L = 3
         local = 2 * 4**2 + 0 + 3 * 4  # came = none (2), radix L + 1 = 4
     else:
         local = 2 * 3**2 + 0 + 1 * 3  # radix L = 3
-    q_offset = ss.segment(layout.Q_OFFSET, 3)
+    q_offset = ss.q_offset
     expected_row = int(q_offset[1]) + local * 2
     decide = getattr(learners, f"decide_{name}" + ("_py" if hook == "reference" else ""))
     if hook == "reference":
         assert learners.observe_py(sim.g, s, ss, 0, 10, name == "gbla")[0] == local
     e = decide(sim.g, s, ss, np.random.default_rng(0), 0, 10)
     a = int(e - sim.g.offsets[1])
-    assert int(ss.segment(layout.PREV, 1)[0]) == expected_row + a
+    assert int(ss.prev[0]) == expected_row + a
     degrees = np.array([1, 2, 1])
     radix = 4 if name == "gbla" else 3
-    assert int(ss.cfg[layout.STATES]) == int(((degrees + 1) * radix**degrees).sum())
+    assert ss.n_states == int(((degrees + 1) * radix**degrees).sum())
 
 
 @pytest.mark.parametrize("name", ["map_a", "map_b"])
@@ -538,12 +538,12 @@ def test_came_false_drops_the_came_from_feature(name, backend):
                    came=came, backend=backend)
         sim.advance(1, measure_from=0)
         ss = sim.ss
-        q_offset = ss.segment(layout.Q_OFFSET, 3)
+        q_offset = ss.q_offset
         row = int(q_offset[1]) + (local << bits) * 2
-        assert int(ss.segment(layout.PREV, 1)[0]) - row in (0, 1), came
+        assert int(ss.prev[0]) - row in (0, 1), came
         states = learners.states_per_node(np.array([1, 2, 1]), name == "gbla", 0, came)
         assert int(states[1]) == per_node << bits
-        assert int(ss.cfg[layout.STATES]) == int(states.sum())
+        assert ss.n_states == int(states.sum())
     # Under state: levels the digits alone: at t = 10 node 0 is idle 1 (level 0), node 2
     # idle 2 (level 1, S = 3 cycles); local = 0 + 1·B, and a node owns B^k states.
     radix = 4 if name == "gbla" else 3
@@ -552,10 +552,10 @@ def test_came_false_drops_the_came_from_feature(name, backend):
     sim.state.last_visit[:] = [9, 0, 8]
     decide = getattr(learners, f"decide_{name}" + ("_py" if backend == "reference" else ""))
     e = decide(sim.g, sim.state, sim.ss, np.random.default_rng(0), 0, 10)
-    q_offset = sim.ss.segment(layout.Q_OFFSET, 3)
-    assert int(sim.ss.segment(layout.PREV, 1)[0]) == int(q_offset[1]) + 1 * radix * 2 + int(
+    q_offset = sim.ss.q_offset
+    assert int(sim.ss.prev[0]) == int(q_offset[1]) + 1 * radix * 2 + int(
         e - sim.g.offsets[1])
-    assert int(sim.ss.cfg[layout.STATES]) == radix + radix**2 + radix
+    assert sim.ss.n_states == radix + radix**2 + radix
 
 
 @pytest.mark.parametrize("name", ["map_a", "map_b"])
@@ -574,7 +574,7 @@ def test_came_false_state_counts(name):
             sim = make(g, s, 3, came=False, **params)
             assert sim.extra()["states"] == without[key]
             sim.run(3000)
-            assert not sim.ss.segment(layout.CAME, 3).any()  # came stays 0 on every step
+            assert not sim.ss.came.any()  # came stays 0 on every step
             assert sim.ss.layout[1] == without[key.replace("states", "entries")]
 
 
@@ -606,14 +606,14 @@ def test_avoid_announced_update_takes_the_max_over_free_actions(hook):
         s, ss = sim.state, sim.ss
         s.last_visit[:] = [4, 5, 4]  # hi = lo = 0
         s.origin[0], s.edge[0], s.depart_at[0] = 0, 0, 4
-        ss.segment(layout.CAME, 1)[0] = 0
-        ss.segment(layout.DEPART, 1)[0] = 4
+        ss.came[0] = 0
+        ss.depart[0] = 4
         p = entry(sim, 0, 1, 0, 0, 0)
-        ss.segment(layout.PREV, 1)[0] = p
+        ss.prev[0] = p
         ss.returns[0] = 1.0
         ss.q[0, entry(sim, 1, 0, 0, 0, 0)] = 5.0
         ss.q[0, entry(sim, 1, 0, 0, 0, 1)] = 1.0
-        ss.segment(layout.INTENT, 3)[0] = 1
+        ss.intent[0] = 1
         decide = learners.decide_bbla if hook == "kernel" else learners.decide_bbla_py
         e = decide(sim.g, s, ss, np.random.default_rng(0), 0, 5)
         assert ss.q[0, p] == 0.5 * (1.0 + 0.5 * best)

@@ -40,7 +40,6 @@ from patrol_cli.experiment import training  # noqa: E402
 from patrol_cli.maps import load_map  # noqa: E402
 from patrol_cli.sim import Simulation  # noqa: E402
 from patrol_cli.strategies import learners  # noqa: E402
-from patrol_cli.strategies.learners import layout  # noqa: E402
 
 LEARNER_OPTIONS: list[dict] = [
     {},
@@ -92,10 +91,7 @@ def _sha(*arrays) -> str:
 
 def _tables(ss) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Q, n(s, a) and the actions in progress, in the state layout."""
-    dense = getattr(learners, "dense_tables", None)
-    if dense is not None:
-        return dense(ss)
-    return ss.q, ss.visits, ss.segment(layout.PREV, ss.n_agents)
+    return learners.dense_tables(ss)
 
 
 def _unweighted(metrics: dict) -> dict:
@@ -116,19 +112,14 @@ def _unweighted(metrics: dict) -> dict:
 
 
 def _floats_before_events(ss) -> np.ndarray:
-    """A learner's floats without issue #13's block (priorities, open flags, blocked count).
+    """A learner's floats without the events block (priorities, open flags, blocked count).
 
     Without events or priorities the block is all 1 but the count 0 (checked): the
     fingerprints of 569d929 predate it.
     """
-    priority = getattr(ss, "priority", None)
-    if priority is None:
-        return ss.floats
-    edge_open, blocked = ss.edge_open, ss.blocked
-    if not ((priority == 1.0).all() and (edge_open == 1.0).all() and blocked[0] == 0.0):
-        raise SystemExit("a case without events has a non-trivial issue #13 block")
-    n = priority.size + edge_open.size + 1
-    return ss.floats[: ss.floats.size - n]
+    if not ((ss.priority == 1.0).all() and (ss.edge_open == 1.0).all() and ss.blocked[0] == 0.0):
+        raise SystemExit("a case without events has a non-trivial events block")
+    return ss.floats[: ss.floats.size - ss.events.size]
 
 
 def fingerprint(name: str, map_name: str, weights: str, agents: int, params: dict,

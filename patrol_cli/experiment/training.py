@@ -40,7 +40,6 @@ from patrol_cli.errors import DamagedFileError, PatrolError
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.metrics import window_metrics
 from patrol_cli.strategies import learners
-from patrol_cli.strategies.learners import layout
 
 CHECKPOINT = "checkpoint.npz"
 POLICY = "policy.npz"
@@ -122,7 +121,7 @@ def train(sim: Simulation, train: dict, run_dir: Path | None = None,
         "train_cycles": cycles,
         "train_resumed_from": start,
         "train_final_normalized_average": curve[-1][2] if curve else float("nan"),
-        "train_messages": int(sim.ss.cfg[layout.MESSAGES]),
+        "train_messages": _learner_state(sim).messages,
         "train_decisions": decisions,
         "train_wall_s": round(time.perf_counter() - t0, 4),
     }
@@ -131,8 +130,8 @@ def train(sim: Simulation, train: dict, run_dir: Path | None = None,
 def evaluation_mode(sim: Simulation) -> None:
     """Learning and exploration off: greedy choices, random tie-breaks still seeded."""
     ss = _learner_state(sim)
-    ss.cfg[layout.LEARNING] = 0
-    ss.floats[layout.EPSILON] = 0.0
+    ss.set_learning(False)
+    ss.set_epsilon(0.0)
 
 
 def learning_mode(sim: Simulation, epsilon: float | None = None) -> None:
@@ -141,9 +140,9 @@ def learning_mode(sim: Simulation, epsilon: float | None = None) -> None:
     Q updates continue and exploration is ``epsilon`` (None: the learning block's).
     """
     ss = _learner_state(sim)
-    ss.cfg[layout.LEARNING] = 1
+    ss.set_learning(True)
     if epsilon is not None:
-        ss.floats[layout.EPSILON] = float(epsilon)
+        ss.set_epsilon(float(epsilon))
 
 
 def fresh_start(trained: Simulation, fresh: Simulation) -> Simulation:

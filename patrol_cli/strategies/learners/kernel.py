@@ -56,6 +56,9 @@ from patrol_cli.strategies.learners.layout import (
     WLU_KEEP,
     WLU_SAME_CYCLE,
     X_AGENTS,
+    blocked_at,
+    edge_open_at,
+    priority_at,
 )
 from patrol_cli.strategies.learners.params import TEAM, WONDERFUL_LIFE
 
@@ -79,7 +82,7 @@ def _on_visit(g, sim, ss, agent, node, phi, t):
     depart = ints[DEPART]
     discount = ints[DISCOUNT]
     # Issue #13: the visit's reward is priority x idleness (priority 1: the paper's).
-    weight = floats[ints[cfg + EXTRA] + X_AGENTS + 4 * ints[cfg + AGENTS] + node]
+    weight = floats[priority_at(ints) + node]
     if model == TEAM:
         # TG: every agent's action in progress gets the visit, discounted from its start;
         # a parked slot (removed, or not yet added: issue #13) has no action in progress.
@@ -222,9 +225,8 @@ def _decide(sim, ss, rng, agent, t, intentions):
                 announced |= 1 << i
     full = (1 << k) - 1
     # Issue #13: blocked edges are masked (no choice, no max Q(s')); the state keeps its layout.
-    open_at = extra_at + X_AGENTS + 4 * ints[cfg + AGENTS] + last_visit.size
-    n_edges = ints[offsets + last_visit.size]
-    if floats[open_at + n_edges] != 0.0:
+    open_at = edge_open_at(ints, last_visit.size)
+    if floats[blocked_at(ints, last_visit.size)] != 0.0:
         full = 0
         for i in range(k):
             if floats[open_at + base + i] != 0.0:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Graph
@@ -34,7 +35,7 @@ PREV, DEPART, CAME, NODE, INTENT, AT_NODE, Q_OFFSET, OFFSETS, NEIGHBORS, CAME_IN
 IN_OFFSETS, IN_NEIGHBORS, CFG, DISCOUNT = range(10, 14)
 S_OFFSET, USED = range(14, 16)  # compact tables: first state of each node; pool entries in use
 _HEADER = 16
-# Slots of the CFG segment (slot 6, WLU_SAME_CYCLE, is the lead's; issue #10's follow).
+# Slots of the CFG segment.
 LEARNING, REWARD, ADJACENT, MESSAGES, STATES, AGENTS, WLU_SAME_CYCLE = range(7)
 OBJECTIVE, LEVELS, COORDINATION, EXTRA, BITS, COMPACT, CAME_ON, ENTRIES = range(7, 15)
 ONE_BITS = 15  # compact tables: bits of the action in a one-action slot (0: none are used)
@@ -61,13 +62,38 @@ LEVEL_RATE, RHO_KEEP, X_AGENTS = range(3)
 EPSILON, ALPHA_OFFSET, ALPHA_SCALE, WLU_KEEP, RETURN = range(5)
 
 
+# Where the events block of ``floats`` lies (it follows the EXTRA block): every node's
+# priority, every CSR edge's open flag, the number of blocked edges. The compiled hooks
+# and LearnerState's views both ask these, so each position is computed one way.
+
+
+@njit(cache=True, inline="always")
+def priority_at(ints):
+    """Index in ``floats`` of node 0's priority: the events block's first slot."""
+    cfg = ints[CFG]
+    return ints[cfg + EXTRA] + X_AGENTS + 4 * ints[cfg + AGENTS]
+
+
+@njit(cache=True, inline="always")
+def edge_open_at(ints, n):
+    """Index in ``floats`` of CSR edge 0's open flag (after the ``n`` nodes' priorities)."""
+    return priority_at(ints) + n
+
+
+@njit(cache=True, inline="always")
+def blocked_at(ints, n):
+    """Index in ``floats`` of the blocked-edge count: after the ``offsets[n]`` edges' flags."""
+    return edge_open_at(ints, n) + ints[ints[OFFSETS] + n]
+
+
 class LearnerState(NamedTuple):
     """Q-tables, visit counts, the actions in progress and the announced intentions.
 
     Packed into three arrays because every record field a compiled hook reads
     costs numba an atomic reference-count update that it cannot always prune
-    (measured: ~10 ns a field, against a ~100 ns budget per decision). The
-    properties give named views; the layout is:
+    (measured: ~10 ns a field, against a ~100 ns budget per decision). The compiled
+    hooks read the arrays by this module's slot constants; everything else reads
+    the named views below. The layout:
 
     * ``q``: ``float64[r, n_q]``, ``Q(s,a)`` for entry ``i = q_offset[v] + local·k + a``
       of each agent (the state layout), and ``visits``: ``uint32[r, n_q]``, ``n(s,a)``
@@ -88,8 +114,9 @@ class LearnerState(NamedTuple):
       are reserved at full size but only the entries in use are ever touched, so
       the memory in use grows with the states visited (numpy's zeroed allocation
       maps untouched pages to nothing), from one fill front rather than one per
-      agent (each front rounds up to a 2 MB huge page); :func:`dense_tables` gives
-      either storage in the state layout;
+      agent (each front rounds up to a 2 MB huge page);
+      :func:`~patrol_cli.strategies.learners.tables.dense_tables` gives either
+      storage in the state layout;
     * ``ints``: a header of segment starts, then the segments ``prev`` (entry of the
       action in progress, -1 before the first decision), ``depart`` (its start
       cycle), ``came`` (the came-from index at the node it is heading for),
@@ -98,16 +125,17 @@ class LearnerState(NamedTuple):
       ``at_node`` (agents on or heading for each node), ``q_offset``, the CSR
       ``offsets``/``neighbors``, ``came_index`` (for CSR edge ``u->v``, ``u``'s index
       in ``v``'s row, or ``deg v``), the reverse CSR, and ``cfg`` (learning on/off,
-      reward model, adjacent broadcast, messages sent, states, agents, WLU reading;
-      issue #10's objective, levels, coordination, EXTRA, intention bits; #11's compact
-      flag; #10's came; the entries of one agent's layout), then ``s_offset`` (first
-      state of each node) and ``used`` (entries of each agent's states in the compact
-      pool, then the pool's fill: its next free flat index);
+      reward model, adjacent broadcast, messages sent, states, agents, WLU reading,
+      objective, levels, coordination, EXTRA, intention bits, compact storage,
+      came-from feature, the entries of one agent's layout, one-action bits), then
+      ``s_offset`` (first state of each node) and ``used`` (entries of each agent's
+      states in the compact pool, then the pool's fill: its next free flat index);
     * ``floats``: epsilon, alpha_offset, alpha_scale, ``1 - wlu_penalty``, the
       agents' discounted returns ``R`` so far, then the discount table
       (``gamma^d``, or ``gamma`` for ``discount: mdp``), then the EXTRA block (level
-      rate, rho memory, 4 per-agent blocks), then (issue #13) every node's priority,
-      every CSR edge's open flag (1.0 open, 0.0 blocked) and the number of blocked edges;
+      rate, rho memory, 4 per-agent blocks), then the events block: every node's
+      priority, every CSR edge's open flag (1.0 open, 0.0 blocked) and the number of
+      blocked edges;
     * ``slots``: ``int32[r, states]`` for compact tables (above), ``int32[r, 0]`` otherwise.
     """
 
@@ -118,14 +146,36 @@ class LearnerState(NamedTuple):
     slots: np.ndarray
 
     def segment(self, which: int, size: int) -> np.ndarray:
-        """A view of one ``ints`` segment (``PREV``, ``INTENT``, ...)."""
+        """A view of one ``ints`` segment (``PREV``, ``INTENT``, ...: this module's slots)."""
         start = int(self.ints[which])
         return self.ints[start : start + size]
+
+    # --- sizes and settings (the cfg segment) ---
+
+    @property
+    def cfg(self) -> np.ndarray:
+        """The settings segment (``LEARNING``, ``REWARD``, ...: this module's slots)."""
+        return self.segment(CFG, _CFG_SLOTS)
 
     @property
     def n_agents(self) -> int:
         """Population size."""
         return int(self.cfg[AGENTS])
+
+    @property
+    def n_nodes(self) -> int:
+        """Nodes of the map."""
+        return int(self.ints[OFFSETS]) - int(self.ints[Q_OFFSET])  # Q_OFFSET has n entries
+
+    @property
+    def n_edges(self) -> int:
+        """CSR edges of the map (directed), ``offsets[n]``."""
+        return int(self.offsets[-1])
+
+    @property
+    def n_states(self) -> int:
+        """States of one agent's table."""
+        return int(self.cfg[STATES])
 
     @property
     def layout(self) -> tuple[int, int]:
@@ -137,24 +187,169 @@ class LearnerState(NamedTuple):
         """True when only visited states are stored (``q``, ``visits``: the shared pool)."""
         return bool(self.cfg[COMPACT])
 
-    def flat(self) -> tuple[np.ndarray, np.ndarray]:
-        """``q``, ``visits`` as 1-D views, in one index space.
+    @property
+    def one_bits(self) -> int:
+        """Compact tables: bits of the action in a one-action slot (0: none are used)."""
+        return int(self.cfg[ONE_BITS])
 
-        Compact: the pool's, that of ``prev`` and of ``slots - 1``; full layout:
-        ``agent·n_q + entry``.
+    @property
+    def learning(self) -> bool:
+        """True when the hooks update Q and n(s, a) (training; off for evaluation)."""
+        return bool(self.cfg[LEARNING])
+
+    def set_learning(self, on: bool) -> None:
+        """Turn the Q and n(s, a) updates on (training) or off (evaluation)."""
+        self.cfg[LEARNING] = int(on)
+
+    @property
+    def reward_model(self) -> int:
+        """The reward model, an index of :data:`~.params.REWARDS`."""
+        return int(self.cfg[REWARD])
+
+    @property
+    def wlu_same_cycle(self) -> bool:
+        """WLU's competitors: the same cycle's arrivals (``wlu: same_cycle``), else announced."""
+        return bool(self.cfg[WLU_SAME_CYCLE])
+
+    @property
+    def adjacent(self) -> bool:
+        """Announcements go only to adjacent agents (``broadcast: adjacent``)."""
+        return bool(self.cfg[ADJACENT])
+
+    @property
+    def messages(self) -> int:
+        """Announcements heard so far (``messages``)."""
+        return int(self.cfg[MESSAGES])
+
+    def add_messages(self, count: int) -> None:
+        """Count ``count`` more announcements heard."""
+        self.cfg[MESSAGES] += count
+
+    @property
+    def average(self) -> bool:
+        """``objective: average`` (SMDP R-learning) rather than discounted."""
+        return int(self.cfg[OBJECTIVE]) == AVERAGE
+
+    @property
+    def levels(self) -> int:
+        """``state: levels``: idleness levels per neighbour; 0 for the paper's state."""
+        return int(self.cfg[LEVELS])
+
+    @property
+    def coordinate(self) -> bool:
+        """``coordination: avoid_announced``."""
+        return int(self.cfg[COORDINATION]) == AVOID_ANNOUNCED
+
+    @property
+    def intentions(self) -> bool:
+        """The announced-neighbour bits are part of the state (GBLA's feature (v))."""
+        return bool(self.cfg[BITS])
+
+    @property
+    def came_on(self) -> bool:
+        """Feature (ii), the came-from edge, is part of the state (``came: true``)."""
+        return bool(self.cfg[CAME_ON])
+
+    # --- the agents' actions, the announcements and the map (ints segments) ---
+
+    @property
+    def prev(self) -> np.ndarray:
+        """``int64[r]``: each agent's entry of its action in progress (-1: none yet).
+
+        Full tables: the entry in the agent's state layout; compact: the pool's flat index.
         """
-        return self.q.reshape(-1), self.visits.reshape(-1)
+        return self.segment(PREV, self.n_agents)
 
     @property
-    def cfg(self) -> np.ndarray:
-        """Learning, reward model, adjacent broadcast, messages, states, agents, WLU reading, ..."""
-        return self.segment(CFG, _CFG_SLOTS)
+    def depart(self) -> np.ndarray:
+        """``int64[r]``: the cycle each agent's action in progress started."""
+        return self.segment(DEPART, self.n_agents)
 
     @property
-    def rho(self) -> np.ndarray:
-        """``float64[r]``: each agent's reward-rate estimate (``objective: average``)."""
-        x = int(self.cfg[EXTRA]) + X_AGENTS
-        return self.floats[x : x + self.n_agents]
+    def came(self) -> np.ndarray:
+        """``int64[r]``: each agent's came-from index at the node it is heading for."""
+        return self.segment(CAME, self.n_agents)
+
+    @property
+    def node(self) -> np.ndarray:
+        """``int64[r]``: each agent's node, or the target it is heading for."""
+        return self.segment(NODE, self.n_agents)
+
+    @property
+    def intent(self) -> np.ndarray:
+        """``int64[n]``: how many agents have announced each node as their target."""
+        return self.segment(INTENT, self.n_nodes)
+
+    @property
+    def at_node(self) -> np.ndarray:
+        """``int64[n]``: how many agents stand on, or head for, each node."""
+        return self.segment(AT_NODE, self.n_nodes)
+
+    @property
+    def q_offset(self) -> np.ndarray:
+        """``int64[n]``: each node's first entry in the state layout."""
+        return self.segment(Q_OFFSET, self.n_nodes)
+
+    @property
+    def s_offset(self) -> np.ndarray:
+        """``int64[n + 1]``: each node's first state (compact tables' ``slots`` columns)."""
+        return self.segment(S_OFFSET, self.n_nodes + 1)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """``int64[n + 1]``: the map's CSR row offsets."""
+        return self.segment(OFFSETS, self.n_nodes + 1)
+
+    @property
+    def degree(self) -> np.ndarray:
+        """``int64[n]``: each node's neighbours, i.e. its actions (a new array)."""
+        return np.diff(self.offsets)
+
+    @property
+    def came_index(self) -> np.ndarray:
+        """``int64[m]``: for CSR edge ``u->v``, ``u``'s index in ``v``'s row (none: ``deg v``)."""
+        return self.segment(CAME_INDEX, self.n_edges)
+
+    @property
+    def in_offsets(self) -> np.ndarray:
+        """``int64[n + 1]``: the reverse CSR's row offsets (the edges into each node)."""
+        return self.segment(IN_OFFSETS, self.n_nodes + 1)
+
+    @property
+    def in_neighbors(self) -> np.ndarray:
+        """``int64[m]``: the reverse CSR's sources."""
+        return self.segment(IN_NEIGHBORS, self.n_edges)
+
+    @property
+    def used(self) -> np.ndarray:
+        """``int64[r + 1]``: compact tables: each agent's entries in the pool, then its fill."""
+        return self.segment(USED, self.n_agents + 1)
+
+    # --- the learning schedule, returns and estimates (floats) ---
+
+    @property
+    def epsilon(self) -> float:
+        """The exploration probability of epsilon-greedy (0 in evaluation)."""
+        return float(self.floats[EPSILON])
+
+    def set_epsilon(self, epsilon: float) -> None:
+        """Explore with probability ``epsilon`` from now on."""
+        self.floats[EPSILON] = epsilon
+
+    @property
+    def alpha_offset(self) -> float:
+        """Table 1's ``alpha = 1 / (alpha_offset + n / alpha_scale)``."""
+        return float(self.floats[ALPHA_OFFSET])
+
+    @property
+    def alpha_scale(self) -> float:
+        """Table 1's ``alpha = 1 / (alpha_offset + n / alpha_scale)``."""
+        return float(self.floats[ALPHA_SCALE])
+
+    @property
+    def wlu_keep(self) -> float:
+        """``1 - wlu_penalty``: what WLU keeps of a contested reward."""
+        return float(self.floats[WLU_KEEP])
 
     @property
     def returns(self) -> np.ndarray:
@@ -162,33 +357,76 @@ class LearnerState(NamedTuple):
         return self.floats[RETURN : RETURN + self.n_agents]
 
     @property
-    def priority(self) -> np.ndarray:
-        """``float64[n]``: the node priorities the reward is weighted by (issue #13)."""
-        x = int(self.cfg[EXTRA]) + X_AGENTS + 4 * self.n_agents
-        return self.floats[x : x + self._n_nodes]
+    def discount(self) -> np.ndarray:
+        """The discount of a reward ``d`` cycles after the decision, by ``d``."""
+        return self.floats[int(self.ints[DISCOUNT]) : int(self.cfg[EXTRA])]  # EXTRA follows
 
     @property
-    def _n_nodes(self) -> int:
-        return int(self.ints[OFFSETS]) - int(self.ints[Q_OFFSET])  # Q_OFFSET has n entries
+    def level_rate(self) -> float:
+        """``state: levels``: ``(L - 1) / S``, levels per cycle of idleness."""
+        return float(self.floats[int(self.cfg[EXTRA]) + LEVEL_RATE])
+
+    @property
+    def rho_keep(self) -> float:
+        """``1 - rho_forget``: what rho's reward and time sums keep at each greedy step."""
+        return float(self.floats[int(self.cfg[EXTRA]) + RHO_KEEP])
+
+    def _per_agent(self, block: int) -> np.ndarray:
+        x = int(self.cfg[EXTRA]) + X_AGENTS + block * self.n_agents
+        return self.floats[x : x + self.n_agents]
+
+    @property
+    def rho(self) -> np.ndarray:
+        """``float64[r]``: each agent's reward-rate estimate (``objective: average``)."""
+        return self._per_agent(0)
+
+    @property
+    def reward_sums(self) -> np.ndarray:
+        """``float64[r]``: each agent's (forgetting) sum of its greedy actions' returns."""
+        return self._per_agent(1)
+
+    @property
+    def time_sums(self) -> np.ndarray:
+        """``float64[r]``: each agent's (forgetting) sum of greedy actions' durations."""
+        return self._per_agent(2)
+
+    @property
+    def greedy(self) -> np.ndarray:
+        """``float64[r]``: 1.0 when the agent's action in progress was greedy, 0.0 explored."""
+        return self._per_agent(3)
+
+    # --- events: priorities and blocked edges (floats) ---
+
+    @property
+    def events(self) -> np.ndarray:
+        """``float64[n + m + 1]``: :attr:`priority`, :attr:`edge_open`, then :attr:`blocked`."""
+        return self.floats[priority_at(self.ints) : blocked_at(self.ints, self.n_nodes) + 1]
+
+    @property
+    def priority(self) -> np.ndarray:
+        """``float64[n]``: the node priorities the reward is weighted by."""
+        x = priority_at(self.ints)
+        return self.floats[x : x + self.n_nodes]
 
     @property
     def edge_open(self) -> np.ndarray:
-        """``float64[m]``: each CSR edge's open flag (1.0 open, 0.0 blocked; issue #13)."""
-        x = int(self.cfg[EXTRA]) + X_AGENTS + 4 * self.n_agents + self._n_nodes
-        m = int(self.ints[CAME_INDEX]) - int(self.ints[NEIGHBORS])
-        return self.floats[x : x + m]
+        """``float64[m]``: each CSR edge's open flag (1.0 open, 0.0 blocked)."""
+        n = self.n_nodes
+        return self.floats[edge_open_at(self.ints, n) : blocked_at(self.ints, n)]
 
     @property
     def blocked(self) -> np.ndarray:
         """``float64[1]`` view: how many CSR edges are blocked (0: no mask is computed)."""
-        x = int(self.cfg[EXTRA]) + X_AGENTS + 4 * self.n_agents + self._n_nodes
-        m = int(self.ints[CAME_INDEX]) - int(self.ints[NEIGHBORS])
-        return self.floats[x + m : x + m + 1]
+        x = blocked_at(self.ints, self.n_nodes)
+        return self.floats[x : x + 1]
 
-    @property
-    def discount(self) -> np.ndarray:
-        """The discount of a reward ``d`` cycles after the decision, by ``d``."""
-        return self.floats[int(self.ints[DISCOUNT]) : int(self.cfg[EXTRA])]  # EXTRA follows
+    def flat(self) -> tuple[np.ndarray, np.ndarray]:
+        """``q``, ``visits`` as 1-D views, in one index space.
+
+        Compact: the pool's, that of ``prev`` and of ``slots - 1``; full layout:
+        ``agent·n_q + entry``.
+        """
+        return self.q.reshape(-1), self.visits.reshape(-1)
 
 
 def level_base(levels: int, intentions: bool) -> int:
@@ -362,9 +600,7 @@ def on_change(change: Change) -> LearnerState:
     ss.priority[:] = change.priority
     ss.edge_open[:] = change.edge_open
     ss.blocked[0] = float(np.count_nonzero(~change.edge_open))
-    n, r = change.graph.n_nodes, ss.n_agents
-    prev, node = ss.segment(PREV, r), ss.segment(NODE, r)
-    intent, at_node = ss.segment(INTENT, n), ss.segment(AT_NODE, n)
+    prev, node, intent, at_node = ss.prev, ss.node, ss.intent, ss.at_node
     if change.kind == "remove_agents":
         for a in change.agents:
             if prev[a] >= 0:
@@ -376,8 +612,8 @@ def on_change(change: Change) -> LearnerState:
         for a in change.agents:
             v = int(change.sim.position[a])
             prev[a] = -1
-            ss.segment(DEPART, r)[a] = int(change.sim.depart_at[a])
-            ss.segment(CAME, r)[a] = degree[v]
+            ss.depart[a] = int(change.sim.depart_at[a])
+            ss.came[a] = degree[v]
             node[a] = v
             at_node[v] += 1
             ss.returns[a] = 0.0

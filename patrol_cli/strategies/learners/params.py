@@ -14,7 +14,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-#: The reward models (§4.3, §5.1); ``cfg[REWARD]`` holds the index.
+#: The reward models (§4.3, §5.1), by their index (``LearnerState.reward_model``).
 REWARDS = ("selfish", "wonderful_life", "team")
 SELFISH, WONDERFUL_LIFE, TEAM = 0, 1, 2
 #: Named presets of the reward models: name -> (model, lambda). ``ex_gbla`` is M2Bench's

@@ -8,57 +8,19 @@ The equations: ``docs/learners.md``.
 from __future__ import annotations
 
 from patrol_cli.sim.state import PARKED
-from patrol_cli.strategies.learners.layout import (
-    ADJACENT,
-    ALPHA_OFFSET,
-    ALPHA_SCALE,
-    AT_NODE,
-    AVERAGE,
-    BITS,
-    CAME,
-    CAME_INDEX,
-    CAME_ON,
-    COORDINATION,
-    COUNT_MAX,
-    DEPART,
-    EPSILON,
-    EXTRA,
-    IN_NEIGHBORS,
-    IN_OFFSETS,
-    INTENT,
-    LEARNING,
-    LEVEL_RATE,
-    LEVELS,
-    MESSAGES,
-    NODE,
-    OBJECTIVE,
-    ONE_BITS,
-    POOL_ROW,
-    PREV,
-    Q_OFFSET,
-    REWARD,
-    RHO_KEEP,
-    S_OFFSET,
-    USED,
-    WLU_KEEP,
-    WLU_SAME_CYCLE,
-    X_AGENTS,
-    level_base,
-)
+from patrol_cli.strategies.learners.layout import COUNT_MAX, POOL_ROW, level_base
 from patrol_cli.strategies.learners.params import TEAM, WONDERFUL_LIFE, learning_rate
-
-# --- plain-Python twins (the reference loop) ---------------------------------------------
 
 
 def on_visit_py(g, sim, ss, agent, node, phi, t) -> None:
     """Reference twin of :func:`on_visit`."""
     r = ss.n_agents
-    intent = ss.segment(INTENT, sim.last_visit.size)
+    intent = ss.intent
     if sim.edge[agent] >= 0:
         intent[node] -= 1
     if phi == 0:
         return
-    model = int(ss.cfg[REWARD])
+    model = ss.reward_model
     returns, discount = ss.returns, ss.discount
     weight = float(ss.priority[node])
     if model == TEAM:
@@ -68,18 +30,18 @@ def on_visit_py(g, sim, ss, agent, node, phi, t) -> None:
         return
     keep = 1.0
     if model == WONDERFUL_LIFE:
-        if ss.cfg[WLU_SAME_CYCLE]:
+        if ss.wlu_same_cycle:
             rivals = [b for b in range(r) if b != agent and sim.arrive_at[b] == t
                       and sim.position[b] == node]
         else:
             rivals = [1] if intent[node] > 0 else []
         if rivals:
-            keep = float(ss.floats[WLU_KEEP])
+            keep = ss.wlu_keep
     returns[agent] += discount[t - sim.depart_at[agent]] * phi * keep * weight
 
 
 def _announced_py(g, ss, row_nodes: list[int]) -> int:
-    intent = ss.segment(INTENT, g.offsets.size - 1)
+    intent = ss.intent
     return sum(1 << i for i, u in enumerate(row_nodes) if intent[u] > 0)
 
 
@@ -91,13 +53,13 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
     e = int(sim.edge[agent])
     origin = int(sim.origin[agent])
     came = row_nodes.index(origin) if e >= 0 and origin in row_nodes else k  # k: "none"
-    if not ss.cfg[CAME_ON]:
+    if not ss.came_on:
         came = 0  # came: false, the feature is dropped
     idleness = [t - int(sim.last_visit[u]) for u in row_nodes]
-    levels = int(ss.cfg[LEVELS])
+    levels = ss.levels
     announced = _announced_py(g, ss, row_nodes)
     if levels:
-        rate = float(ss.floats[int(ss.cfg[EXTRA]) + LEVEL_RATE])
+        rate = ss.level_rate
         radix = level_base(levels, intentions)
         digits = [levels if intentions and announced >> i & 1
                   else idleness_level(x, rate, levels) for i, x in enumerate(idleness)]
@@ -108,8 +70,7 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
         local = (came * k + hi) * k + lo
         if intentions:
             local = local * 2**k + announced
-    q_offset = ss.segment(Q_OFFSET, sim.last_visit.size)
-    return local, int(q_offset[v]) + local * k
+    return local, int(ss.q_offset[v]) + local * k
 
 
 def state_entries_py(ss, agent: int, v: int, local: int, row: int, k: int) -> list:
@@ -122,11 +83,11 @@ def state_entries_py(ss, agent: int, v: int, local: int, row: int, k: int) -> li
     r, n_q = ss.layout
     if not ss.compact:
         return [agent * n_q + row + i for i in range(k)]
-    at = int(ss.slots[agent, int(ss.segment(S_OFFSET, v + 1)[v]) + local])
+    at = int(ss.slots[agent, int(ss.s_offset[v]) + local])
     if at > 0:
         return [at - 1 + i for i in range(k)]
     if at < 0:
-        bits = int(ss.cfg[ONE_BITS])
+        bits = ss.one_bits
         code = -at - 1
         return [code >> bits if i == code % (1 << bits) else None for i in range(k)]
     return [None] * k
@@ -142,9 +103,9 @@ def store_py(ss, agent: int, v: int, local: int, k: int, entries: list, a: int) 
     if entries[a] is not None:
         return entries[a]
     r = ss.n_agents
-    state = int(ss.segment(S_OFFSET, v + 1)[v]) + local
-    used = ss.segment(USED, r + 1)
-    bits = int(ss.cfg[ONE_BITS])
+    state = int(ss.s_offset[v]) + local
+    used = ss.used
+    bits = ss.one_bits
     fill = int(used[r])
     stored = [i for i, e in enumerate(entries) if e is not None]
     if not stored and bits:
@@ -166,7 +127,7 @@ def store_py(ss, agent: int, v: int, local: int, k: int, entries: list, a: int) 
 
 def prev_flat_py(ss, agent: int) -> int:
     """The flat index (:meth:`LearnerState.flat`) of the agent's action in progress."""
-    p = int(ss.segment(PREV, ss.n_agents)[agent])
+    p = int(ss.prev[agent])
     return p if ss.compact else agent * ss.layout[1] + p
 
 
@@ -184,7 +145,7 @@ def available_py(g, ss, agent_node: int) -> list[int]:
     """
     row_nodes = [int(x) for x in g.neighbors[g.offsets[agent_node] : g.offsets[agent_node + 1]]]
     opened = open_actions_py(g, ss, agent_node)
-    if not ss.cfg[COORDINATION]:
+    if not ss.coordinate:
         return opened
     announced = _announced_py(g, ss, row_nodes)
     free = [i for i in opened if not announced >> i & 1]
@@ -193,23 +154,22 @@ def available_py(g, ss, agent_node: int) -> list[int]:
 
 def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
     u, v_draw = rng.random(), rng.random()
-    n, r = sim.last_visit.size, ss.n_agents
+    r = ss.n_agents
     v = int(sim.position[agent])
     base = int(g.offsets[v])
     k = int(g.offsets[v + 1]) - base
     local, row = observe_py(g, sim, ss, agent, t, intentions)
     entries = state_entries_py(ss, agent, v, local, row, k)
     avail = available_py(g, ss, v)
-    (q, visits), cfg = ss.flat(), ss.cfg
+    q, visits = ss.flat()
 
     def value(i: int) -> float:
         return 0.0 if entries[i] is None else float(q[entries[i]])
 
-    prev = ss.segment(PREV, r)
+    prev = ss.prev
     p = prev_flat_py(ss, agent) if prev[agent] >= 0 else -1
-    x = int(cfg[EXTRA])
-    average = int(cfg[OBJECTIVE]) == AVERAGE
-    if cfg[LEARNING] and p >= 0:
+    average = ss.average
+    if ss.learning and p >= 0:
         d = t - int(sim.depart_at[agent])
         best = max(value(i) for i in avail)
         reward = float(ss.returns[agent])
@@ -217,17 +177,17 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
         if average:
             target -= float(ss.rho[agent]) * d
         nv = int(visits[p])
-        alpha = learning_rate(float(nv), float(ss.floats[ALPHA_OFFSET]),
-                              float(ss.floats[ALPHA_SCALE]))
+        alpha = learning_rate(float(nv), ss.alpha_offset, ss.alpha_scale)
         q[p] = q_update(float(q[p]), target, alpha)
         visits[p] = min(nv + 1, COUNT_MAX)
-        if average and ss.floats[x + X_AGENTS + 3 * r + agent] != 0.0:
-            keep = float(ss.floats[x + RHO_KEEP])
-            sums = x + X_AGENTS + agent + r, x + X_AGENTS + agent + 2 * r
-            ss.floats[sums[0]] = float(ss.floats[sums[0]]) * keep + reward
-            ss.floats[sums[1]] = float(ss.floats[sums[1]]) * keep + d
-            ss.rho[agent] = ss.floats[sums[0]] / ss.floats[sums[1]]
-    explore = float(u) < float(ss.floats[EPSILON])
+        if average and ss.greedy[agent] != 0.0:
+            # rho over greedy actions only (SMART): reward sum / time sum.
+            keep = ss.rho_keep
+            reward_sums, time_sums = ss.reward_sums, ss.time_sums
+            reward_sums[agent] = float(reward_sums[agent]) * keep + reward
+            time_sums[agent] = float(time_sums[agent]) * keep + d
+            ss.rho[agent] = reward_sums[agent] / time_sums[agent]
+    explore = float(u) < ss.epsilon
     if explore:
         candidates = open_actions_py(g, ss, v)
     else:
@@ -238,23 +198,22 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
     w = int(g.neighbors[e])
     stored = store_py(ss, agent, v, local, k, entries, a)
     prev[agent] = stored - (0 if ss.compact else agent * ss.layout[1])
-    ss.segment(DEPART, r)[agent] = t
-    ss.segment(CAME, r)[agent] = ss.segment(CAME_INDEX, g.neighbors.size)[e]
-    ss.segment(NODE, r)[agent] = w
+    ss.depart[agent] = t
+    ss.came[agent] = ss.came_index[e]
+    ss.node[agent] = w
     ss.returns[agent] = 0.0
     if average:
-        ss.floats[x + X_AGENTS + 3 * r + agent] = 0.0 if explore else 1.0
-    ss.segment(INTENT, n)[w] += 1
-    if intentions or cfg[COORDINATION]:
-        if cfg[ADJACENT]:
-            at_node = ss.segment(AT_NODE, n)
+        ss.greedy[agent] = 0.0 if explore else 1.0
+    ss.intent[w] += 1
+    if intentions or ss.coordinate:
+        if ss.adjacent:
+            at_node, in_offsets = ss.at_node, ss.in_offsets
             at_node[v] -= 1
             at_node[w] += 1
-            sources = ss.segment(IN_NEIGHBORS, g.neighbors.size)[
-                ss.segment(IN_OFFSETS, n + 1)[w] : ss.segment(IN_OFFSETS, n + 1)[w + 1]]
-            cfg[MESSAGES] += int(at_node[sources].sum())
+            sources = ss.in_neighbors[in_offsets[w] : in_offsets[w + 1]]
+            ss.add_messages(int(at_node[sources].sum()))
         else:
-            cfg[MESSAGES] += r - 1
+            ss.add_messages(r - 1)
     return e
 
 
@@ -265,7 +224,7 @@ def decide_bbla_py(g, sim, ss, rng, agent, t) -> int:
 
 def decide_gbla_py(g, sim, ss, rng, agent, t) -> int:
     """Reference twin of :func:`decide_gbla`."""
-    return _decide_py(g, sim, ss, rng, agent, t, bool(ss.cfg[BITS]))
+    return _decide_py(g, sim, ss, rng, agent, t, ss.intentions)
 
 
 def idleness_level(idleness: int, rate: float, levels: int) -> int:

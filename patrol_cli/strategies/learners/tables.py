@@ -13,28 +13,8 @@ from collections.abc import Callable
 import numpy as np
 
 from patrol_cli.errors import PatrolError
-from patrol_cli.strategies.learners.layout import (
-    AT_NODE,
-    AVERAGE,
-    COUNT_MAX,
-    INTENT,
-    MESSAGES,
-    OBJECTIVE,
-    OFFSETS,
-    ONE_BITS,
-    POOL_ROW,
-    PREV,
-    Q_OFFSET,
-    S_OFFSET,
-    STATES,
-    USED,
-    LearnerState,
-)
+from patrol_cli.strategies.learners.layout import COUNT_MAX, POOL_ROW, LearnerState
 from patrol_cli.strategies.learners.reference import state_entries_py
-
-
-def _n_nodes(ss: LearnerState) -> int:
-    return int(ss.ints[AT_NODE] - ss.ints[INTENT])  # INTENT holds one count per node
 
 
 def stored_entries(ss: LearnerState, agent: int) -> tuple[np.ndarray, np.ndarray]:
@@ -63,12 +43,10 @@ def _stored_states(ss: LearnerState, agent: int) -> tuple[np.ndarray, ...]:
     of its one stored entry, action ``one`` (a one-action slot); ``first``: the state's
     first entry in the state layout; ``k``: its actions.
     """
-    n = _n_nodes(ss)
-    s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
-    degree = np.diff(ss.segment(OFFSETS, n + 1))
+    s_offset, q_offset, degree = ss.s_offset, ss.q_offset, ss.degree
     state = np.flatnonzero(ss.slots[agent]).astype(np.int64)
     slot = ss.slots[agent, state].astype(np.int64)
-    bits = int(ss.cfg[ONE_BITS])
+    bits = ss.one_bits
     code = -slot - 1
     at = np.where(slot > 0, slot - 1, code >> bits)
     one = np.where(slot > 0, -1, code & ((1 << bits) - 1))
@@ -79,10 +57,9 @@ def _stored_states(ss: LearnerState, agent: int) -> tuple[np.ndarray, ...]:
 
 def state_q(ss: LearnerState, agent: int, v: int, local: int) -> np.ndarray:
     """The agent's Q of node ``v``'s state ``local`` (its ``k`` actions), whatever the storage."""
-    n = _n_nodes(ss)
-    offsets = ss.segment(OFFSETS, n + 1)
+    offsets = ss.offsets
     k = int(offsets[v + 1] - offsets[v])
-    row = int(ss.segment(Q_OFFSET, n)[v]) + local * k
+    row = int(ss.q_offset[v]) + local * k
     flat_q = ss.flat()[0]
     return np.array([0.0 if e is None else float(flat_q[e])
                      for e in state_entries_py(ss, agent, v, local, row, k)])
@@ -95,7 +72,7 @@ def dense_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     small runs.
     """
     r = ss.n_agents
-    prev = ss.segment(PREV, r).copy()
+    prev = ss.prev.copy()
     if not ss.compact:
         return ss.q.copy(), ss.visits.astype(np.float64), prev
     q, visits = np.zeros(ss.layout), np.zeros(ss.layout)
@@ -149,9 +126,8 @@ def rank_rows(ss: LearnerState) -> Callable[[int], tuple[np.ndarray, np.ndarray]
     ranks are taken over its stored states only (an unstored state's are all 0).
     """
     r, n_q = ss.layout
-    n = _n_nodes(ss)
-    q_offset = ss.segment(Q_OFFSET, n).astype(np.int64)
-    degree = np.diff(ss.segment(OFFSETS, n + 1))
+    q_offset = ss.q_offset.astype(np.int64)
+    degree = ss.degree
     dtype = np.uint8 if degree.max(initial=0) <= 256 else np.uint16
     ends = np.append(q_offset[1:], n_q)
     flat_q = ss.flat()[0]
@@ -217,11 +193,9 @@ def load_sparse_tables(ss: LearnerState,
             for table, (e, values) in ((flat_q, q_row(a)), (flat_n, visits_row(a))):
                 table[a * n_q + np.asarray(e, np.int64)] = _checked(values, table.dtype)
         return
-    n = _n_nodes(ss)
-    s_offset, q_offset = ss.segment(S_OFFSET, n + 1), ss.segment(Q_OFFSET, n)
-    degree = np.diff(ss.segment(OFFSETS, n + 1))
-    used = ss.segment(USED, r + 1)
-    bits = int(ss.cfg[ONE_BITS])
+    s_offset, q_offset, degree = ss.s_offset, ss.q_offset, ss.degree
+    used = ss.used
+    bits = ss.one_bits
     _clear_compact(ss)
     def locate(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The state and the action of each entry ``e`` of the state layout."""
@@ -289,7 +263,7 @@ def _clear_compact(ss: LearnerState) -> None:
     Writing zeros would make them resident.
     """
     r = ss.n_agents
-    used = ss.segment(USED, r + 1)
+    used = ss.used
     flat_q, flat_n = ss.flat()
     flat_q[: int(used[r])] = 0.0
     flat_n[: int(used[r])] = 0
@@ -308,28 +282,28 @@ def copy_tables(src: LearnerState, dst: LearnerState) -> None:
         dst.visits[...] = src.visits
         return
     _clear_compact(dst)
-    used = src.segment(USED, r + 1)
+    used = src.used
     top = int(used[r])  # the pool's entries in use: the rest is zeros on both sides
     for s_flat, d_flat in zip(src.flat(), dst.flat(), strict=True):
         d_flat[:top] = s_flat[:top]
     for a in range(r):
         stored = np.flatnonzero(src.slots[a])
         dst.slots[a, stored] = src.slots[a, stored]
-    dst.segment(USED, r + 1)[...] = used
+    dst.used[...] = used
 
 
 def extra(ss: LearnerState) -> dict:
     """Table sizes, how much of them was reached, and the messages sent."""
     r, n_q = ss.layout
     visits = ss.flat()[1]
-    top = int(ss.segment(USED, r + 1)[r]) if ss.compact else visits.size
+    top = int(ss.used[r]) if ss.compact else visits.size
     out = {
-        "states": int(ss.cfg[STATES]),
+        "states": ss.n_states,
         "state_actions": int(n_q),
         "state_actions_visited": round(float(np.count_nonzero(visits[:top])) / r, 1),
-        "messages": int(ss.cfg[MESSAGES]),
+        "messages": ss.messages,
     }
-    if ss.cfg[OBJECTIVE] == AVERAGE:
+    if ss.average:
         out["rho_mean"] = round(float(np.mean(ss.rho)), 6)  # the agents' reward-rate estimates
     return out
 
