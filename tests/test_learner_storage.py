@@ -1,4 +1,4 @@
-"""Compact learner tables (only visited states stored) are the full tables, exactly (#11)."""
+"""Compact learner tables (only visited states stored) are the full tables, exactly."""
 
 from __future__ import annotations
 
@@ -141,7 +141,7 @@ def test_fresh_start_copies_compact_tables(monkeypatch):
     np.testing.assert_array_equal(trained.ss.slots, fresh.ss.slots)
 
 
-# --- the policy of ranks (train.policy: ranks, #11) ------------------------------------------
+# --- the policy of ranks (train.policy: ranks) ------------------------------------------------
 
 
 def test_ranks_of_a_state_by_hand(monkeypatch):
@@ -215,7 +215,7 @@ def test_a_policy_of_ranks_is_smaller(tmp_path, monkeypatch):
     assert size["ranks"] < size["tables"] / 2, size
 
 
-# --- files written a row at a time (#11, round four) ------------------------------------------
+# --- files written a row at a time -------------------------------------------------------------
 
 
 def _trained_policy(tmp_path, monkeypatch, compact=True):

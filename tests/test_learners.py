@@ -212,7 +212,7 @@ def _graphs():
 
 CASES = [(s, r, "all") for s in LEARNERS for r in learners.REWARDS] + [
     ("gbla", "selfish", "adjacent")]
-# Issue #10's options, alone and combined (with identical tables asserted below).
+# The options beyond the paper, alone and combined (with identical tables asserted below).
 AVERAGE = {"objective": "average", "rho_forget": 0.001}
 LEVELS = {"state": "levels", "levels": 3, "level_scale": 1.5}
 AVOID = {"coordination": "avoid_announced"}
@@ -425,7 +425,7 @@ def test_rows_given_by_a_function_are_written_as_given():
     assert t[2, 2] == 2.5 and t[3, 13] == -1.0
 
 
-# --- beyond the paper: average reward, idleness levels, coordination, ex_gbla (issue #10) -------
+# --- beyond the paper: average reward, idleness levels, coordination, ex_gbla ------------------
 
 
 def _walk_line2(backend, **params):

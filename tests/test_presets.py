@@ -72,7 +72,7 @@ def test_strategies_command_lists_presets(with_presets):
 
 
 def test_beyond2_is_beyond_with_half_the_exploration():
-    # Issue #10, round two: the screen's winner changes exactly one field of the frozen preset.
+    # The second screen's winner changes exactly one field of the frozen preset.
     bbla, gbla = strategies.get("bbla"), strategies.get("gbla")
     one = bbla.resolve_params({"preset": "beyond"})
     two = bbla.resolve_params({"preset": "beyond2"})

@@ -217,7 +217,7 @@ def test_run_spec_compares_resume_under_the_lock(tmp_path):
 
 
 def test_by_population_and_c5_tables_are_computed(data):
-    """Review finding 9: the notes' numbers come from computed tables (fixture: literal
+    """The notes' numbers come from computed tables (fixture: literal
     GBLA 3.0 at 10 agents against CR 5.0, tuned HC 4.0, published HC 8.0)."""
     rds = [_reading("literal"), _reading("fresh")]
     text = readings.by_population(data, rds)

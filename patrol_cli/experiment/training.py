@@ -135,7 +135,7 @@ def evaluation_mode(sim: Simulation) -> None:
 
 
 def learning_mode(sim: Simulation, epsilon: float | None = None) -> None:
-    """Learning kept on during evaluation (``eval: {learning: true}``, issue #13).
+    """Learning kept on during evaluation (``eval: {learning: true}``).
 
     Q updates continue and exploration is ``epsilon`` (None: the learning block's).
     """

@@ -81,11 +81,11 @@ def _on_visit(g, sim, ss, agent, node, phi, t):
     model = ints[cfg + REWARD]
     depart = ints[DEPART]
     discount = ints[DISCOUNT]
-    # Issue #13: the visit's reward is priority x idleness (priority 1: the paper's).
+    # The visit's reward is priority x idleness (priority 1: the paper's).
     weight = floats[priority_at(ints) + node]
     if model == TEAM:
         # TG: every agent's action in progress gets the visit, discounted from its start;
-        # a parked slot (removed, or not yet added: issue #13) has no action in progress.
+        # a parked slot (removed, or not yet added) has no action in progress.
         arrive_at = sim.arrive_at
         for b in range(ints[cfg + AGENTS]):
             if arrive_at[b] < PARKED:
@@ -224,7 +224,7 @@ def _decide(sim, ss, rng, agent, t, intentions):
             if ints[intent + ints[first + i]] > 0:
                 announced |= 1 << i
     full = (1 << k) - 1
-    # Issue #13: blocked edges are masked (no choice, no max Q(s')); the state keeps its layout.
+    # Blocked edges are masked (no choice, no max Q(s')); the state keeps its layout.
     open_at = edge_open_at(ints, last_visit.size)
     if floats[blocked_at(ints, last_visit.size)] != 0.0:
         full = 0
@@ -344,7 +344,7 @@ def _decide(sim, ss, rng, agent, t, intentions):
         if count == k:
             a = j  # the j-th of all actions
         else:
-            # Issue #13: the j-th of the open actions.
+            # The j-th of the open actions.
             a = 0
             for i in range(k):
                 hit = (full >> i) & 1 != 0

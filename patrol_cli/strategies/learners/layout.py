@@ -549,7 +549,7 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     extra_block = np.zeros(X_AGENTS + 4 * r)
     extra_block[LEVEL_RATE] = rate
     extra_block[RHO_KEEP] = 1.0 - (p.rho_forget or 0.0)
-    # Issue #13: the reward is priority x idleness; blocked actions are masked.
+    # Events: the reward is priority x idleness; blocked actions are masked.
     events_block = np.concatenate(
         [setup.graph.priorities, np.ones(neighbors.size), [0.0]]
     )
@@ -590,7 +590,7 @@ def prepare_gbla(setup: Setup) -> LearnerState:
 
 
 def on_change(change: Change) -> LearnerState:
-    """After an event (issue #13): what the hooks read of priorities, open edges and agents.
+    """After an event: what the hooks read of priorities, open edges and agents.
 
     A removed agent's announcement of its target is withdrawn (it will never arrive);
     an added agent starts as every agent starts at t = 0: no action in progress, "came

@@ -25,7 +25,7 @@ def on_visit_py(g, sim, ss, agent, node, phi, t) -> None:
     weight = float(ss.priority[node])
     if model == TEAM:
         for b in range(r):
-            if sim.arrive_at[b] < PARKED:  # parked slots (issue #13) are not in the team
+            if sim.arrive_at[b] < PARKED:  # parked slots (removed agents) are not in the team
                 returns[b] += discount[t - sim.depart_at[b]] * phi * weight
         return
     keep = 1.0
@@ -132,7 +132,7 @@ def prev_flat_py(ss, agent: int) -> int:
 
 
 def open_actions_py(g, ss, agent_node: int) -> list[int]:
-    """The actions whose edge is not blocked (issue #13)."""
+    """The actions whose edge is not blocked."""
     lo, hi = int(g.offsets[agent_node]), int(g.offsets[agent_node + 1])
     return [i for i in range(hi - lo) if ss.edge_open[lo + i] != 0.0]
 
