@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import networkx as nx
 import numpy as np
 import pytest
+from numba import njit
 
 from patrol_cli import strategies
 from patrol_cli.experiment import bounds
 from patrol_cli.experiment.spec import Spec
 from patrol_cli.maps import MAPS_DIR, load_map
 from patrol_cli.sim import Simulation
+from patrol_cli.sim.kernel import randint
+from patrol_cli.sim.state import KGraph
+from patrol_cli.sim.state import randint as randint_py
 from patrol_cli.strategies import paths
 
 FAMILY = ["hcr", "hpcc", "cc", "hc", "sc"]
@@ -180,6 +186,147 @@ def test_heuristic_pathfinder_kernel_equals_reference(lam):
             assert travel[a[:la]].sum() == dist[src, dst]
         else:
             assert travel[a[:la]].sum() <= (1 + lam) * dist[src, dst]
+
+
+class _Where(NamedTuple):
+    position: np.ndarray  # int64[r]
+
+
+class _Walk(NamedTuple):
+    first: np.ndarray  # int64[n, n]
+    goal: np.ndarray  # int64[r]
+    path: np.ndarray  # int64[r, n]
+    path_len: np.ndarray  # int64[r]
+    cursor: np.ndarray  # int64[r]
+    plans: np.ndarray  # int64[1]: calls of the planning hook
+
+
+def _walk_state(first, agents):
+    n = first.shape[0]
+    return _Walk(first=first, goal=np.full(agents, -1, np.int64),
+                 path=np.zeros((agents, n), np.int64), path_len=np.zeros(agents, np.int64),
+                 cursor=np.zeros(agents, np.int64), plans=np.zeros(1, np.int64))
+
+
+@njit(inline="always")
+def _far_end(g, sim, ss, rng, agent, t):
+    """Test hook: the goal is the far end of the line (3 from nodes 0 and 1, else 0)."""
+    v = sim.position[agent]
+    goal = 3 if v < 2 else 0
+    ss.goal[agent] = goal
+    ss.plans[0] += 1
+    return paths.shortest_path_edges(g.neighbors, ss.first, v, goal, ss.path, agent)
+
+
+def _far_end_py(g, sim, ss, rng, agent, t):
+    v = int(sim.position[agent])
+    goal = 3 if v < 2 else 0
+    ss.goal[agent] = goal
+    ss.plans[0] += 1
+    return paths.shortest_path_edges_py(g.neighbors, ss.first, v, goal, ss.path[agent])
+
+
+@njit(inline="always")
+def _random_goal(g, sim, ss, rng, agent, t):
+    """Test hook: a goal drawn uniformly among the other nodes (one draw)."""
+    v = sim.position[agent]
+    goal = randint(rng, ss.first.shape[0] - 1)
+    goal += goal >= v
+    ss.goal[agent] = goal
+    ss.plans[0] += 1
+    return paths.shortest_path_edges(g.neighbors, ss.first, v, goal, ss.path, agent)
+
+
+def _random_goal_py(g, sim, ss, rng, agent, t):
+    v = int(sim.position[agent])
+    goal = randint_py(rng, ss.first.shape[0] - 1)
+    goal += goal >= v
+    ss.goal[agent] = goal
+    ss.plans[0] += 1
+    return paths.shortest_path_edges_py(g.neighbors, ss.first, v, goal, ss.path[agent])
+
+
+@njit
+def _follow_far_end(g, sim, ss, rng, agent, t):
+    return paths.follow_path(_far_end, g, sim, ss, rng, agent, t)
+
+
+@njit
+def _follow_random_goal(g, sim, ss, rng, agent, t):
+    return paths.follow_path(_random_goal, g, sim, ss, rng, agent, t)
+
+
+def _line4():
+    # The line 0 - 1 - 2 - 3, both ways: CSR edges 0: 0->1 | 1: 1->0, 2: 1->2 |
+    # 3: 2->1, 4: 2->3 | 5: 3->2.
+    g = KGraph(offsets=np.array([0, 1, 3, 5, 6], np.int64),
+               neighbors=np.array([1, 0, 2, 1, 3, 2], np.int64),
+               travel=np.ones(6, np.int64))
+    _, first = paths.all_pairs(*g)
+    return g, first
+
+
+@pytest.mark.parametrize("backend", ["kernel", "reference"])
+def test_follow_path_known_answer(backend):
+    follow = _follow_far_end if backend == "kernel" else (
+        lambda *a: paths.follow_path_py(_far_end_py, *a))
+    g, first = _line4()
+    ss = _walk_state(first, 2)
+    where = _Where(position=np.array([0, 2], np.int64))
+    rng = np.random.default_rng(0)
+    # Agent 0 at node 0 has no path: it plans 0 -> 3 (edges 0, 2, 4), takes edge 0.
+    assert follow(g, where, ss, rng, 0, 0) == 0
+    assert ss.path[0, :3].tolist() == [0, 2, 4] and ss.path_len[0] == 3 and ss.cursor[0] == 1
+    assert ss.goal[0] == 3 and ss.plans[0] == 1
+    # Along the path: edges 2 then 4, no new plan; the cursor ends at the path's end.
+    where.position[0] = 1
+    assert follow(g, where, ss, rng, 0, 1) == 2 and ss.cursor[0] == 2
+    where.position[0] = 2
+    assert follow(g, where, ss, rng, 0, 2) == 4 and ss.cursor[0] == 3 and ss.plans[0] == 1
+    # At node 3 the path is used up: it plans 3 -> 0 (edges 5, 3, 1), takes edge 5.
+    where.position[0] = 3
+    assert follow(g, where, ss, rng, 0, 3) == 5
+    assert ss.path[0, :3].tolist() == [5, 3, 1] and ss.path_len[0] == 3 and ss.cursor[0] == 1
+    assert ss.goal[0] == 0 and ss.plans[0] == 2
+    # A path cut at the cursor (as dtag stops a robot whose goal another announced) is
+    # used up too: agent 0, now at node 2, plans 2 -> 0 (edges 3, 1).
+    ss.path_len[0] = ss.cursor[0]
+    where.position[0] = 2
+    assert follow(g, where, ss, rng, 0, 4) == 3
+    assert ss.path[0, :2].tolist() == [3, 1] and ss.path_len[0] == 2 and ss.cursor[0] == 1
+    # Agent 1 was never asked: its row is as it started, and no draw was made.
+    assert not ss.path[1].any() and ss.path_len[1] == 0 and ss.cursor[1] == 0
+    assert ss.goal[1] == -1 and ss.plans[0] == 3
+    assert rng.random() == np.random.default_rng(0).random()
+
+
+@pytest.mark.parametrize("map_name", ["map_a", "1r5", "grid:3x4"])
+def test_follow_path_kernel_equals_reference(map_name):
+    graph = load_map(map_name)
+    g = KGraph(graph.offsets, graph.neighbors, graph.travel_time())
+    _, first = paths.all_pairs(*g)
+    agents = 3
+    states = [_walk_state(first, agents) for _ in range(2)]
+    wheres = [_Where(position=np.arange(agents, dtype=np.int64)) for _ in range(2)]
+    rngs = [np.random.default_rng(3) for _ in range(2)]
+    cut = np.random.default_rng(4)
+    for step in range(600):
+        agent = step % agents
+        if cut.random() < 0.05:  # cut the agent's path at its cursor: it re-plans now
+            for ss in states:
+                ss.path_len[agent] = ss.cursor[agent]
+        k = int(_follow_random_goal(g, wheres[0], states[0], rngs[0], agent, step))
+        k_py = paths.follow_path_py(_random_goal_py, g, wheres[1], states[1], rngs[1], agent,
+                                    step)
+        assert k == k_py, step
+        assert g.offsets[wheres[0].position[agent]] <= k < g.offsets[wheres[0].position[agent] + 1]
+        for where in wheres:
+            where.position[agent] = g.neighbors[k]
+        for field in _Walk._fields:
+            np.testing.assert_array_equal(getattr(states[0], field), getattr(states[1], field),
+                                          err_msg=f"{field} at step {step}")
+    assert states[0].plans[0] > 60  # many paths planned and walked to their end
+    assert rngs[0].random() == rngs[1].random()
 
 
 VARIANTS = [("hcr", {"w_i": 0.5, "w_d": 2.0}), ("hpcc", {"w_d": 0.25, "lambda": 1.0}),

@@ -5,6 +5,8 @@
   improvements only, so the result is deterministic).
 * :func:`shortest_path_edges` / :func:`heuristic_path_edges` (compiled) and their
   plain-Python twins — a path to a goal written as CSR edges into a buffer row.
+* :func:`follow_path` (compiled) and its twin — an agent's next edge along its planned
+  path, the strategy's own planning hook called when the path is used up.
 * :func:`single_cycle_walk` — a closed walk through every node: a TSP tour of the
   shortest-path metric closure (networkx's Christofides and the doubled MST, then a
   seeded iterated 2-opt / Or-opt search), each leg expanded into its shortest path.
@@ -299,6 +301,39 @@ def heuristic_path_edges_py(
     path.reverse()
     out[: len(path)] = path
     return len(path)
+
+
+@njit(inline="always")  # not cache=True: it takes a function (see patrol_cli.sim.kernel)
+def follow_path(plan, g, sim, ss, rng, agent, t):
+    """The agent's next edge along its planned path; at the path's end, a new path first.
+
+    ``ss`` holds every agent's path: ``ss.path[agent, :ss.path_len[agent]]`` (CSR
+    edges) and ``ss.cursor[agent]``, the index of the next edge to take. When the
+    cursor has reached the end (or the path is empty), ``plan(g, sim, ss, rng, agent,
+    t)`` chooses the strategy's next goal, writes the path to it into ``ss.path[agent]``
+    and returns its number of edges; the agent then takes its first edge. ``plan``
+    should be a global ``inline="always"`` function, so numba inlines it here (a hook
+    passed on from a caller's arguments is called instead).
+    """
+    cursor = ss.cursor
+    path_len = ss.path_len
+    path = ss.path
+    c = cursor[agent]
+    if c >= path_len[agent]:
+        path_len[agent] = plan(g, sim, ss, rng, agent, t)
+        c = 0
+    cursor[agent] = c + 1
+    return path[agent, c]
+
+
+def follow_path_py(plan, g, sim, ss, rng, agent: int, t: int) -> int:
+    """Reference twin of :func:`follow_path` (``plan`` is the strategy's Python twin hook)."""
+    c = int(ss.cursor[agent])
+    if c >= ss.path_len[agent]:
+        ss.path_len[agent] = plan(g, sim, ss, rng, agent, t)
+        c = 0
+    ss.cursor[agent] = c + 1
+    return int(ss.path[agent, c])
 
 
 # --- Single Cycle: a TSP tour of the metric closure -------------------------------------------
