@@ -129,7 +129,9 @@ def test_single_own_node_here_steps_out_and_back(write_map):
         _own(s, [[1], [0, 2]])
 
     s, k = _decide(g, setup, starts=("1", "2"))
-    assert s.g.neighbors[k] == 0 and s.ss.path_len[0] == 0
+    assert s.g.neighbors[k] == 0 and s.ss.goal[0] == 1
+    # The step out is a path of one edge, used up: the agent decides again at node 0.
+    assert s.ss.path[0, 0] == k and s.ss.path_len[0] == s.ss.cursor[0] == 1
 
 
 # --- auctions ----------------------------------------------------------------------------------

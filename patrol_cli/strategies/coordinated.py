@@ -93,58 +93,49 @@ def prepare(setup: Setup) -> CoordinatorState:
 
 
 @njit(cache=True, inline="always")
-def _coordinate(heuristic, g, sim, ss, rng, agent, t):
-    # Every record field is read once, here: a field read inside a branch costs far more.
-    offsets = g.offsets
-    neighbors = g.neighbors
-    travel = g.travel
-    position = sim.position
+def _new_path(heuristic, g, sim, ss, rng, agent, t):
+    """The coordinator's next goal for the agent and the path to it (its number of edges)."""
+    lam = ss.weights[2]
+    v = sim.position[agent]
     last_visit = sim.last_visit
-    cursor = ss.cursor
-    path = ss.path
-    path_len = ss.path_len
-    goals = ss.goal
-    weights = ss.weights
-    near = ss.near
-    first = ss.first
-    values = ss.scratch
-    work_f = ss.scratch_f
-    work_i = ss.scratch_i
-    c = cursor[agent]
-    if c >= path_len[agent]:
-        lam = weights[2]
-        v = position[agent]
-        i_max = paths.largest_idleness(last_visit, t)
-        goal = best_goal(heuristic, v, agent, t, last_visit, i_max, goals, near, weights[0],
-                         weights[1], values, rng)
-        goals[agent] = goal
-        path_len[agent] = paths.plan_path(offsets, neighbors, first, travel, last_visit, t,
-                                          i_max, lam, v, goal, work_f, work_i, path, agent)
-        c = 0
-    cursor[agent] = c + 1
-    return path[agent, c]
+    i_max = paths.largest_idleness(last_visit, t)
+    goal = best_goal(heuristic, v, agent, t, last_visit, i_max, ss.goal, ss.near, ss.weights[0],
+                     ss.weights[1], ss.scratch, rng)
+    ss.goal[agent] = goal
+    return paths.plan_path(g.offsets, g.neighbors, ss.first, g.travel, last_visit, t, i_max,
+                           lam, v, goal, ss.scratch_f, ss.scratch_i, ss.path, agent)
+
+
+@njit(cache=True, inline="always")
+def _cc_new_path(g, sim, ss, rng, agent, t):
+    return _new_path(False, g, sim, ss, rng, agent, t)
+
+
+@njit(cache=True, inline="always")
+def _hc_new_path(g, sim, ss, rng, agent, t):
+    return _new_path(True, g, sim, ss, rng, agent, t)
 
 
 @njit(cache=True, _nrt=False)
 def cc_decide(g, sim, ss, rng, agent, t):
     """Next edge to the goal; at the goal, the coordinator's highest-idleness free node."""
-    return _coordinate(False, g, sim, ss, rng, agent, t)
+    return paths.follow_path(_cc_new_path, g, sim, ss, rng, agent, t)
 
 
 @njit(cache=True, _nrt=False)
 def hc_decide(g, sim, ss, rng, agent, t):
     """Next edge to the goal; at the goal, the coordinator's best-utility free node."""
-    return _coordinate(True, g, sim, ss, rng, agent, t)
+    return paths.follow_path(_hc_new_path, g, sim, ss, rng, agent, t)
 
 
 @njit(cache=True, inline="always")
 def _cc_decide(g, sim, ss, rng, agent, t):
-    return _coordinate(False, g, sim, ss, rng, agent, t)
+    return paths.follow_path(_cc_new_path, g, sim, ss, rng, agent, t)
 
 
 @njit(cache=True, inline="always")
 def _hc_decide(g, sim, ss, rng, agent, t):
-    return _coordinate(True, g, sim, ss, rng, agent, t)
+    return paths.follow_path(_hc_new_path, g, sim, ss, rng, agent, t)
 
 
 # The event loop with the coordinator inlined (Strategy.run_segment, as the learners):
@@ -178,30 +169,32 @@ def _run_hc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal):
     )
 
 
-def _coordinate_py(heuristic: bool, g, sim, ss, rng, agent: int, t: int) -> int:
-    """Reference twin of the coordinator."""
-    c = int(ss.cursor[agent])
-    if c >= ss.path_len[agent]:
-        v = int(sim.position[agent])
-        w_i, w_d, lam = (float(x) for x in ss.weights)
-        goal = best_goal_py(heuristic, v, agent, t, sim.last_visit, ss.goal, ss.near, w_i, w_d,
-                            rng)
-        ss.goal[agent] = goal
-        ss.path_len[agent] = paths.plan_path_py(g.offsets, g.neighbors, ss.first, g.travel,
-                                                sim.last_visit, t, lam, v, goal, ss.path[agent])
-        c = 0
-    ss.cursor[agent] = c + 1
-    return int(ss.path[agent, c])
+def _new_path_py(heuristic: bool, g, sim, ss, rng, agent: int, t: int) -> int:
+    """Reference twin of the coordinator's goal choice and path."""
+    v = int(sim.position[agent])
+    w_i, w_d, lam = (float(x) for x in ss.weights)
+    goal = best_goal_py(heuristic, v, agent, t, sim.last_visit, ss.goal, ss.near, w_i, w_d, rng)
+    ss.goal[agent] = goal
+    return paths.plan_path_py(g.offsets, g.neighbors, ss.first, g.travel, sim.last_visit, t, lam,
+                              v, goal, ss.path[agent])
+
+
+def _cc_new_path_py(g, sim, ss, rng, agent: int, t: int) -> int:
+    return _new_path_py(False, g, sim, ss, rng, agent, t)
+
+
+def _hc_new_path_py(g, sim, ss, rng, agent: int, t: int) -> int:
+    return _new_path_py(True, g, sim, ss, rng, agent, t)
 
 
 def cc_decide_py(g, sim, ss, rng, agent, t) -> int:
     """Reference twin of :func:`cc_decide`."""
-    return _coordinate_py(False, g, sim, ss, rng, agent, t)
+    return paths.follow_path_py(_cc_new_path_py, g, sim, ss, rng, agent, t)
 
 
 def hc_decide_py(g, sim, ss, rng, agent, t) -> int:
     """Reference twin of :func:`hc_decide`."""
-    return _coordinate_py(True, g, sim, ss, rng, agent, t)
+    return paths.follow_path_py(_hc_new_path_py, g, sim, ss, rng, agent, t)
 
 
 def replan(change: Change) -> CoordinatorState:

@@ -99,41 +99,41 @@ def prepare(setup: Setup) -> DtagState:
     )
 
 
+@njit(cache=True, inline="always")
+def _new_path(g, sim, ss, rng, agent, t):
+    """The vertex of highest utility, announced, and the shortest path to it (its edges)."""
+    last_visit = sim.last_visit
+    claimed_at = ss.claimed_at
+    dist = ss.dist
+    odist = ss.odist
+    goals = ss.goal
+    path_len = ss.path_len
+    cursor = ss.cursor
+    values = ss.scratch
+    w = ss.weights
+    th_i = w[0]
+    th_n = w[1]
+    th_o = w[2]
+    v = sim.position[agent]
+    n = last_visit.size
+    for x in range(n):
+        seen = last_visit[x] if last_visit[x] > claimed_at[x] else claimed_at[x]
+        values[x] = th_i * (t - seen) + th_n * dist[v, x] + th_o * odist[agent, x]
+    values[v] = -np.inf
+    goal = argmax_random_tie(values, n, rng)
+    # Announce: the goal looks freshly visited to all; a robot heading there re-plans.
+    claimed_at[goal] = t
+    for b in range(goals.size):
+        if b != agent and goals[b] == goal:
+            path_len[b] = cursor[b]
+    goals[agent] = goal
+    return paths.shortest_path_edges(g.neighbors, ss.first, v, goal, ss.path, agent)
+
+
 @njit(cache=True)
 def decide(g, sim, ss, rng, agent, t):
     """Next edge to the goal; at the goal, the vertex of highest utility (announced)."""
-    cursor = ss.cursor
-    path_len = ss.path_len
-    path = ss.path
-    c = cursor[agent]
-    if c >= path_len[agent]:
-        last_visit = sim.last_visit
-        claimed_at = ss.claimed_at
-        dist = ss.dist
-        odist = ss.odist
-        goals = ss.goal
-        values = ss.scratch
-        w = ss.weights
-        th_i = w[0]
-        th_n = w[1]
-        th_o = w[2]
-        v = sim.position[agent]
-        n = last_visit.size
-        for x in range(n):
-            seen = last_visit[x] if last_visit[x] > claimed_at[x] else claimed_at[x]
-            values[x] = th_i * (t - seen) + th_n * dist[v, x] + th_o * odist[agent, x]
-        values[v] = -np.inf
-        goal = argmax_random_tie(values, n, rng)
-        # Announce: the goal looks freshly visited to all; a robot heading there re-plans.
-        claimed_at[goal] = t
-        for b in range(goals.size):
-            if b != agent and goals[b] == goal:
-                path_len[b] = cursor[b]
-        goals[agent] = goal
-        path_len[agent] = paths.shortest_path_edges(g.neighbors, ss.first, v, goal, path, agent)
-        c = 0
-    cursor[agent] = c + 1
-    return path[agent, c]
+    return paths.follow_path(_new_path, g, sim, ss, rng, agent, t)
 
 
 def utilities_py(sim, ss, agent: int, t: int) -> list[float]:
@@ -148,25 +148,24 @@ def utilities_py(sim, ss, agent: int, t: int) -> list[float]:
     return out
 
 
+def _new_path_py(g, sim, ss, rng, agent: int, t: int) -> int:
+    """Reference twin of the goal choice, its announcement and the path."""
+    values = utilities_py(sim, ss, agent, t)
+    best = max(values)
+    tied = [x for x, u in enumerate(values) if u == best]
+    goal = tied[randint_py(rng, len(tied))] if len(tied) > 1 else tied[0]
+    ss.claimed_at[goal] = t
+    for b in range(len(ss.goal)):
+        if b != agent and ss.goal[b] == goal:
+            ss.path_len[b] = ss.cursor[b]
+    ss.goal[agent] = goal
+    v = int(sim.position[agent])
+    return paths.shortest_path_edges_py(g.neighbors, ss.first, v, goal, ss.path[agent])
+
+
 def decide_py(g, sim, ss, rng, agent, t) -> int:
     """Reference twin of :func:`decide`."""
-    c = int(ss.cursor[agent])
-    if c >= ss.path_len[agent]:
-        values = utilities_py(sim, ss, agent, t)
-        best = max(values)
-        tied = [x for x, u in enumerate(values) if u == best]
-        goal = tied[randint_py(rng, len(tied))] if len(tied) > 1 else tied[0]
-        ss.claimed_at[goal] = t
-        for b in range(len(ss.goal)):
-            if b != agent and ss.goal[b] == goal:
-                ss.path_len[b] = ss.cursor[b]
-        ss.goal[agent] = goal
-        v = int(sim.position[agent])
-        ss.path_len[agent] = paths.shortest_path_edges_py(g.neighbors, ss.first, v, goal,
-                                                          ss.path[agent])
-        c = 0
-    ss.cursor[agent] = c + 1
-    return int(ss.path[agent, c])
+    return paths.follow_path_py(_new_path_py, g, sim, ss, rng, agent, t)
 
 
 STRATEGY = Strategy(

@@ -239,21 +239,21 @@ def _choose_goal(sim, ss, rng, agent, v, t):
     return first_ranked
 
 
+@njit(cache=True, inline="always")
+def _new_path(g, sim, ss, rng, agent, t):
+    """The first task won at auction, announced, and the shortest path to it (its edges)."""
+    v = sim.position[agent]
+    ss.home[agent] = v
+    goal = _choose_goal(sim, ss, rng, agent, v, t)
+    ss.claimed_at[goal] = t
+    ss.goal[agent] = goal
+    return paths.shortest_path_edges(g.neighbors, ss.first, v, goal, ss.path, agent)
+
+
 @njit(cache=True)
 def decide(g, sim, ss, rng, agent, t):
     """Next edge to the goal; at the goal, auction tasks until one is won (announced)."""
-    c = ss.cursor[agent]
-    if c >= ss.path_len[agent]:
-        v = sim.position[agent]
-        ss.home[agent] = v
-        goal = _choose_goal(sim, ss, rng, agent, v, t)
-        ss.claimed_at[goal] = t
-        ss.goal[agent] = goal
-        ss.path_len[agent] = paths.shortest_path_edges(g.neighbors, ss.first, v, goal, ss.path,
-                                                       agent)
-        c = 0
-    ss.cursor[agent] = c + 1
-    return ss.path[agent, c]
+    return paths.follow_path(_new_path, g, sim, ss, rng, agent, t)
 
 
 # --- reference twin ----------------------------------------------------------------------------
@@ -339,20 +339,19 @@ def _choose_goal_py(sim, ss, rng, agent: int, v: int, t: int) -> int:
     return first_ranked
 
 
+def _new_path_py(g, sim, ss, rng, agent: int, t: int) -> int:
+    """Reference twin of the auctions, the announcement and the path."""
+    v = int(sim.position[agent])
+    ss.home[agent] = v
+    goal = _choose_goal_py(sim, ss, rng, agent, v, t)
+    ss.claimed_at[goal] = t
+    ss.goal[agent] = goal
+    return paths.shortest_path_edges_py(g.neighbors, ss.first, v, goal, ss.path[agent])
+
+
 def decide_py(g, sim, ss, rng, agent, t) -> int:
     """Reference twin of :func:`decide`."""
-    c = int(ss.cursor[agent])
-    if c >= ss.path_len[agent]:
-        v = int(sim.position[agent])
-        ss.home[agent] = v
-        goal = _choose_goal_py(sim, ss, rng, agent, v, t)
-        ss.claimed_at[goal] = t
-        ss.goal[agent] = goal
-        ss.path_len[agent] = paths.shortest_path_edges_py(g.neighbors, ss.first, v, goal,
-                                                          ss.path[agent])
-        c = 0
-    ss.cursor[agent] = c + 1
-    return int(ss.path[agent, c])
+    return paths.follow_path_py(_new_path_py, g, sim, ss, rng, agent, t)
 
 
 def extra(ss: DtapState) -> dict:

@@ -702,32 +702,31 @@ def _next_node(ss, rng, agent, v):
     return argmax_random_tie(values, n, rng)
 
 
+@njit(cache=True, inline="always")
+def _new_path(g, sim, ss, rng, agent, t):
+    """The path to the next own node (its edges); one edge out when the only one is here."""
+    v = sim.position[agent]
+    goal = _next_node(ss, rng, agent, v)
+    if goal < 0:  # the only own node is here: step out along the shortest edge and back
+        lo = g.offsets[v]
+        deg = g.offsets[v + 1] - lo
+        values = ss.scratch_v
+        for i in range(deg):
+            values[i] = -float(g.travel[lo + i])
+        ss.goal[agent] = v
+        ss.path[agent, 0] = lo + argmax_random_tie(values, deg, rng)
+        return 1
+    ss.goal[agent] = goal
+    return paths.shortest_path_edges(g.neighbors, ss.first, v, goal, ss.path, agent)
+
+
 @njit(cache=True)
 def decide(g, sim, ss, rng, agent, t):
     """Auction (instantly settled), read the idleness of own nodes, then walk to the next goal."""
     if ss.size.size > 1:
         _auction(ss, rng, agent)
     _read_idleness(sim, ss, agent, t)
-    c = ss.cursor[agent]
-    if c >= ss.path_len[agent]:
-        v = sim.position[agent]
-        goal = _next_node(ss, rng, agent, v)
-        if goal < 0:  # the only own node is here: step out along the shortest edge
-            lo = g.offsets[v]
-            deg = g.offsets[v + 1] - lo
-            values = ss.scratch_v
-            for i in range(deg):
-                values[i] = -float(g.travel[lo + i])
-            ss.goal[agent] = v
-            ss.path_len[agent] = 0
-            ss.cursor[agent] = 0
-            return lo + argmax_random_tie(values, deg, rng)
-        ss.goal[agent] = goal
-        ss.path_len[agent] = paths.shortest_path_edges(g.neighbors, ss.first, v, goal, ss.path,
-                                                       agent)
-        c = 0
-    ss.cursor[agent] = c + 1
-    return ss.path[agent, c]
+    return paths.follow_path(_new_path, g, sim, ss, rng, agent, t)
 
 
 # --- reference twin ----------------------------------------------------------------------------
@@ -911,29 +910,27 @@ def next_node_py(ss, rng, agent: int, v: int) -> int:
     return tied[randint_py(rng, len(tied))] if len(tied) > 1 else tied[0]
 
 
+def _new_path_py(g, sim, ss, rng, agent: int, t: int) -> int:
+    """Reference twin of the path to the next own node (or the one edge out)."""
+    v = int(sim.position[agent])
+    goal = next_node_py(ss, rng, agent, v)
+    if goal < 0:
+        edges = list(range(int(g.offsets[v]), int(g.offsets[v + 1])))
+        shortest = min(int(g.travel[e]) for e in edges)
+        tied = [e for e in edges if int(g.travel[e]) == shortest]
+        ss.goal[agent] = v
+        ss.path[agent, 0] = tied[randint_py(rng, len(tied))] if len(tied) > 1 else tied[0]
+        return 1
+    ss.goal[agent] = goal
+    return paths.shortest_path_edges_py(g.neighbors, ss.first, v, goal, ss.path[agent])
+
+
 def decide_py(g, sim, ss, rng, agent, t) -> int:
     """Reference twin of :func:`decide`."""
     if len(ss.size) > 1:
         auction_py(ss, rng, agent)
     read_idleness_py(sim, ss, agent, t)
-    c = int(ss.cursor[agent])
-    if c >= ss.path_len[agent]:
-        v = int(sim.position[agent])
-        goal = next_node_py(ss, rng, agent, v)
-        if goal < 0:
-            edges = list(range(int(g.offsets[v]), int(g.offsets[v + 1])))
-            shortest = min(int(g.travel[e]) for e in edges)
-            tied = [e for e in edges if int(g.travel[e]) == shortest]
-            ss.goal[agent] = v
-            ss.path_len[agent] = 0
-            ss.cursor[agent] = 0
-            return tied[randint_py(rng, len(tied))] if len(tied) > 1 else tied[0]
-        ss.goal[agent] = goal
-        ss.path_len[agent] = paths.shortest_path_edges_py(g.neighbors, ss.first, v, goal,
-                                                          ss.path[agent])
-        c = 0
-    ss.cursor[agent] = c + 1
-    return int(ss.path[agent, c])
+    return paths.follow_path_py(_new_path_py, g, sim, ss, rng, agent, t)
 
 
 def extra(ss: FbaState) -> dict:

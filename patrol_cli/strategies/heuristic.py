@@ -285,56 +285,40 @@ def hpcc_prepare(setup: Setup) -> HpccState:
     )
 
 
+@njit(cache=True, inline="always")
+def _new_path(g, sim, ss, rng, agent, t):
+    """The agent's next goal by its own idleness and the pathfinder's path to it (its edges)."""
+    weights = ss.weights
+    v = sim.position[agent]
+    mine = ss.my_last_visit[agent]
+    i_max = paths.largest_idleness(mine, t)
+    goal = best_goal(True, v, agent, t, mine, i_max, ss.no_goals, ss.near, weights[0],
+                     weights[1], ss.scratch, rng)
+    ss.goal[agent] = goal
+    return paths.plan_path(g.offsets, g.neighbors, ss.first, g.travel, mine, t, i_max,
+                           weights[2], v, goal, ss.scratch_f, ss.scratch_i, ss.path, agent)
+
+
 @njit(cache=True, _nrt=False)
 def hpcc_decide(g, sim, ss, rng, agent, t):
     """Next edge of the path to the goal; at the goal, a new goal and path first."""
-    # Every record field is read once, here: a field read inside a branch costs far more.
-    offsets = g.offsets
-    neighbors = g.neighbors
-    travel = g.travel
-    position = sim.position
-    cursor = ss.cursor
-    path = ss.path
-    path_len = ss.path_len
-    goals = ss.goal
-    no_goals = ss.no_goals
-    weights = ss.weights
-    near = ss.near
-    first = ss.first
-    my_last_visit = ss.my_last_visit
-    values = ss.scratch
-    work_f = ss.scratch_f
-    work_i = ss.scratch_i
-    c = cursor[agent]
-    if c >= path_len[agent]:
-        lam = weights[2]
-        v = position[agent]
-        mine = my_last_visit[agent]
-        i_max = paths.largest_idleness(mine, t)
-        goal = best_goal(True, v, agent, t, mine, i_max, no_goals, near, weights[0], weights[1],
-                         values, rng)
-        goals[agent] = goal
-        path_len[agent] = paths.plan_path(offsets, neighbors, first, travel, mine, t, i_max, lam,
-                                          v, goal, work_f, work_i, path, agent)
-        c = 0
-    cursor[agent] = c + 1
-    return path[agent, c]
+    return paths.follow_path(_new_path, g, sim, ss, rng, agent, t)
+
+
+def _new_path_py(g, sim, ss, rng, agent: int, t: int) -> int:
+    """Reference twin of hpcc's goal choice and path."""
+    v = int(sim.position[agent])
+    w_i, w_d, lam = (float(x) for x in ss.weights)
+    mine = ss.my_last_visit[agent]
+    goal = best_goal_py(True, v, agent, t, mine, [], ss.near, w_i, w_d, rng)
+    ss.goal[agent] = goal
+    return paths.plan_path_py(g.offsets, g.neighbors, ss.first, g.travel, mine, t, lam, v, goal,
+                              ss.path[agent])
 
 
 def hpcc_decide_py(g, sim, ss, rng, agent, t) -> int:
     """Reference twin of :func:`hpcc_decide`."""
-    c = int(ss.cursor[agent])
-    if c >= ss.path_len[agent]:
-        v = int(sim.position[agent])
-        w_i, w_d, lam = (float(x) for x in ss.weights)
-        mine = ss.my_last_visit[agent]
-        goal = best_goal_py(True, v, agent, t, mine, [], ss.near, w_i, w_d, rng)
-        ss.goal[agent] = goal
-        ss.path_len[agent] = paths.plan_path_py(g.offsets, g.neighbors, ss.first, g.travel, mine,
-                                                t, lam, v, goal, ss.path[agent])
-        c = 0
-    ss.cursor[agent] = c + 1
-    return int(ss.path[agent, c])
+    return paths.follow_path_py(_new_path_py, g, sim, ss, rng, agent, t)
 
 
 HPCC = Strategy(
