@@ -198,7 +198,7 @@ def hc_decide_py(g, sim, ss, rng, agent, t) -> int:
 
 
 def replan(change: Change) -> CoordinatorState:
-    """After an event (issue #13): shortest-path tables of the open graph, and new plans.
+    """After an event: shortest-path tables of the open graph, and new plans.
 
     On a blocked or reopened edge every agent's path (CSR edges of the old graph) is
     dropped, so each agent takes a new goal and path at its next decision; goals stay

@@ -485,7 +485,7 @@ def _reverse_csr(offsets: np.ndarray, neighbors: np.ndarray) -> tuple[np.ndarray
 
 
 def _prepare(setup: Setup, intentions: bool) -> LearnerState:
-    p: LearnerParams = setup.params  # type: ignore[assignment]
+    p: LearnerParams = setup.params
     g = setup.g
     offsets, neighbors = np.asarray(g.offsets), np.asarray(g.neighbors)
     n, r = setup.graph.n_nodes, setup.n_agents
@@ -499,7 +499,8 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     in_offsets, in_neighbors = _reverse_csr(offsets, neighbors)
     starts = np.asarray(setup.sim.position, np.int64)
     levels = int(p.levels or 0) if p.state == "levels" else 0
-    model, wlu_keep = p.reward, 1.0 - p.wlu_penalty
+    model: str = p.reward
+    wlu_keep = 1.0 - p.wlu_penalty
     if model in REWARD_PRESETS:
         model, penalty = REWARD_PRESETS[model]
         wlu_keep = 1.0 - penalty
