@@ -11,7 +11,7 @@ would:
   transit, a uniform legal out-edge for deciding agents.
 
 An agent decision is one deciding agent's action taken by the environment.
-Best of three (the machine is shared); the first round warms numba's cache.
+Best of three (the machine is shared); the first pass warms numba's cache.
 Rates are per wall second and, less sensitive to a loaded machine, per CPU
 second of this process.
 Target: >= 1 M decisions/s (vector_env), >= 40,000 (parallel_env).
@@ -95,7 +95,7 @@ def bench_parallel(steps: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000, help="steps per round")
+    parser.add_argument("--steps", type=int, default=2000, help="steps per pass")
     args = parser.parse_args()
     rows = [bench_vector(256, args.steps), bench_parallel(5 * args.steps)]
     for row in rows:

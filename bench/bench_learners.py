@@ -2,12 +2,12 @@
 
 The paper's scale (§5.2): 25 agents on Map B, 6 million training cycles, with unit
 and with real weights; Conscientious Reactive on the same map is the reference in
-the same run, and so are issue #10's options (alone and as the ``beyond`` preset),
+the same run, and so are the options beyond the paper (alone and as the ``beyond`` preset),
 which should stay within 1.5x of the plain learner's decisions/s. Each case runs in
 its own process, so its peak RSS is its own; the numba cache is warmed by a short run
 first, not timed. GBLA on Map A with 25 agents (the largest table of the paper's
 runs, stored compact) runs 1 M cycles. Prints the machine, one JSON object per case,
-then a table. Targets (issue #11): BBLA >= 16 M decisions/s and GBLA >= 12 M with
+then a table. Targets: BBLA >= 16 M decisions/s and GBLA >= 12 M with
 unit weights, >= 12 M and >= 9 M with real weights; GBLA on Map A >= 6 M; peak RSS
 <= 300 MB. ``--repeat 3`` runs every case three times and keeps the best.
 
@@ -36,7 +36,7 @@ CASES = [
     ("gbla", "map_a", "real", 25, None, 1_000_000),
     ("cr", "map_b", "unit", 25),
     ("cr", "map_b", "real", 25),
-    # issue #10: each option alone, then the preset (real weights, the study's setting)
+    # the options beyond the paper: each alone, then the preset (real weights, the study's setting)
     ("bbla", "map_b", "real", 25, {"objective": "average"}),
     ("bbla", "map_b", "real", 25, {"state": "levels", "levels": 3}),
     ("bbla", "map_b", "real", 25, {"coordination": "avoid_announced"}),
@@ -45,7 +45,7 @@ CASES = [
     ("gbla", "map_b", "real", 25, {"coordination": "avoid_announced"}),
     ("bbla", "map_b", "real", 25, {"preset": "beyond"}),
     ("gbla", "map_b", "real", 25, {"preset": "beyond"}),
-    # round two (issue #10): the stage-2 arm of its search
+    # the merged (stage-2) arm of the screen of beyond's neighbours (docs/beyond-notes.md)
     ("bbla", "map_b", "real", 25, {"preset": "beyond", "epsilon": 0.05, "rho_forget": 1e-4}),
 ]
 #: (strategy, map, weights) -> decisions/s

@@ -10,7 +10,7 @@ machine count less):
   grid where its all-pairs tables still fit, ``gbla`` where its reserved table
   does; see ``MAX_NODES``).
 
-First the ratio the issue targets (hc <= 3x cr per run on Map B, 10 agents). Then a
+First the hc / cr ratio (target: hc <= 3x cr per run on Map B, 10 agents). Then a
 200-run sweep on a Dask ``LocalCluster`` of 2 single-thread worker processes
 against joblib/loky with 2 workers (wall time of :func:`patrol_cli.experiment.pool.run_tasks`,
 cluster start-up reported apart). Prints the machine, one JSON object per case and
@@ -96,7 +96,7 @@ def scaling(quick: bool) -> list[dict]:
 
 
 def hc_vs_cr(repeats: int = 7) -> dict:
-    """The issue's ratio: CPU time of one paper evaluation run of hc over cr's.
+    """The hc / cr ratio (target <= 3): CPU time of one paper evaluation run of hc over cr's.
 
     Map B, 10 agents, real weights, 2000 + 21 000 cycles, preparation included; best
     of ``repeats``, the two interleaved so that a change of load hits both.

@@ -11,15 +11,15 @@ any differing case is printed and the exit status is 1.
     .venv/bin/python tools/learner_fingerprint.py --write /tmp/before.json
     .venv/bin/python tools/learner_fingerprint.py --check /tmp/before.json
 
-``tools/learner_fingerprint.json`` holds the fingerprints of 569d929 (before #11's
-changes; every later commit of #11 checked identical against it, on the 2-core AMD
-EPYC machine of 2026-12-17 — floating-point results may differ on another CPU). On
-2026-12-18 the same 116 matched on an Intel Xeon, after issue #13's merges; the four cases
-of dtap and grav (strategies added after the file was written) were added then.
+``tools/learner_fingerprint.json`` holds the fingerprints of 569d929, the learner kernel
+before the speed-ups of ``docs/performance.md``; the faster kernel matched them, on a 2-core
+AMD EPYC on 2026-12-17 (floating-point results may differ on another CPU). On 2026-12-18
+the same 116 matched on an Intel Xeon, with node priorities and events in the code; the
+file also holds four cases of dtap and grav, written from the code of that date.
 
 The cases: BBLA and GBLA on Maps A, B and 1r5, unit and real weights, 1-25 agents,
 every reward model and WLU reading, both broadcasts, discount and gamma readings,
-issue #10's options and presets; and every baseline strategy on Maps A and B.
+the options beyond the paper and their presets; and every baseline strategy on Maps A and B.
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def _tables(ss) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _unweighted(metrics: dict) -> dict:
-    """The metrics without issue #13's weighted columns, which equal their plain ones here.
+    """The metrics without the priority-weighted columns, which equal their plain ones here.
 
     The cases have every priority 1, so each ``weighted_X`` column must be exactly its
     column ``X`` (checked, not assumed); the fingerprints of 569d929 predate the columns.

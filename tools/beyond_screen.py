@@ -1,8 +1,9 @@
-"""The preset search's second stage: the pre-registered selection rule, computed.
+"""The screen of the ``beyond`` preset's neighbours: its pre-registered selection rule, computed.
 
-Reads the ``results.csv`` of the round-two screens (stage 1, and stage 2 if it ran) and
+Reads the ``results.csv`` of the screen's stages (stage 1, and stage 2 if it ran) and
 prints, per arm, the median / Single Cycle in every (map, population) cell, the runs that
-left a node unvisited, and the selection rule's numbers (docs/beyond-notes.md, "Round 2"):
+left a node unvisited, and the selection rule's numbers (docs/beyond-notes.md, "The second
+search"):
 
 * ``D`` (distance to the goal): the sum over the 10 cells of
   ``max(0, median / (1.10 · SC) - 1, median / HC - 1)``; 0 means every cell meets the goal;
@@ -14,7 +15,7 @@ left a node unvisited, and the selection rule's numbers (docs/beyond-notes.md, "
   fewer changed fields, then ``D``. It wins (ships as ``beyond2``) only if its ``D`` is at
   most 0.9 times the control's.
 
-    python tools/beyond_round2.py results/beyond/explore-r2 [results/beyond/explore-r2b]
+    python tools/beyond_screen.py results/beyond/explore-r2 [results/beyond/explore-r2b]
 """
 
 from __future__ import annotations
