@@ -1,7 +1,9 @@
-# Issue #10's ablation on Map B (real weights, every population): the paper's learners, each
-# option alone on BBLA (the preset's base), GBLA with the preset's options but its intention
-# bits kept, the preset, and round two's beyond2 (the preset with epsilon 0.05). Reduced scale (3 seeds, 2 M training cycles) to keep
-# `make reproduce-beyond` within its time budget; the goal run has the full scale.
+# The ablation of the options beyond the paper, on Map B (real weights, every population): the
+# paper's learners, each option alone on BBLA (the preset's base), GBLA with the preset's
+# options but its intention bits kept, the preset `beyond`, and `beyond2` (the preset with
+# epsilon 0.05, the winner of the second search in docs/beyond-notes.md). Reduced scale (3
+# seeds, 2 M training cycles) to keep `make reproduce-beyond` within its time budget; the goal
+# run has the full scale.
 name: beyond-ablation
 description: Each option alone and combined, Map B, real weights
 maps: [map_b]

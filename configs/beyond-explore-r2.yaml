@@ -1,11 +1,12 @@
-# Issue #10, round two of the preset search (pre-registered in docs/beyond-notes.md, "Round 2",
-# committed before this spec ran). Stage 1: the frozen `beyond` preset (control) and one change
-# to it per arm, on Maps A and B only, real weights, 2-25 agents, at round one's reduced scale
-# (3 M training cycles, 23 k evaluation cycles) on seeds 10-12, which neither round one
-# (seeds 0-2) nor the full-scale goal run (seeds 0-9) uses. SC and the tuned HC on the same
-# seeds are the references of the selection rule (tools/beyond_round2.py).
+# The second search for a preset beyond the paper, stage 1 (pre-registered in
+# docs/beyond-notes.md, "The second search", committed before this spec ran): the frozen
+# `beyond` preset (control) and one change to it per arm, on Maps A and B only, real weights,
+# 2-25 agents, at the first screen's reduced scale (3 M training cycles, 23 k evaluation
+# cycles) on seeds 10-12, which neither the first screen (seeds 0-2) nor the full-scale goal
+# run (seeds 0-9) uses. SC and the tuned HC on the same seeds are the references of the
+# selection rule (tools/beyond_screen.py).
 name: beyond-explore-r2
-description: Round two of the beyond preset search (stage 1), Maps A and B
+description: The second beyond preset search (stage 1), Maps A and B
 maps: [map_b, map_a]
 weights: real
 strategies:

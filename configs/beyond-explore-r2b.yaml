@@ -1,9 +1,10 @@
-# Issue #10, round two, stage 2 (docs/beyond-notes.md, "Round 2"): the changes of every
-# eligible stage-1 arm with a distance to the goal D below the control's, merged into one arm,
-# as tools/beyond_round2.py printed after stage 1: epsilon 0.05 and rho_forget 0.0001. Same
+# The second search for a preset beyond the paper, stage 2 (docs/beyond-notes.md, "The second
+# search"): the changes of every eligible stage-1 arm with a distance to the goal D below the
+# control's, merged into one arm, as tools/beyond_screen.py printed after stage 1: epsilon
+# 0.05 and rho_forget 0.0001. Same
 # maps, populations, seeds and scale as stage 1; SC and HC come from stage 1's results.
 name: beyond-explore-r2b
-description: Round two of the beyond preset search (stage 2), Maps A and B
+description: The second beyond preset search (stage 2), Maps A and B
 maps: [map_b, map_a]
 weights: real
 strategies:

@@ -1,6 +1,7 @@
-# Issue #10: the `beyond2` preset (round two's winner; it replaced `beyond` here), unchanged, on every other shipped map at 2, 5 and 10
-# agents against CR, HC and SC (real weights). 3 seeds and 3 M training cycles (half the
-# paper's) to keep `make reproduce-beyond` within its time budget.
+# The `beyond2` preset (the winner of the second search in docs/beyond-notes.md), unchanged,
+# on every other shipped map at 2, 5 and 10 agents against CR, HC and SC (real weights).
+# 3 seeds and 3 M training cycles (half the paper's) to keep `make reproduce-beyond` within
+# its time budget.
 name: beyond-maps
 description: The beyond2 preset on the other shipped maps
 maps: [map_grid, map_islands, map_corridor, map_circle, map_cicles_corridor, grid, 1r5, example,

@@ -1,10 +1,11 @@
-# Issue #10's goal: the `beyond2` preset (patrol_cli/strategies/learners/presets.py BEYOND2: `beyond` with
-# epsilon 0.05, the winner of round two's pre-registered screen; it replaced `beyond` here) on
+# The goal of the learners beyond the paper: the `beyond2` preset
+# (patrol_cli/strategies/learners/presets.py BEYOND2: `beyond` with epsilon 0.05, the winner
+# of the pre-registered second search in docs/beyond-notes.md) on
 # Maps A and B with real weights, 2-25 agents, 10 seeds, the paper's 6 M training cycles and
 # 23 k evaluation cycles, against Single Cycle, the tuned Heuristic Coordinator and CR.
 # Committed before the run (design first, results after).
 name: beyond
-description: The beyond2 preset against SC, HC and CR on Maps A and B (issue #10 goal)
+description: The beyond2 preset against SC, HC and CR on Maps A and B (the goal run)
 maps: [map_b, map_a]
 weights: real
 strategies:

@@ -1,5 +1,6 @@
 # The learners on the leaderboard (make leaderboard-learners): BBLA, GBLA and the `beyond2`
-# preset (issue #10 round two's winner, the best preset of the learner work), each trained
+# preset (the winner of the second search in docs/beyond-notes.md, the best preset of the
+# learners beyond the paper), each trained
 # on the map it is evaluated on (6 M training cycles, the paper's),
 # on Maps A and B and three patrolling_sim maps (grid, example, cumberland: the maps the
 # reference implementation tabulates GBS parameters for) at 2, 5 and 10 agents. 2 seeds,

@@ -1,9 +1,9 @@
 # Honest baselines: sweep the weights of hcr and the weights and pathfinder lambda of
-# hpcc and hc (issue 3). w_i is fixed at 1: the utility's argmax depends only on w_d / w_i.
+# hpcc and hc (docs/baselines.md). w_i is fixed at 1: the utility's argmax depends only on w_d / w_i.
 # Run: patrol eval configs/tune-heuristics.yaml --workers 2
 # Table and chosen defaults: python tools/tune_heuristics.py (-> docs/baselines.md).
 name: tune-heuristics
-description: Weights and lambda of hcr, hpcc and hc on Maps A and B (issue 3 tuning sweep)
+description: Weights and lambda of hcr, hpcc and hc on Maps A and B (the tuning sweep)
 maps: [map_a, map_b]
 weights: real
 agents: [5, 10, 25]

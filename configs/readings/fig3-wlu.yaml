@@ -1,4 +1,4 @@
-# Readings study (issue #9), reading 6 (C5 only): the wonderful-life utility, Fig. 3's
+# Readings study (docs/readings.md), reading 6 (C5 only): the wonderful-life utility, Fig. 3's
 # setting (Map B, unit weights, 10 agents). Each arm changes one choice from the literal
 # WLU (announcement-based, lambda = 1). The SU arms are fig4-unit.yaml's 10-agent runs.
 name: readings-fig3-wlu

@@ -1,6 +1,6 @@
-# Readings study (issue #9), Fig. 4 arms on Map B with real weights: readings 1-3 and
-# both baseline sets. docs/readings.md has the design; configs/readings/readings.yaml
-# says which arms make each reading.
+# Readings study, Fig. 4 arms on Map B with real weights: readings 1-3 and both baseline
+# sets. docs/readings.md has the design; READINGS in patrol_cli/studies/readings.py says
+# which arms make each reading.
 name: readings-fig4-real
 description: BBLA/GBLA (SU) literal, per-decision discount, gamma per mean step; CR, HC tuned and as published
 maps: [map_b]

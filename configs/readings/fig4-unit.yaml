@@ -1,4 +1,4 @@
-# Readings study (issue #9), reading 4: Fig. 4 on the non-weighted Map B (§5.1's
+# Readings study (docs/readings.md), reading 4: Fig. 4 on the non-weighted Map B (§5.1's
 # simplification; §5.2 does not say). Populations 2, 5, 10 only: a unit-weight learner
 # run costs ~7x a real-weight one (a decision every cycle), see docs/readings.md.
 # Its 10-agent SU runs are also C5's SU arms (Fig. 3 is this setting).

@@ -1,4 +1,4 @@
-# Readings study (issue #9), reading 5 for C5: the literal SU policies (fig4-unit's
+# Readings study (docs/readings.md), reading 5 for C5: the literal SU policies (fig4-unit's
 # 10-agent runs) evaluated fresh; run with --policy on fig4-unit's output.
 name: readings-fresh-fig3-su
 description: the literal SU policies at 10 agents on unit weights, evaluated fresh

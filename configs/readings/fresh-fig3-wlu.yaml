@@ -1,4 +1,4 @@
-# Readings study (issue #9), reading 5 for C5: the literal WLU policies (fig3-wlu)
+# Readings study (docs/readings.md), reading 5 for C5: the literal WLU policies (fig3-wlu)
 # evaluated fresh; run with --policy on fig3-wlu's output.
 name: readings-fresh-fig3-wlu
 description: the literal WLU policies at 10 agents on unit weights, evaluated fresh

@@ -1,4 +1,4 @@
-# Readings study (issue #9), reading 5: fresh evaluation of the literal learners.
+# Readings study (docs/readings.md), reading 5: fresh evaluation of the literal learners.
 # Run with --policy on fig4-real's output: the same run ids, so the same trained tables
 # (training does not depend on eval.start); evaluation then starts from new random
 # positions with every node's idleness 0.
