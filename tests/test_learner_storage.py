@@ -176,13 +176,13 @@ def test_a_policy_of_ranks_evaluates_as_the_q_tables(name, params, compact, tmp_
                                                     monkeypatch):
     trained = make(name, params, compact, monkeypatch)
     trained.run(6000)
-    for kind in training.POLICY_KINDS:
+    for kind in learners.POLICY_KINDS:
         (tmp_path / kind).mkdir()
         training.save_policy(trained, tmp_path / kind, kind)
     # A blocked edge from cycle 300 of the evaluation: greedy choices over a subset.
     events = events_of([{"at": 300, "block_edge": ["v1", "v4"]}])
     runs, sims = [], []
-    for kind in training.POLICY_KINDS:  # the storage make() chose still holds
+    for kind in learners.POLICY_KINDS:  # the storage make() chose still holds
         s = strategies.get(name)
         sim = Simulation(load_map("map_b"), s, 4, np.random.default_rng(11),
                          params=s.make_params(params), weights="real", events=events)
@@ -209,7 +209,7 @@ def test_a_policy_of_ranks_is_smaller(tmp_path, monkeypatch):
     trained = make("gbla", {}, True, monkeypatch, map_name="map_a", agents=5)
     trained.run(60_000)
     size = {}
-    for kind in training.POLICY_KINDS:
+    for kind in learners.POLICY_KINDS:
         (tmp_path / kind).mkdir()
         size[kind] = training.save_policy(trained, tmp_path / kind, kind).stat().st_size
     assert size["ranks"] < size["tables"] / 2, size

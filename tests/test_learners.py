@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import math
 
@@ -677,3 +678,14 @@ def test_gbla_without_intention_bits_is_bbla_plus_its_coordination(backend):
     assert runs[0].extra() == runs[1].extra()
     with pytest.raises(ValueError, match="intention_bits"):
         strategies.get("bbla").make_params({"intention_bits": False})
+
+
+def test_a_learner_is_a_strategy_with_training_hooks():
+    """What a learner trains and saves is on the strategy; learner=True alone is refused."""
+    bbla, cr = strategies.get("bbla"), strategies.get("cr")
+    assert bbla.learning is learners.LEARNING and bbla.learner
+    assert cr.learning is None and not cr.learner
+    with pytest.raises(ValueError, match="learner=True needs learning="):
+        dataclasses.replace(cr, learner=True)
+    with pytest.raises(PatrolError, match="'cr' does not learn"):
+        training.evaluation_mode(Simulation(load_map("map_a"), cr, 2, np.random.default_rng(0)))

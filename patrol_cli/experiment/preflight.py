@@ -41,6 +41,7 @@ from patrol_cli.errors import DamagedFileError, PatrolError
 from patrol_cli.experiment import outdirs, training
 from patrol_cli.experiment.runs import read_completed
 from patrol_cli.experiment.tasks import RunTask, cached_map, check_tasks
+from patrol_cli.strategies.learners.policy import ranks_cannot_learn
 
 #: Fields of a run's ``spec.yaml`` that cannot change its results, so a resumed run
 #: never counts them as a change. ``train.checkpoint_every`` and
@@ -113,7 +114,7 @@ def check_policies(tasks: Iterable[RunTask], policy: Path) -> None:
                     f"{key} = {value!r}; give --policy the output of the same spec"
                 )
         if t.eval_learning and saved.get("policy") == "ranks":
-            raise PatrolError(training.ranks_cannot_learn(path))
+            raise PatrolError(ranks_cannot_learn(path))
 
 
 # --- resume ---------------------------------------------------------------------------

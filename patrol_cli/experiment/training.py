@@ -13,10 +13,11 @@ restores all of it, so training N cycles straight and training N/2 (a multiple o
 ``log_every``), stopping and resuming to N give identical tables, curves and
 metrics.
 
-The saved policy (``policy.npz``) is, by default (``train.policy: ranks``), each
-action's rank among its state's actions and the visit counts — what a greedy
-evaluation reads, exactly — or (``train.policy: tables``) the Q-tables and visit
-counts; :func:`load_policy` puts either into a fresh simulation for evaluation.
+The saved policy (``policy.npz``) holds what the strategy's
+:class:`~patrol_cli.sim.strategy.Learning` says (the learners: the greedy ranks or the
+Q-tables, and the visit counts; :mod:`patrol_cli.strategies.learners.policy`);
+:func:`load_policy` puts it into a fresh simulation for evaluation. The learning
+itself — on or off, the tables copied to a fresh start — is the strategy's too.
 
 Footprint: both files are compressed npz, large tables stored sparse; once a run
 has completed (policy and metrics written), :func:`discard_checkpoint` removes its
@@ -39,7 +40,7 @@ from patrol_cli import atomic, sparse_npz
 from patrol_cli.errors import DamagedFileError, PatrolError
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.metrics import window_metrics
-from patrol_cli.strategies import learners
+from patrol_cli.sim.strategy import Learning
 
 CHECKPOINT = "checkpoint.npz"
 POLICY = "policy.npz"
@@ -47,22 +48,20 @@ CURVE = "curve.csv"
 CURVE_COLUMNS = ("cycle", "average_idleness", "normalized_average_idleness")
 
 
-def _learner_state(sim: Simulation) -> learners.LearnerState:
-    if not sim.strategy.learner or not isinstance(sim.ss, learners.LearnerState):
+def _learning(sim: Simulation) -> Learning:
+    """What the simulation's strategy trains and saves; PatrolError if it does not learn."""
+    if sim.strategy.learning is None:
         raise PatrolError(f"strategy {sim.strategy.name!r} does not learn")
-    return sim.ss
+    return sim.strategy.learning
 
 
 def _identity(sim: Simulation) -> dict:
-    ss = _learner_state(sim)
     return {
         "strategy": sim.strategy.name,
         "map": sim.graph.name,
         "nodes": sim.graph.n_nodes,
         "agents": sim.n_agents,
-        # (r, 2·n_q): Q and n of every entry, as recorded since the first checkpoints
-        # (whatever the storage), so an earlier version's checkpoint is the same run.
-        "table": [ss.n_agents, 2 * ss.layout[1]],
+        "table": _learning(sim).table(sim.ss),
     }
 
 
@@ -82,7 +81,7 @@ def train(sim: Simulation, train: dict, run_dir: Path | None = None,
         ``train_final_normalized_average``, ``train_messages``, ``train_decisions``
         (made in this call, after cycle 0) and ``train_wall_s``.
     """
-    _learner_state(sim)
+    learning = _learning(sim)
     cycles = int(train.get("cycles", 6_000_000))
     log_every = int(train.get("log_every", 100_000))
     checkpoint_every = int(train.get("checkpoint_every", 1_000_000))
@@ -121,7 +120,7 @@ def train(sim: Simulation, train: dict, run_dir: Path | None = None,
         "train_cycles": cycles,
         "train_resumed_from": start,
         "train_final_normalized_average": curve[-1][2] if curve else float("nan"),
-        "train_messages": _learner_state(sim).messages,
+        "train_messages": learning.messages(sim.ss),
         "train_decisions": decisions,
         "train_wall_s": round(time.perf_counter() - t0, 4),
     }
@@ -129,9 +128,7 @@ def train(sim: Simulation, train: dict, run_dir: Path | None = None,
 
 def evaluation_mode(sim: Simulation) -> None:
     """Learning and exploration off: greedy choices, random tie-breaks still seeded."""
-    ss = _learner_state(sim)
-    ss.set_learning(False)
-    ss.set_epsilon(0.0)
+    _learning(sim).set_mode(sim.ss, False, 0.0)
 
 
 def learning_mode(sim: Simulation, epsilon: float | None = None) -> None:
@@ -139,24 +136,21 @@ def learning_mode(sim: Simulation, epsilon: float | None = None) -> None:
 
     Q updates continue and exploration is ``epsilon`` (None: the learning block's).
     """
-    ss = _learner_state(sim)
-    ss.set_learning(True)
-    if epsilon is not None:
-        ss.set_epsilon(float(epsilon))
+    _learning(sim).set_mode(sim.ss, True, epsilon)
 
 
 def fresh_start(trained: Simulation, fresh: Simulation) -> Simulation:
-    """``fresh`` (a new simulation of the same run) with ``trained``'s Q-tables and visit counts.
+    """``fresh`` (a new simulation of the same run) knowing what ``trained`` has learnt.
 
     The spec's ``eval: {start: fresh}``: evaluation starts at cycle 0 from the start
     positions ``fresh`` drew (with its own generator, see ``tasks.eval_rng``), every node's
     idleness 0 and no action or announcement in progress, instead of continuing from
     the state training ended in.
     """
-    src, dst = _learner_state(trained), _learner_state(fresh)
-    if src.q.shape != dst.q.shape or src.slots.shape != dst.slots.shape:
-        raise PatrolError(f"fresh evaluation: tables {src.q.shape} and {dst.q.shape}")
-    learners.copy_tables(src, dst)
+    try:
+        _learning(trained).copy_tables(trained.ss, fresh.ss)
+    except PatrolError as e:
+        raise PatrolError(f"fresh evaluation: {e}") from None
     return fresh
 
 
@@ -241,58 +235,29 @@ def _check_identity(sim: Simulation, saved: dict, path: Path) -> None:
             )
 
 
-#: What ``policy.npz`` holds (``train.policy``): ``ranks`` (the default) each action's
-#: rank among its state's actions and the visit counts n(s, a) — everything a greedy
-#: evaluation reads, exactly (:func:`learners.rank_tables`), about a fifth of the
-#: bytes; ``tables`` the Q-tables themselves too, which learning on from the policy
-#: (``eval: {learning: true}`` with ``--policy``) needs.
-POLICY_KINDS = ("ranks", "tables")
-
-
-def ranks_cannot_learn(path: Path) -> str:
-    """The one-line error of learning on from a policy of ranks."""
-    return (f"{path}: holds the greedy ranks, not the Q-tables that eval.learning: true "
-            "learns on (train the run with train: {policy: tables})")
-
-
 def save_policy(sim: Simulation, run_dir: Path, kind: str = "ranks") -> Path:
-    """Write the agents' policy to ``run_dir/policy.npz``: ranks or Q (``kind``) and n(s, a).
+    """Write the agents' policy to ``run_dir/policy.npz`` (``kind``: ``train.policy``).
 
-    In the state layout whatever the storage (a compact table's file equals a full
-    one's), one agent at a time: the file costs memory for one agent's entries.
+    What it holds is the strategy's (:attr:`Learning.policy_members`); the learners'
+    file is in the state layout whatever the storage (a compact table's file equals a
+    full one's), one agent at a time: it costs memory for one agent's entries.
     """
-    ss = _learner_state(sim)
-    if kind not in POLICY_KINDS:
-        raise PatrolError(f"train.policy: {kind!r} is not one of {', '.join(POLICY_KINDS)}")
+    members = _learning(sim).policy_members(sim.ss, kind)
+    members["identity"] = np.array(json.dumps({**_identity(sim), "policy": kind}))
     path = Path(run_dir) / POLICY
-    shape = ss.layout
-
-    def visits(agent: int) -> tuple[np.ndarray, np.ndarray]:
-        entries, counts = learners.sparse_row(ss, agent, "visits")  # uint32
-        # A policy of tables holds them as float64, as it always has.
-        return entries, counts if kind == "ranks" else counts.astype(np.float64)
-
-    tables: dict[str, sparse_npz.Member] = {"visits": sparse_npz.Rows(shape, visits)}
-    if kind == "ranks":
-        tables["ranks"] = sparse_npz.Rows(shape, learners.rank_rows(ss))
-    else:
-        tables["q"] = sparse_npz.Rows(shape, lambda agent: learners.sparse_row(ss, agent, "q"))
-    tables["identity"] = np.array(json.dumps({**_identity(sim), "policy": kind}))
     with atomic.writing(path) as f:
-        sparse_npz.write(f, tables)
+        sparse_npz.write(f, members)
     return path
 
 
 def load_policy(sim: Simulation, path: str | Path, learn: bool = False) -> None:
     """Put a saved policy (``policy.npz``, or a run directory holding one) into ``sim``.
 
-    A policy of ranks (``train.policy: ranks``) goes in as the Q-tables: the greedy
-    choices are the same (:func:`learners.rank_rows`). ``learn``: the evaluation
-    learns on (``eval: {learning: true}``), which needs the Q-tables themselves.
-    Read one agent at a time; the whole file is checked first, so a damaged file
-    leaves ``sim`` untouched.
+    ``learn``: the evaluation learns on (``eval: {learning: true}``). The whole file
+    is checked first, so a damaged file leaves ``sim`` untouched; the strategy reads
+    it (:attr:`Learning.load_policy`; the learners: one agent at a time).
     """
-    ss = _learner_state(sim)
+    learning = _learning(sim)
     path = Path(path)
     if path.is_dir():
         path = path / POLICY
@@ -303,29 +268,8 @@ def load_policy(sim: Simulation, path: str | Path, learn: bool = False) -> None:
             bad = npz.zip.testzip()  # every member's checksum, before anything is loaded
             if bad is not None:
                 raise zipfile.BadZipFile(f"member {bad} is corrupt")
-            identity = json.loads(str(npz["identity"]))
-            stored = sparse_npz.names(npz)
-            ranks = "ranks" in stored
-            if ranks and learn:
-                raise PatrolError(ranks_cannot_learn(path))
-            q = sparse_npz.read_rows(npz, "ranks" if ranks else "q")
-            visits = sparse_npz.read_rows(npz, "visits")
-            _check_identity(sim, identity, path)
-            for name, rows in (("q", q), ("visits", visits)):
-                if tuple(rows.shape) != ss.layout:
-                    raise DamagedFileError(
-                        f"{path}: {name} is {list(rows.shape)}, not {list(ss.layout)}")
-
-            def as_float(read: sparse_npz.RowFn) -> sparse_npz.RowFn:
-                def row(agent: int) -> tuple[np.ndarray, np.ndarray]:
-                    entries, values = read(agent)
-                    return entries, values.astype(np.float64)
-                return row
-
-            try:
-                learners.load_sparse_tables(ss, as_float(q.row), visits.row)
-            except PatrolError as e:
-                raise DamagedFileError(f"{path}: {e}") from None
+            _check_identity(sim, json.loads(str(npz["identity"])), path)
+            learning.load_policy(sim.ss, npz, path, learn)
     except DAMAGED as e:
         raise DamagedFileError(f"{path}: damaged ({type(e).__name__}: {e})") from None
 

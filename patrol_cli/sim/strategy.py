@@ -93,6 +93,41 @@ def _noop_visit_py(g, sim, ss, agent, node, phi, t) -> None:
 
 
 @dataclass(frozen=True)
+class Learning:
+    """What a strategy that learns before it is evaluated does with its state ``ss``.
+
+    The training phase (:mod:`patrol_cli.experiment.training`) owns what every learner
+    shares: the windows of the learning curve, checkpoints of the whole run state,
+    resume and the files. It asks these hooks for what only the strategy knows.
+
+    Attributes:
+        set_mode: ``set_mode(ss, learning, epsilon)``: learning on (training, or an
+            evaluation that learns on) or off (greedy evaluation); ``epsilon`` is the
+            exploration from now on (None: unchanged).
+        table: ``table(ss) -> list[int]``: the shape of what is learnt, which
+            identifies a checkpoint or a saved policy as this run's.
+        messages: ``messages(ss) -> int``: the announcements heard so far.
+        copy_tables: ``copy_tables(src, dst)``: ``dst`` knows what ``src`` has learnt
+            (a fresh evaluation start); PatrolError when their shapes differ.
+        policy_members: ``policy_members(ss, kind) -> {name: member}``: what the saved
+            policy holds (:mod:`patrol_cli.sparse_npz` members), of one of
+            ``policy_kinds``.
+        load_policy: ``load_policy(ss, npz, path, learn)``: put the policy read from the
+            open file ``npz`` (at ``path``, for messages) into ``ss``; ``learn``: the
+            evaluation learns on. DamagedFileError when the file does not fit.
+        policy_kinds: The kinds of saved policy (``train.policy``), the default first.
+    """
+
+    set_mode: Callable[[Any, bool, float | None], None]
+    table: Callable[[Any], list[int]]
+    messages: Callable[[Any], int]
+    copy_tables: Callable[[Any, Any], None]
+    policy_members: Callable[[Any, str], dict]
+    load_policy: Callable[[Any, Any, Any, bool], None]
+    policy_kinds: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class Strategy:
     """One registered strategy.
 
@@ -106,7 +141,7 @@ class Strategy:
         decide_py: Plain-Python twin for the reference loop.
         on_visit: Compiled ``on_visit(g, sim, ss, agent, node, phi, t)``.
         on_visit_py: Plain-Python twin.
-        learner: True for strategies with a training phase.
+        learner: True for strategies with a training phase: set from ``learning``.
         extra: Per-run figures the strategy reports (from ``ss``), e.g. the SC tour.
         presets: Named parameter sets (``{name: hc, preset: machado2002}`` in a spec),
             each a mapping of parameter values; see :meth:`resolve_params`.
@@ -121,6 +156,8 @@ class Strategy:
             itself (the learners: their state layout must not change); otherwise it runs
             on the open graph.
         priorities: How the strategy uses node priorities (``patrol strategies``).
+        learning: What the strategy trains and saves (:class:`Learning`); None for a
+            strategy that does not learn.
     """
 
     name: str
@@ -138,6 +175,15 @@ class Strategy:
     on_change: Callable[[Change], Any] | None = None
     masks_edges: bool = False
     priorities: str = "ignored (no published priority-aware form found)"
+    learning: Learning | None = None
+
+    def __post_init__(self) -> None:
+        if self.learner and self.learning is None:
+            raise ValueError(
+                f"strategy {self.name!r}: learner=True needs learning= (what it trains "
+                "and saves, a sim.strategy.Learning)"
+            )
+        object.__setattr__(self, "learner", self.learning is not None)
 
     def resolve_params(self, values: dict | None = None) -> dict[str, Any]:
         """Expand a ``preset`` key: the preset's values, then the other values over them.

@@ -9,7 +9,8 @@ The package, one concern a module:
 * :mod:`.kernel` — the compiled hooks and event loops;
 * :mod:`.reference` — their plain-Python twins;
 * :mod:`.tables` — Q and n(s, a) in the state layout, whatever the storage;
-* :mod:`.presets` — the named presets.
+* :mod:`.presets` — the named presets;
+* :mod:`.policy` — what they train and save (their ``Learning``: modes, ``policy.npz``).
 
 The names below are the package's public surface; the slot constants stay in
 :mod:`.layout`.
@@ -18,7 +19,15 @@ The names below are the package's public surface; the slot constants stay in
 from __future__ import annotations
 
 from patrol_cli.sim.strategy import Strategy
-from patrol_cli.strategies.learners import kernel, layout, params, presets, reference, tables
+from patrol_cli.strategies.learners import (
+    kernel,
+    layout,
+    params,
+    policy,
+    presets,
+    reference,
+    tables,
+)
 from patrol_cli.strategies.learners.kernel import (
     decide_bbla,
     decide_gbla,
@@ -44,6 +53,7 @@ from patrol_cli.strategies.learners.params import (
     learning_rate,
     level_scale_cycles,
 )
+from patrol_cli.strategies.learners.policy import LEARNING, POLICY_KINDS
 from patrol_cli.strategies.learners.presets import BEYOND, BEYOND2
 from patrol_cli.strategies.learners.reference import (
     decide_bbla_py,
@@ -78,7 +88,7 @@ BBLA = Strategy(
     decide_py=decide_bbla_py,
     on_visit=on_visit,
     on_visit_py=on_visit_py,
-    learner=True,
+    learning=LEARNING,
     extra=extra,
     presets=presets.BBLA_PRESETS,
     run_segment=run_bbla,
@@ -96,7 +106,7 @@ GBLA = Strategy(
     decide_py=decide_gbla_py,
     on_visit=on_visit,
     on_visit_py=on_visit_py,
-    learner=True,
+    learning=LEARNING,
     extra=extra,
     presets=presets.GBLA_PRESETS,
     run_segment=run_gbla,
@@ -114,6 +124,8 @@ __all__ = [
     "GBLAParams",
     "LearnerParams",
     "LearnerState",
+    "LEARNING",
+    "POLICY_KINDS",
     "LearningSchedule",
     "copy_tables",
     "cycle_gamma",
@@ -135,6 +147,7 @@ __all__ = [
     "on_visit",
     "on_visit_py",
     "params",
+    "policy",
     "prepare_bbla",
     "prepare_gbla",
     "presets",
