@@ -9,11 +9,13 @@ project strategy or a saved learner policy, reproducing ``patrol eval`` exactly.
 
 from __future__ import annotations
 
+from patrol_cli.env.options import EnvOptions
 from patrol_cli.env.parallel import PatrolEnv, SequentialDecisions, env_events, parallel_env
 from patrol_cli.env.policies import policy, vector_policy
 from patrol_cli.env.vector import VectorPatrolEnv, vector_env
 
 __all__ = [
+    "EnvOptions",
     "PatrolEnv",
     "SequentialDecisions",
     "VectorPatrolEnv",

@@ -22,7 +22,8 @@ True
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Literal
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -30,6 +31,14 @@ from numba import njit
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import BaseParallelWrapper
 
+from patrol_cli.env.options import (
+    BACKENDS,
+    DECISIONS,
+    EnvOptions,
+    Observation,
+    Reward,
+    check_choice,
+)
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph, load_map
 from patrol_cli.maps.graph import Weights
@@ -38,19 +47,11 @@ from patrol_cli.sim.events import PARKED, Event, added_agents, check_events, eve
 from patrol_cli.sim.kernel import close_window, noop_visit
 from patrol_cli.sim.metrics import Metrics, WeightedSums, window_metrics
 from patrol_cli.sim.simulation import World, need_hook
-from patrol_cli.sim.state import KGraph, copy_tuple, kgraph, new_acc, new_state, start_nodes
+from patrol_cli.sim.state import KGraph, copy_tuple, kgraph, new_acc, new_state
+from patrol_cli.sim.state import start_nodes as draw_start_nodes
 from patrol_cli.sim.strategy import Setup, Strategy
 
-Observation = Literal["bbla", "gbla", "full"]
-Reward = Literal["selfish", "wonderful_life", "team"]
-
-_REWARDS = {
-    "selfish": stepping.SELFISH,
-    "wonderful_life": stepping.WONDERFUL_LIFE,
-    "team": stepping.TEAM,
-}
 _NO_STRATEGY_STATE = (np.zeros(1, np.int64),)
-_MODES = {"bbla": stepping.BBLA, "gbla": stepping.GBLA, "full": stepping.FULL}
 _NAN = float("nan")
 
 
@@ -106,8 +107,7 @@ def parallel_env(
     deciding in one cycle are asked one at a time and see the targets announced
     before them, as in the compiled loop.
     """
-    if decisions not in ("simultaneous", "sequential"):
-        raise PatrolError(f"decisions: simultaneous or sequential, not {decisions!r}")
+    check_choice("decisions", decisions, DECISIONS)
     env = PatrolEnv(
         map=map,
         agents=agents,
@@ -229,6 +229,11 @@ class PatrolEnv(ParallelEnv):
             the environment stepped before; an attached strategy always uses it).
             Both give the same episodes (tested).
 
+    ``observation``, ``reward``, ``max_cycles``, ``start``, ``weights``, ``speed``,
+    ``gamma`` and ``wlu_penalty`` are the fields of :attr:`options`, a frozen
+    :class:`patrol_cli.env.options.EnvOptions` that validates them (the batch of
+    :mod:`patrol_cli.env.vector` plays the same rules).
+
     ``reset(seed=s)`` makes the run's generator ``numpy.random.default_rng(s)``;
     ``reset(options={"rng": generator})`` uses a given one (e.g. a ``patrol eval``
     run's ``RunTask.rng()``). Every random draw of an episode comes from it. (The
@@ -262,35 +267,35 @@ class PatrolEnv(ParallelEnv):
         allow_disconnect: bool = False,
     ) -> None:
         graph = map if isinstance(map, Graph) else load_map(map)
-        if observation not in ("bbla", "gbla", "full"):
-            raise PatrolError(f"observation: must be bbla, gbla or full, not {observation!r}")
-        if reward not in _REWARDS:
-            raise PatrolError(f"reward: must be one of {', '.join(_REWARDS)}, not {reward!r}")
+        #: The episode's rules (validated; the keyword arguments above are its fields).
+        self.options = options = EnvOptions(
+            observation=observation, reward=reward, max_cycles=max_cycles, start=start,
+            weights=weights, speed=speed, gamma=gamma, wlu_penalty=wlu_penalty,
+        )  # fmt: skip
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise PatrolError(f"render_mode: must be None or 'rgb_array', not {render_mode!r}")
-        if backend not in ("kernel", "reference"):
-            raise PatrolError(f"backend: must be kernel or reference, not {backend!r}")
+        check_choice("backend", backend, BACKENDS)
         if agents < 1:
             raise PatrolError("agents: a run needs at least one agent")
-        if max_cycles < 1:
-            raise PatrolError("max_cycles: must be positive")
-        if not 0 < gamma <= 1:
-            raise PatrolError(f"gamma: must be in (0, 1], not {gamma}")
-        if not 0 <= wlu_penalty <= 1:
-            raise PatrolError(f"wlu_penalty: must be in [0, 1], not {wlu_penalty}")
-        if isinstance(start, str):
-            if start == "random" and agents > graph.n_nodes:
+        if isinstance(options.start, str):
+            if options.start == "random" and agents > graph.n_nodes:
                 raise PatrolError(
                     f"agents: start 'random' needs distinct nodes, but {agents} agents "
                     f"> {graph.n_nodes} nodes"
                 )
-            self._start: str | list[int] = start
+            self._start_nodes: tuple[int, ...] | None = None
         else:
             try:
-                self._start = [graph.index_of(str(v)) for v in start]
+                self._start_nodes = tuple(graph.index_of(v) for v in options.start)
             except KeyError as e:
                 raise PatrolError(f"start: node {e.args[0]!r} is not in map {graph.name}") from None
-        self.events = env_events(events or [], graph, agents, max_cycles, allow_disconnect)
+            if len(self._start_nodes) != agents:  # as sim.state.start_nodes says it
+                raise PatrolError(
+                    f"start: lists {len(self._start_nodes)} nodes for {agents} agents"
+                )
+        self.events = env_events(
+            events or [], graph, agents, options.max_cycles, allow_disconnect
+        )
         self.allow_disconnect = bool(allow_disconnect)
         self._agent_events = any(e.kind in ("remove_agents", "add_agents") for e in self.events)
         # Weighted metrics are the plain ones only while every priority is 1.
@@ -299,14 +304,10 @@ class PatrolEnv(ParallelEnv):
         )
         slots = int(agents) + added_agents(self.events)
         self.graph = graph
-        self.g = kgraph(graph.offsets, graph.neighbors, graph.travel_time(weights, speed))
-        self.weights = weights
-        self.observation = observation
-        self.reward = reward
-        self.max_cycles = int(max_cycles)
+        self.g = kgraph(
+            graph.offsets, graph.neighbors, graph.travel_time(options.weights, options.speed)
+        )
         self.render_mode = render_mode
-        self.gamma = float(gamma)
-        self.wlu_penalty = float(wlu_penalty)
         self.start_agents = int(agents)
         self.n_agents = slots  # agent slots: the population and the agents events add
         self.max_degree = graph.max_degree
@@ -340,13 +341,55 @@ class PatrolEnv(ParallelEnv):
         self._average = np.zeros(1, np.float64)
         self._worst = np.zeros(1, np.int64)
         self._graph_idleness = np.zeros(1, np.float64)
-        self._no_features = np.zeros((slots, 5 if observation == "gbla" else 4), np.int64)
+        self._no_features = np.zeros((slots, 5 if self.observation == "gbla" else 4), np.int64)
         self._no_full = np.zeros((slots, 0), np.float32)
         self._closed = False
         self._strategy: Strategy | None = None
         self._strategy_params: Any = None
         self.strategy_state: tuple | None = None
         self._frames: Any = None
+
+    # -- the options ----------------------------------------------------------
+
+    @property
+    def observation(self) -> Observation:
+        """What an agent observes: ``bbla``, ``gbla`` or ``full`` (``options.observation``)."""
+        return self.options.observation
+
+    @property
+    def reward(self) -> Reward:
+        """How an agent is paid (``options.reward``)."""
+        return self.options.reward
+
+    @property
+    def max_cycles(self) -> int:
+        """The truncation cycle (``options.max_cycles``; settable, as PettingZoo's tests do)."""
+        return self.options.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, cycles: int) -> None:
+        # The spaces and the events keep the constructed episode length.
+        self.options = replace(self.options, max_cycles=cycles)
+
+    @property
+    def weights(self) -> Weights:
+        """``real`` or ``unit`` travel times (``options.weights``)."""
+        return self.options.weights
+
+    @property
+    def gamma(self) -> float:
+        """Reward discount per cycle (``options.gamma``)."""
+        return self.options.gamma
+
+    @property
+    def wlu_penalty(self) -> float:
+        """The wonderful-life penalty lambda (``options.wlu_penalty``)."""
+        return self.options.wlu_penalty
+
+    @property
+    def start_nodes(self) -> tuple[int, ...] | None:
+        """The agents' start node indices when ``start`` lists them; None when drawn at reset."""
+        return self._start_nodes
 
     @property
     def np_random(self) -> np.random.Generator | None:
@@ -458,7 +501,8 @@ class PatrolEnv(ParallelEnv):
             self.np_random = np.random.default_rng(seed)
         rng = self.np_random
         n, r0 = self.graph.n_nodes, self.start_agents
-        starts = start_nodes(n, r0, self._start, rng)
+        start = self.options.start if self._start_nodes is None else self._start_nodes
+        starts = draw_start_nodes(n, r0, start, rng)
         if self.n_agents > r0:  # the slots of agents events add, parked until then
             starts = np.concatenate([starts, np.zeros(self.n_agents - r0, np.int64)])
         self.sim = new_state(n, starts)
@@ -616,16 +660,17 @@ class PatrolEnv(ParallelEnv):
         ``names``: the agents the dicts hold (default: the live agents).
         """
         names = self.agents if names is None else names
-        full = self.observation == "full"
+        o = self.options
+        full = o.observation == "full"
         n_obs = self._obs_space["observation"].shape[0]
         # Fresh arrays each step (an agent's observation stays valid), one per kind.
         features = np.empty((self.n_agents, n_obs), np.int64) if not full else self._no_features
         full_obs = np.empty((self.n_agents, n_obs), np.float32) if full else self._no_full
         mask = np.empty((self.n_agents, self.max_degree + 1), np.int8)
         code = fn(
-            self.g, self.sim, self._compiled_rng(), self.acc, *head, self.max_cycles,
-            _REWARDS[self.reward], self.gamma, self.wlu_penalty, self._pending, self._found,
-            self._deciding, _MODES[self.observation], self.max_degree, self._idleness_scale,
+            self.g, self.sim, self._compiled_rng(), self.acc, *head, o.max_cycles,
+            o.reward_code, o.gamma, o.wlu_penalty, self._pending, self._found,
+            self._deciding, o.observation_code, self.max_degree, self._idleness_scale,
             self._full_high, features, full_obs, mask, self._rewards, self._duration,
             self._average, self._worst, self._graph_idleness, self.world.priority,
         )  # fmt: skip
@@ -694,10 +739,11 @@ class PatrolEnv(ParallelEnv):
         """Process the next arrival cycle; True when the episode is over."""
         ss = self.strategy_state if self.strategy_state is not None else _NO_STRATEGY_STATE
         on_visit = self._strategy.on_visit if self._strategy is not None else noop_visit
+        o = self.options
         m = stepping.next_cycle(
             on_visit, self.decision_graph, self.sim, ss, self.np_random, self.acc, 0,
-            self.max_cycles, _REWARDS[self.reward], self.gamma, self.wlu_penalty, self._pending,
-            self._found, self.world.priority,
+            o.max_cycles, o.reward_code, o.gamma, o.wlu_penalty, self._pending, self._found,
+            self.world.priority,
         )  # fmt: skip
         self._deciding[:] = False
         if m == 0 or self.sim.t[0] >= self.max_cycles:

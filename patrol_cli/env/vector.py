@@ -29,6 +29,7 @@ as a ``PatrolEnv`` reset without a seed does.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -37,7 +38,8 @@ from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
 
-from patrol_cli.env.parallel import _MODES, _REWARDS, Observation, PatrolEnv, Reward
+from patrol_cli.env.options import EnvOptions, Observation, Reward
+from patrol_cli.env.parallel import PatrolEnv
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph
 from patrol_cli.maps.graph import Weights
@@ -55,7 +57,6 @@ except ImportError:  # gymnasium < 1.0 has no autoreset modes
 
 #: An environment's status between two steps.
 LIVE, RESET, STARTED = 0, 1, 2
-_START_MODES = {"random": 0, "same": 1}
 
 
 def vector_env(
@@ -128,6 +129,9 @@ class VectorPatrolEnv(VectorEnv):
         copy: Return copies of the output arrays.
         events: Not supported (a one-line error); :func:`patrol_cli.env.parallel_env` takes
             events.
+
+    The rules (``observation`` ... ``wlu_penalty``) are the fields of :attr:`options`, the
+    single environment's :class:`patrol_cli.env.options.EnvOptions`.
     """
 
     metadata = {"autoreset_mode": _NEXT_STEP, "name": "patrol_vector_v0"}
@@ -162,12 +166,13 @@ class VectorPatrolEnv(VectorEnv):
             wlu_penalty=wlu_penalty,
         )  # fmt: skip
         one = self.single
+        #: The episode's rules, the single environment's (every environment plays them).
+        self.options: EnvOptions = one.options
         self.graph, self.g = one.graph, one.g
         self.num_envs = B = int(num_envs)
         self.n_agents = r = one.n_agents
         self.max_degree = d = one.max_degree
         self.noop = d
-        self.observation, self.reward, self.max_cycles = observation, reward, one.max_cycles
         self.seed = seed
         self.copy = copy
         n = self.graph.n_nodes
@@ -203,13 +208,12 @@ class VectorPatrolEnv(VectorEnv):
         self.status = np.full(B, RESET, np.int8)
         self.pending = z((B, r), np.float64)
         self.found = z((B, r), np.int64)
-        if isinstance(one._start, str):
-            self._start_mode, self._start_nodes = _START_MODES[one._start], z(r, np.int64)
-        else:
-            self._start_mode, self._start_nodes = 2, np.asarray(one._start, np.int64)
+        self._start_mode = self.options.start_code
+        listed = one.start_nodes
+        self._start_nodes = z(r, np.int64) if listed is None else np.asarray(listed, np.int64)
         # Output buffers.
         width = inner.shape[0]
-        full = observation == "full"
+        full = self.observation == "full"
         self._features = z((B, r, 0 if full else width), np.int64)
         self._full = z((B, r, width if full else 0), np.float32)
         self._mask = z((B, r, d + 1), np.int8)
@@ -245,6 +249,26 @@ class VectorPatrolEnv(VectorEnv):
         #: its cycle's visits (``state.order[b, :state.n_order[b]]``, idleness found
         #: in ``found``): a strategy's ``on_visit``.
         self.on_cycle: Callable[[], None] | None = None
+
+    @property
+    def observation(self) -> Observation:
+        """What an agent observes (``options.observation``)."""
+        return self.options.observation
+
+    @property
+    def reward(self) -> Reward:
+        """How an agent is paid (``options.reward``)."""
+        return self.options.reward
+
+    @property
+    def max_cycles(self) -> int:
+        """The truncation cycle of every episode (``options.max_cycles``; settable)."""
+        return self.options.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, cycles: int) -> None:
+        # The spaces keep the constructed episode length, as the single env's.
+        self.options = replace(self.options, max_cycles=cycles)
 
     # -- seeds ----------------------------------------------------------------
 
@@ -338,11 +362,12 @@ class VectorPatrolEnv(VectorEnv):
             _place_batch(self.state, self.acc, self.rng_state, self.status, self._start_mode,
                          self._start_nodes, self.pending, self.found)
             self.on_start(np.flatnonzero(self.status == STARTED))
+        o = self.options
         bad = _step_batch(
             self.g, self.state, self.acc, self.rng_state, self.status, actions,
-            self._start_mode, self._start_nodes, self.max_cycles, _REWARDS[self.reward],
-            self.single.gamma, self.single.wlu_penalty, self.pending, self.found,
-            self._deciding, _MODES[self.observation], self.max_degree,
+            self._start_mode, self._start_nodes, o.max_cycles, o.reward_code, o.gamma,
+            o.wlu_penalty, self.pending, self.found, self._deciding, o.observation_code,
+            self.max_degree,
             self.single._idleness_scale, self.single._full_high, self._features, self._full,
             self._mask, self._rewards, self._truncations, self._duration, self._average,
             self._worst, self._graph_idleness, self._priority,
@@ -422,8 +447,8 @@ def _acc(acc, b):
 def _place(sim, acc, row, start_mode, start_nodes, pending, found):
     """A new episode's start state (``new_state``, ``new_acc``), start nodes drawn as numpy does.
 
-    ``start_mode`` 0: ``permutation(nodes)[:agents]``; 1: every agent on
-    ``randint(nodes)``; 2: ``start_nodes``.
+    ``start_mode`` (:attr:`patrol_cli.env.options.EnvOptions.start_code`) 0:
+    ``permutation(nodes)[:agents]``; 1: every agent on ``randint(nodes)``; 2: ``start_nodes``.
     """
     n = sim.last_visit.size
     r = sim.position.size
