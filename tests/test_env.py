@@ -300,7 +300,7 @@ def test_removed_agents_terminate_and_added_ones_join():
     def clockwise():
         out = {}
         for name in env.deciding_agents:
-            v = int(env.sim.position[env._index[name]])
+            v = int(env.sim.position[env.agent_name_mapping[name]])
             ahead = list(env.graph.neighbors[env.graph.offsets[v]:env.graph.offsets[v + 1]])
             out[name] = ahead.index((v + 1) % 6)
         return out

@@ -82,13 +82,6 @@ def env_events(
     return out
 
 
-def vector_env(*args: Any, **kwargs: Any) -> Any:
-    """A batch of patrols stepped together; see :func:`patrol_cli.env.vector.vector_env`."""
-    from patrol_cli.env.vector import vector_env as make
-
-    return make(*args, **kwargs)
-
-
 def parallel_env(
     map: str | Graph = "map_b",
     agents: int = 10,
@@ -314,7 +307,8 @@ class PatrolEnv(ParallelEnv):
         self.noop = self.max_degree
         self.possible_agents = [f"agent_{i}" for i in range(slots)]
         self.agents: list[str] = []
-        self._index = {name: i for i, name in enumerate(self.possible_agents)}
+        #: Agent id -> slot: the agent's row in ``sim``, ``acc`` and the batch's arrays.
+        self.agent_name_mapping = {name: i for i, name in enumerate(self.possible_agents)}
         self._obs_space = self._make_observation_space()
         self._act_space = spaces.Discrete(self.max_degree + 1)
         self._np_random: np.random.Generator | None = None
@@ -420,7 +414,7 @@ class PatrolEnv(ParallelEnv):
     def _make_observation_space(self) -> spaces.Dict:
         n, r, d = self.graph.n_nodes, self.n_agents, self.max_degree
         if self.observation == "full":
-            idle_high = self._idleness_scale * self.max_cycles
+            idle_high = self.idleness_scale * self.max_cycles
             high = np.concatenate([np.full(n, idle_high), np.full(2 * r, max(n - 1, 1))])
             # -1: a slot not in the patrol (agents removed or not yet added by events).
             low = np.concatenate([np.zeros(n), np.full(2 * r, -1 if self._agent_events else 0)])
@@ -433,9 +427,17 @@ class PatrolEnv(ParallelEnv):
         return spaces.Dict({"observation": inner, "action_mask": spaces.MultiBinary(d + 1)})
 
     @property
-    def _idleness_scale(self) -> float:
-        # eq. (1): normalize by agents / nodes (the starting population, as the metrics)
+    def idleness_scale(self) -> float:
+        """What a ``full`` observation multiplies idleness by: agents / nodes.
+
+        Eq. (1)'s normalisation, with the starting population (as the metrics).
+        """
         return self.start_agents / self.graph.n_nodes
+
+    @property
+    def idleness_cap(self) -> float:
+        """The cap of a ``full`` observation's normalised idleness (its float32 space's high)."""
+        return float(np.float32(self.idleness_scale * self.max_cycles))
 
     def observation_space(self, agent: str) -> spaces.Dict:
         """The observation space of ``agent`` (one object, shared by all agents)."""
@@ -652,7 +654,7 @@ class PatrolEnv(ParallelEnv):
         """The slots of ``names`` (a slice when they are every slot, in order)."""
         if len(names) == self.n_agents:
             return slice(None)
-        return np.array([self._index[n] for n in names], np.int64)
+        return np.array([self.agent_name_mapping[n] for n in names], np.int64)
 
     def _run_compiled(self, fn: Any, head: tuple, names: list[str] | None = None) -> bool:
         """Run ``env_start`` / ``env_step``; build the observation and info dicts of its outputs.
@@ -670,8 +672,8 @@ class PatrolEnv(ParallelEnv):
         code = fn(
             self.g, self.sim, self._compiled_rng(), self.acc, *head, o.max_cycles,
             o.reward_code, o.gamma, o.wlu_penalty, self._pending, self._found,
-            self._deciding, o.observation_code, self.max_degree, self._idleness_scale,
-            self._full_high, features, full_obs, mask, self._rewards, self._duration,
+            self._deciding, o.observation_code, self.max_degree, self.idleness_scale,
+            self.idleness_cap, features, full_obs, mask, self._rewards, self._duration,
             self._average, self._worst, self._graph_idleness, self.world.priority,
         )  # fmt: skip
         if self._row_owns_rng:
@@ -729,11 +731,6 @@ class PatrolEnv(ParallelEnv):
         j = (absent[None, :] - observer) % r  # agents are listed from the observer on
         full_obs[observer, n + j] = -1.0
         full_obs[observer, n + r + j] = -1.0
-
-    @property
-    def _full_high(self) -> float:
-        """The cap of a ``full`` observation's normalised idleness (as its float32 space)."""
-        return float(np.float32(self._idleness_scale * self.max_cycles))
 
     def _next_cycle(self) -> bool:
         """Process the next arrival cycle; True when the episode is over."""
@@ -808,7 +805,7 @@ class PatrolEnv(ParallelEnv):
         names = self.agents if names is None else names
         sim, t = self.sim, self.t
         if self.observation == "full":
-            idleness = (t - sim.last_visit) * self._idleness_scale
+            idleness = (t - sim.last_visit) * self.idleness_scale
             high = self._obs_space["observation"].high
             idleness = np.minimum(idleness, high[0]).astype(np.float32)
             at = np.where(sim.arrive_at > t, sim.origin, sim.position).astype(np.float32)
@@ -829,7 +826,7 @@ class PatrolEnv(ParallelEnv):
             rows = {a: features[a, :width].copy() for a in range(self.n_agents)}
         return {
             name: {"observation": rows[i], "action_mask": self._mask(i)}
-            for name, i in ((name, self._index[name]) for name in names)
+            for name, i in ((name, self.agent_name_mapping[name]) for name in names)
         }
 
     def _infos(self, names: list[str] | None = None) -> dict[str, dict]:
@@ -845,8 +842,8 @@ class PatrolEnv(ParallelEnv):
         return {
             name: {
                 **shared,
-                "deciding": bool(self._deciding[self._index[name]]),
-                "duration": int(t - self.sim.depart_at[self._index[name]]),
+                "deciding": bool(self._deciding[self.agent_name_mapping[name]]),
+                "duration": int(t - self.sim.depart_at[self.agent_name_mapping[name]]),
             }
             for name in names
         }
@@ -964,11 +961,11 @@ class SequentialDecisions(BaseParallelWrapper):
     def _announce(self, name: str, action: int) -> None:
         """Write ``name``'s target into the observations of the agents after it."""
         base, g = self.base, self.base.g
-        a = base._index[name]
+        a = base.agent_name_mapping[name]
         w = int(g.neighbors[g.offsets[base.sim.position[a]] + action])
         if base.observation == "gbla":
             for other in self._queue:
-                v = int(base.sim.position[base._index[other]])
+                v = int(base.sim.position[base.agent_name_mapping[other]])
                 row = g.neighbors[g.offsets[v] : g.offsets[v + 1]]
                 hit = np.flatnonzero(row == w)
                 if hit.size:
@@ -978,7 +975,7 @@ class SequentialDecisions(BaseParallelWrapper):
         elif base.observation == "full":
             n, r = base.graph.n_nodes, base.n_agents
             for other in self.agents:
-                b = base._index[other]
+                b = base.agent_name_mapping[other]
                 obs = self._obs[other]["observation"].copy()
                 obs[n + r + (a - b) % r] = w  # the targets block, agents from the observer on
                 self._obs[other] = {**self._obs[other], "observation": obs}

@@ -86,7 +86,7 @@ class StrategyPolicy:
         # The graph the strategy decides on: the open one after events (issue #13).
         g, t = env.decision_graph, env.t
         for name in env.deciding_agents:
-            a = env._index[name]
+            a = env.agent_name_mapping[name]
             k = int(self.strategy.decide(g, scratch, ss, env.np_random, a, t))
             out[name] = env.action_of(a, k)
             stepping.depart(g, scratch, a, k)
@@ -100,7 +100,7 @@ class StrategyPolicy:
         """
         env = self.env
         ss = self._state()
-        a = env._index[agent]
+        a = env.agent_name_mapping[agent]
         if not observation["action_mask"][: env.noop].any():
             return env.noop
         k = int(self.strategy.decide(env.decision_graph, env.sim, ss, env.np_random, a, env.t))
@@ -233,7 +233,7 @@ class LearnerPolicy:
         for name in env.deciding_agents:
             o = observations.get(name)
             if o is not None and o["action_mask"][: env.noop].any():
-                out[name] = self._decide(env._index[name], o["observation"], rng)
+                out[name] = self._decide(env.agent_name_mapping[name], o["observation"], rng)
         return out
 
 

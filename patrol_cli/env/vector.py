@@ -13,7 +13,7 @@ call (microseconds each), so each environment's PCG64 state is a row of one
 ``numpy.random.default_rng(env_seed(b))``; it keeps running across auto-resets,
 as a ``PatrolEnv`` reset without a seed does.
 
->>> from patrol_cli.env.parallel import vector_env
+>>> from patrol_cli.env import vector_env
 >>> venv = vector_env(map="ring:6", agents=2, num_envs=3, observation="bbla", max_cycles=50,
 ...                   seed=0)
 >>> observations, infos = venv.reset()
@@ -176,7 +176,8 @@ class VectorPatrolEnv(VectorEnv):
         self.seed = seed
         self.copy = copy
         n = self.graph.n_nodes
-        inner = one._obs_space["observation"]
+        # The single environment's public spaces, as Gymnasium's vector envs read them.
+        inner = one.observation_space(one.possible_agents[0])["observation"]
         if isinstance(inner, spaces.Box):
             joint: spaces.Space = spaces.Box(
                 np.broadcast_to(inner.low, (r, *inner.shape)),
@@ -238,6 +239,8 @@ class VectorPatrolEnv(VectorEnv):
             "episodes": self._episodes, "final_average_idleness": self._final_average,
             "final_worst_idleness": self._final_worst,
         }  # fmt: skip
+        # A full observation's idleness normalisation and cap, the single env's.
+        self._idleness_scale, self._idleness_cap = one.idleness_scale, one.idleness_cap
         # The rewards' node priorities (the map's; a batch takes no events).
         self._priority = one.graph.priorities.astype(np.float64)
         self._no_actions = z((B, r), np.int64)
@@ -367,10 +370,9 @@ class VectorPatrolEnv(VectorEnv):
             self.g, self.state, self.acc, self.rng_state, self.status, actions,
             self._start_mode, self._start_nodes, o.max_cycles, o.reward_code, o.gamma,
             o.wlu_penalty, self.pending, self.found, self._deciding, o.observation_code,
-            self.max_degree,
-            self.single._idleness_scale, self.single._full_high, self._features, self._full,
-            self._mask, self._rewards, self._truncations, self._duration, self._average,
-            self._worst, self._graph_idleness, self._priority,
+            self.max_degree, self._idleness_scale, self._idleness_cap, self._features,
+            self._full, self._mask, self._rewards, self._truncations, self._duration,
+            self._average, self._worst, self._graph_idleness, self._priority,
         )  # fmt: skip
         if bad < 0:
             ended = self._truncations[:, 0]
