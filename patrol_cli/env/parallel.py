@@ -7,8 +7,8 @@ the compiled loop cut open at its decision points. Driven by a project strategy
 Each step is one compiled call (:func:`patrol_cli.sim.stepping.env_step`) that
 moves the deciders, runs the next arrival cycle and writes every agent's
 observation, mask, reward and info into arrays; Python only wraps them in
-PettingZoo's dicts. :func:`vector_env` steps many patrols in one call
-(:mod:`patrol_cli.env.vector`). Scheduled events (``events=[...]``, issue #13) are
+PettingZoo's dicts. :func:`patrol_cli.env.vector_env` steps many patrols in one
+call (:mod:`patrol_cli.env.vector`). Scheduled events (``events=[...]``, issue #13) are
 applied between a step's departures and its next arrival cycle by the simulator's
 own :class:`patrol_cli.sim.simulation.World`.
 
@@ -29,11 +29,9 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 from pettingzoo import ParallelEnv
-from pettingzoo.utils import BaseParallelWrapper
 
 from patrol_cli.env.options import (
     BACKENDS,
-    DECISIONS,
     EnvOptions,
     Observation,
     Reward,
@@ -82,39 +80,6 @@ def env_events(
     return out
 
 
-def parallel_env(
-    map: str | Graph = "map_b",
-    agents: int = 10,
-    weights: Weights = "real",
-    observation: Observation = "gbla",
-    reward: Reward = "selfish",
-    max_cycles: int = 23_000,
-    start: str | list[str] = "random",
-    render_mode: str | None = None,
-    decisions: str = "simultaneous",
-    **kwargs: Any,
-) -> PatrolEnv | SequentialDecisions:
-    """A patrol environment; the arguments are those of :class:`PatrolEnv`.
-
-    ``decisions="sequential"`` wraps it in :class:`SequentialDecisions`: the agents
-    deciding in one cycle are asked one at a time and see the targets announced
-    before them, as in the compiled loop.
-    """
-    check_choice("decisions", decisions, DECISIONS)
-    env = PatrolEnv(
-        map=map,
-        agents=agents,
-        weights=weights,
-        observation=observation,
-        reward=reward,
-        max_cycles=max_cycles,
-        start=start,
-        render_mode=render_mode,
-        **kwargs,
-    )
-    return SequentialDecisions(env) if decisions == "sequential" else env
-
-
 class PatrolEnv(ParallelEnv):
     """Multi-agent patrolling of a graph (Santana et al., AAMAS 2004).
 
@@ -148,7 +113,8 @@ class PatrolEnv(ParallelEnv):
     * ``gbla`` -- ``bbla`` plus (v) the bitmask of neighbours that other agents in
       transit have announced as their targets (``2 ** D`` values); agents that
       decide in the same cycle do so simultaneously, so they do not see each other
-      (``decisions="sequential"``, :class:`SequentialDecisions`, asks them one at a
+      (``decisions="sequential"``,
+      :class:`~patrol_cli.env.sequential.SequentialDecisions`, asks them one at a
       time in the cycle's order, as the compiled loop does: each sees the targets
       announced before it);
     * ``full`` -- ``Box`` (float32) of every node's idleness normalised by eq. (1)
@@ -863,138 +829,6 @@ class PatrolEnv(ParallelEnv):
     def close(self) -> None:
         """Release the rendering figure."""
         self._frames = None
-
-
-class SequentialDecisions(BaseParallelWrapper):
-    """A :class:`PatrolEnv` whose agents deciding in one cycle decide one at a time.
-
-    The compiled loop lets the agents that stand on a node at cycle ``t`` decide one
-    after another, in the cycle's seeded order, and each sees the targets announced
-    before it (GBLA's feature (v), §4.4). A plain ``PatrolEnv`` step asks them all at
-    once, so none sees the others of its cycle. This wrapper keeps PettingZoo's
-    parallel API and the kernel's information: a cycle with ``m`` deciders takes
-    ``m`` steps; in each, only the next decider in the cycle's order has legal moves
-    in its mask (the others, in transit, waiting their turn or having decided, only
-    the no-op; an agent that decided keeps the observation it decided on), and
-    its choice is written into the observations of the agents after it before they
-    are asked: the bit of its target in a ``gbla`` observation, its target in a
-    ``full`` one (``bbla`` observations do not change). Time, the draws and the
-    rewards are the environment's: the last decision of a cycle steps the wrapped
-    environment with every decision of the cycle; the steps before it pay no reward.
-    Infos' ``deciding`` is true for the one agent asked.
-
-    Args:
-        env: The environment (``parallel_env(..., decisions="sequential")`` makes one).
-    """
-
-    def __init__(self, env: PatrolEnv) -> None:
-        super().__init__(env)
-        base = env.unwrapped
-        if not isinstance(base, PatrolEnv):
-            raise TypeError(f"SequentialDecisions wraps a PatrolEnv, not {type(base).__name__}")
-        self.base = base
-        self.metadata = base.metadata
-        self.possible_agents = base.possible_agents
-        self._queue: list[str] = []
-        self._chosen: dict[str, int] = {}
-        self._obs: dict[str, dict] = {}
-        self._infos: dict[str, dict] = {}
-        self._wait = np.zeros(base.max_degree + 1, np.int8)
-        self._wait[base.noop] = 1
-
-    @property
-    def agents(self) -> list[str]:
-        """The live agents (those of the wrapped environment)."""
-        return self.base.agents
-
-    @property
-    def deciding_agents(self) -> list[str]:
-        """The one agent asked at this step (none once the episode is over)."""
-        return self._queue[:1]
-
-    def reset(
-        self, seed: int | None = None, options: dict | None = None
-    ) -> tuple[dict[str, dict], dict[str, dict]]:
-        """Reset the wrapped environment; the first decider of cycle 0 is asked."""
-        observations, infos = self.env.reset(seed=seed, options=options)
-        self._begin(observations, infos)
-        return self._observations(), self._step_infos()
-
-    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        """Take the asked agent's action; the cycle's last one steps the environment.
-
-        Raises:
-            ValueError: The asked agent has no action or an illegal one.
-        """
-        if not self.agents:
-            return {}, {}, {}, {}, {}
-        name = self._queue[0]
-        action = actions.get(name)
-        if action is None:
-            raise ValueError(f"{name} is asked at cycle {self.base.t} and must decide")
-        action = int(action)
-        mask = self._obs[name]["action_mask"]
-        if not (0 <= action < self.base.noop and mask[action]):
-            raise ValueError(f"{name}: action {action} is not legal (mask {mask.tolist()})")
-        self._chosen[name] = action
-        self._queue.pop(0)
-        if not self._queue:
-            result = self.env.step(self._chosen)
-            if not self.agents:
-                self._obs, self._infos = {}, {}
-                return result
-            observations, rewards, terminations, truncations, infos = result
-            self._begin(observations, infos)
-            # The environment's step: its dicts hold the agents events removed in it too.
-            return (self._observations(everyone=True), rewards, terminations, truncations,
-                    self._step_infos(everyone=True))
-        self._announce(name, action)
-        agents = self.agents
-        return (self._observations(), dict.fromkeys(agents, 0.0), dict.fromkeys(agents, False),
-                dict.fromkeys(agents, False), self._step_infos())  # fmt: skip
-
-    def _begin(self, observations: dict[str, dict], infos: dict[str, dict]) -> None:
-        self._obs, self._infos = dict(observations), infos
-        self._queue = self.base.deciding_agents
-        self._chosen = {}
-
-    def _announce(self, name: str, action: int) -> None:
-        """Write ``name``'s target into the observations of the agents after it."""
-        base, g = self.base, self.base.g
-        a = base.agent_name_mapping[name]
-        w = int(g.neighbors[g.offsets[base.sim.position[a]] + action])
-        if base.observation == "gbla":
-            for other in self._queue:
-                v = int(base.sim.position[base.agent_name_mapping[other]])
-                row = g.neighbors[g.offsets[v] : g.offsets[v + 1]]
-                hit = np.flatnonzero(row == w)
-                if hit.size:
-                    obs = self._obs[other]["observation"].copy()
-                    obs[4] |= 1 << int(hit[0])
-                    self._obs[other] = {**self._obs[other], "observation": obs}
-        elif base.observation == "full":
-            n, r = base.graph.n_nodes, base.n_agents
-            for other in self.agents:
-                b = base.agent_name_mapping[other]
-                obs = self._obs[other]["observation"].copy()
-                obs[n + r + (a - b) % r] = w  # the targets block, agents from the observer on
-                self._obs[other] = {**self._obs[other], "observation": obs}
-
-    def _observations(self, everyone: bool = False) -> dict[str, dict]:
-        # This cycle's deciders other than the one asked: they decided, or wait their turn.
-        waiting = set(self._queue[1:]) | self._chosen.keys()
-        live = set(self._obs) if everyone else set(self.agents)
-        return {
-            name: {"observation": o["observation"], "action_mask": self._wait.copy()}
-            if name in waiting else o
-            for name, o in self._obs.items() if name in live
-        }
-
-    def _step_infos(self, everyone: bool = False) -> dict[str, dict]:
-        asked = self._queue[0] if self._queue else None
-        live = set(self._infos) if everyone else set(self.agents)
-        return {name: {**info, "deciding": name == asked}
-                for name, info in self._infos.items() if name in live}
 
 
 @njit(cache=True)

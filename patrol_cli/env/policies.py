@@ -134,7 +134,7 @@ class LearnerPolicy:
     ``u, v`` from the environment's generator, the greedy action (epsilon 0), ties
     broken by ``v``, ``avoid_announced`` skipping the announced neighbours. Decisions
     come in the cycle's seeded order, so on an environment with sequential
-    decisions (:class:`patrol_cli.env.parallel.SequentialDecisions`) an episode reset with
+    decisions (:class:`patrol_cli.env.sequential.SequentialDecisions`) an episode reset with
     the run's generator is the ``patrol eval --policy`` run, draw for draw (tested).
     On the plain environment the agents deciding in the same cycle do not see each
     other's targets, so a GBLA policy then plays another game (measured on Map B
