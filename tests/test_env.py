@@ -20,8 +20,8 @@ from patrol_cli.sim.state import new_acc
 
 MODES = ["bbla", "gbla", "full"]
 MAPS = ["map_a", "map_b"]
-# Every kind of event (issue #13), before cycle 1000 (parallel_api_test's episode); v1 -- v2
-# is an edge of map_a and map_b whose loss keeps them connected.
+# Every kind of event, before cycle 1000 (parallel_api_test's episode); v1 -- v2 is an edge
+# of map_a and map_b whose loss keeps them connected.
 EVENTS = [
     {"at": 40, "block_edge": ["v1", "v2"]},
     {"at": 90, "priority": {"v4": 3.0, "v7": 0.5}},

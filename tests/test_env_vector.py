@@ -1,9 +1,9 @@
 """The batched environment: env b of a batch is a PatrolEnv with env b's seed, step for step.
 
 The single environments compared against use the ``reference`` backend (the
-Python step around ``stepping.next_cycle`` with numpy's own generator, the
-environment of round one), so the batch's compiled step, its emulated PCG64 and
-its auto-reset are all checked against an independent path.
+Python step around ``stepping.next_cycle``, drawing from numpy's own generator),
+so the batch's compiled step, its emulated PCG64 and its auto-reset are all
+checked against an independent path.
 """
 
 from __future__ import annotations

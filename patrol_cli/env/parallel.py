@@ -8,9 +8,9 @@ Each step is one compiled call (:func:`patrol_cli.sim.stepping.env_step`) that
 moves the deciders, runs the next arrival cycle and writes every agent's
 observation, mask, reward and info into arrays; Python only wraps them in
 PettingZoo's dicts. :func:`patrol_cli.env.vector_env` steps many patrols in one
-call (:mod:`patrol_cli.env.vector`). Scheduled events (``events=[...]``, issue #13) are
-applied between a step's departures and its next arrival cycle by the simulator's
-own :class:`patrol_cli.sim.simulation.World`.
+call (:mod:`patrol_cli.env.vector`). Scheduled events (``events=[...]``) are
+applied between a step's departures and its next arrival cycle by the
+simulator's own :class:`patrol_cli.sim.simulation.World`.
 
 >>> from patrol_cli.env import parallel_env
 >>> env = parallel_env(map="ring:6", agents=2, observation="bbla", max_cycles=50)
@@ -30,13 +30,7 @@ from gymnasium import spaces
 from numba import njit
 from pettingzoo import ParallelEnv
 
-from patrol_cli.env.options import (
-    BACKENDS,
-    EnvOptions,
-    Observation,
-    Reward,
-    check_choice,
-)
+from patrol_cli.env.options import BACKENDS, Backend, EnvOptions, Observation, Reward, check_choice
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph, load_map
 from patrol_cli.maps.graph import Weights
@@ -100,7 +94,7 @@ class PatrolEnv(ParallelEnv):
     wait on a node), only the no-op for an agent in transit, whose action is
     ignored. A deciding agent's action must be legal (``ValueError`` otherwise).
     Actions index the out-edges of the *map* at every cycle; an edge blocked by an
-    event is masked out (issue #13) until it is opened again.
+    event is masked out until it is opened again.
 
     ## Observation Space
     ``Dict(observation=..., action_mask=MultiBinary(max_degree + 1))`` with
@@ -140,8 +134,8 @@ class PatrolEnv(ParallelEnv):
 
     Every visit's idleness counts times its node's priority in force at the visit
     (the map's ``priority:``, then ``priority`` events), as the learners' reward
-    (:mod:`patrol_cli.strategies.learners`, issue #13); with every priority 1 that is
-    the paper's reward.
+    (:mod:`patrol_cli.strategies.learners`); with every priority 1 that is the paper's
+    reward.
 
     ## Episode End
     No terminal state; every agent is truncated once cycle ``max_cycles`` is
@@ -153,7 +147,7 @@ class PatrolEnv(ParallelEnv):
     ``metrics()``'s weighted columns are the plain ones when every priority is 1
     throughout, else NaN: the environment does not measure them (``patrol eval`` does).
 
-    ## Events (issue #13)
+    ## Events
     ``events=[...]`` takes the dicts of a spec's ``events:`` list (``{at: c,
     block_edge: [u, v]}``, ``open_edge``, ``priority``, ``remove_agents``,
     ``add_agents``), validated with a spec's one-line errors; they are evaluation
@@ -184,9 +178,9 @@ class PatrolEnv(ParallelEnv):
         gamma: Reward discount per cycle.
         wlu_penalty: Wonderful-life penalty lambda.
         backend: ``kernel`` (each step one compiled call) or ``reference`` (the
-            step in Python around :func:`patrol_cli.sim.stepping.next_cycle`, as
-            the environment stepped before; an attached strategy always uses it).
-            Both give the same episodes (tested).
+            step in Python around :func:`patrol_cli.sim.stepping.next_cycle`, an
+            independent path the kernel is tested against; an attached strategy
+            always uses it). Both give the same episodes (tested).
 
     ``observation``, ``reward``, ``max_cycles``, ``start``, ``weights``, ``speed``,
     ``gamma`` and ``wlu_penalty`` are the fields of :attr:`options`, a frozen
@@ -221,7 +215,7 @@ class PatrolEnv(ParallelEnv):
         speed: float = 1.0,
         gamma: float = 1.0,
         wlu_penalty: float = 1.0,
-        backend: str = "kernel",
+        backend: Backend = "kernel",
         events: Sequence[dict] | None = None,
         allow_disconnect: bool = False,
     ) -> None:
@@ -248,13 +242,11 @@ class PatrolEnv(ParallelEnv):
                 self._start_nodes = tuple(graph.index_of(v) for v in options.start)
             except KeyError as e:
                 raise PatrolError(f"start: node {e.args[0]!r} is not in map {graph.name}") from None
-            if len(self._start_nodes) != agents:  # as sim.state.start_nodes says it
+            if len(self._start_nodes) != agents:  # the words of sim.state.start_nodes
                 raise PatrolError(
                     f"start: lists {len(self._start_nodes)} nodes for {agents} agents"
                 )
-        self.events = env_events(
-            events or [], graph, agents, options.max_cycles, allow_disconnect
-        )
+        self.events = env_events(events or [], graph, agents, options.max_cycles, allow_disconnect)
         self.allow_disconnect = bool(allow_disconnect)
         self._agent_events = any(e.kind in ("remove_agents", "add_agents") for e in self.events)
         # Weighted metrics are the plain ones only while every priority is 1.

@@ -83,7 +83,7 @@ class StrategyPolicy:
         ss = self._state()
         out = dict.fromkeys(env.agents, env.noop)
         scratch = copy_tuple(env.sim)
-        # The graph the strategy decides on: the open one after events (issue #13).
+        # The graph the strategy decides on: the open one after events.
         g, t = env.decision_graph, env.t
         for name in env.deciding_agents:
             a = env.agent_name_mapping[name]

@@ -246,7 +246,8 @@ class VectorPatrolEnv(VectorEnv):
         self._no_actions = z((B, r), np.int64)
         self._seeded = False
         #: Called with the indices of environments whose start state is placed,
-        #: before their cycle 0 (a strategy's ``prepare``, see env_policies).
+        #: before their cycle 0 (a strategy's ``prepare``, see
+        #: :class:`patrol_cli.env.policies.VectorStrategyPolicy`).
         self.on_start: Callable[[np.ndarray], None] | None = None
         #: Called after every reset and step, once every environment has made
         #: its cycle's visits (``state.order[b, :state.n_order[b]]``, idleness found
