@@ -167,9 +167,7 @@ class LearnerPolicy:
         where = run / "spec.yaml"
         if not strategy.learner:
             raise PatrolError(f"{where}: strategy: {strategy.name} is not a learner (bbla, gbla)")
-        params = strategy.make_params(
-            {**task.get("learning", {}), **strategy.resolve_params(dict(task.get("params", {})))}
-        )
+        params = strategy.make_params(dict(task.get("params", {})), task.get("learning", {}))
         if params.state != "paper":
             raise PatrolError(
                 f"{where}: learning.state: {params.state} reads idleness levels, which the "
