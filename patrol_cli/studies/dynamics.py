@@ -163,7 +163,7 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
         "warm-up. Arms: every strategy with the paper's frozen evaluation, and the learners "
         "again with learning kept on (`+learning`, epsilon "
         f"{study.get('learning_on', {}).get('epsilon', 'of the learning block')}). "
-        "Figures per event (definitions in `patrol_cli/recovery.py`): the steady state before "
+        "Figures per event (definitions in `patrol_cli/experiment/recovery.py`): the steady state before "
         f"and after (mean of the last {base['eval'].get('steady_windows', 10)} windows of "
         f"{base['eval'].get('series_every', 100)} cycles before the event / before the next "
         "one), the peak window, and the recovery time: cycles from the event to the end of the "

@@ -183,7 +183,7 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
         "Santana et al. 2004); the interval quadratic mean is in cycles. **Bold**: best in its "
         "column. †: a node was left unvisited in some seed's window. *SC prediction*: agents "
         "evenly spaced on the Single-Cycle walk of C cycles; *lower bound*: no strategy can "
-        "do better (see `patrol_cli/bounds.py`); *SC period C/r*: Single Cycle's revisit "
+        "do better (see `patrol_cli/experiment/bounds.py`); *SC period C/r*: Single Cycle's revisit "
         "interval. " + ("The learners, trained per map, are in [LEARNERS.md](LEARNERS.md) "
                         "(`make leaderboard-learners`)." if (out / "LEARNERS.md").is_file() else
                         "Learners are not on this board (they need training per map; "

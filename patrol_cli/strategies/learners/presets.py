@@ -20,7 +20,7 @@ BEYOND = {
 }
 
 #: ``beyond2``: ``beyond`` with exploration ε = 0.05 instead of Table 1's 0.1, the winner of
-#: a pre-registered screen of ``beyond``'s neighbours (``tools/beyond_round2.py``; stage 1
+#: a pre-registered screen of ``beyond``'s neighbours (``tools/beyond_screen.py``; stage 1
 #: ``configs/beyond-explore-r2.yaml``, stage 2 ``configs/beyond-explore-r2b.yaml``, Maps A and
 #: B, seeds 10-12): distance to the goal D = 1.013 against ``beyond``'s 2.592.
 BEYOND2 = {**BEYOND, "epsilon": 0.05}
