@@ -22,8 +22,12 @@ CASES = [
     ("cr", "map_b", "real", "cr", 25, 1_000_000),
     ("random", "grid:10x10", "real", "random", 25, 1_000_000),
 ]
-EXTRA = [c for name in ("hc", "sc") if name in strategies.REGISTRY
-         for c in [(name, "map_b", "real", name, 25, 1_000_000)]]
+EXTRA = [
+    c
+    for name in ("hc", "sc")
+    if name in strategies.REGISTRY
+    for c in [(name, "map_b", "real", name, 25, 1_000_000)]
+]
 
 
 def run_case(map_name: str, weights: str, strategy: str, agents: int, cycles: int) -> dict:
@@ -37,9 +41,15 @@ def run_case(map_name: str, weights: str, strategy: str, agents: int, cycles: in
         m = sim.run(cycles)
         wall = min(wall, time.perf_counter() - t0)
     return {
-        "map": map_name, "weights": weights, "strategy": strategy, "agents": agents,
-        "cycles": cycles, "wall_s": round(wall, 4), "decisions": m.decisions,
-        "decisions_per_s": round(m.decisions / wall), "cycles_per_s": round(cycles / wall),
+        "map": map_name,
+        "weights": weights,
+        "strategy": strategy,
+        "agents": agents,
+        "cycles": cycles,
+        "wall_s": round(wall, 4),
+        "decisions": m.decisions,
+        "decisions_per_s": round(m.decisions / wall),
+        "cycles_per_s": round(cycles / wall),
         "normalized_average_idleness": round(m.normalized_average_idleness, 4),
     }
 
@@ -50,11 +60,15 @@ def main() -> None:
         row = {"case": label, **run_case(*case)}
         rows.append(row)
         print(json.dumps(row), flush=True)
-    print(f"\n{'case':8} {'map':11} {'agents':>6} {'cycles':>9} {'wall s':>7} "
-          f"{'Mdecisions/s':>12} {'Mcycles/s':>9}")
+    print(
+        f"\n{'case':8} {'map':11} {'agents':>6} {'cycles':>9} {'wall s':>7} "
+        f"{'Mdecisions/s':>12} {'Mcycles/s':>9}"
+    )
     for r in rows:
-        print(f"{r['case']:8} {r['map']:11} {r['agents']:6d} {r['cycles']:9d} {r['wall_s']:7.3f} "
-              f"{r['decisions_per_s'] / 1e6:12.2f} {r['cycles_per_s'] / 1e6:9.2f}")
+        print(
+            f"{r['case']:8} {r['map']:11} {r['agents']:6d} {r['cycles']:9d} {r['wall_s']:7.3f} "
+            f"{r['decisions_per_s'] / 1e6:12.2f} {r['cycles_per_s'] / 1e6:9.2f}"
+        )
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak RSS {rss:.0f} MB", file=sys.stderr)
 

@@ -33,8 +33,9 @@ TARGET = {"vector_env": 1e6, "parallel_env": 4e4}
 def bench_vector(num_envs: int, steps: int) -> dict:
     from patrol_cli.env import vector_env
 
-    venv = vector_env(map="map_b", agents=25, num_envs=num_envs, observation="gbla",
-                      max_cycles=23_000, seed=0)
+    venv = vector_env(
+        map="map_b", agents=25, num_envs=num_envs, observation="gbla", max_cycles=23_000, seed=0
+    )
     rng = np.random.default_rng(1)
     out_edges = np.ones(venv.max_degree + 1, np.float32)
     out_edges[venv.noop] = 0.0  # the no-op is not an out-edge
@@ -53,11 +54,17 @@ def bench_vector(num_envs: int, steps: int) -> dict:
         if round_:
             best, best_cpu = min(best, wall), min(best_cpu, cpu)
     assert np.isfinite(rewards).all()
-    return {"env": "vector_env", "num_envs": num_envs, "steps": steps, "wall_s": round(best, 4),
-            "cpu_s": round(best_cpu, 4), "decisions": decisions,
-            "decisions_per_s": round(decisions / best),
-            "decisions_per_cpu_s": round(decisions / best_cpu),
-            "env_steps_per_s": round(steps * num_envs / best)}
+    return {
+        "env": "vector_env",
+        "num_envs": num_envs,
+        "steps": steps,
+        "wall_s": round(best, 4),
+        "cpu_s": round(best_cpu, 4),
+        "decisions": decisions,
+        "decisions_per_s": round(decisions / best),
+        "decisions_per_cpu_s": round(decisions / best_cpu),
+        "env_steps_per_s": round(steps * num_envs / best),
+    }
 
 
 def bench_parallel(steps: int) -> dict:
@@ -86,11 +93,17 @@ def bench_parallel(steps: int) -> dict:
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         if round_:
             best, best_cpu = min(best, wall), min(best_cpu, cpu)
-    return {"env": "parallel_env", "num_envs": 1, "steps": steps, "wall_s": round(best, 4),
-            "cpu_s": round(best_cpu, 4), "decisions": decisions,
-            "decisions_per_s": round(decisions / best),
-            "decisions_per_cpu_s": round(decisions / best_cpu),
-            "env_steps_per_s": round(steps / best)}
+    return {
+        "env": "parallel_env",
+        "num_envs": 1,
+        "steps": steps,
+        "wall_s": round(best, 4),
+        "cpu_s": round(best_cpu, 4),
+        "decisions": decisions,
+        "decisions_per_s": round(decisions / best),
+        "decisions_per_cpu_s": round(decisions / best_cpu),
+        "env_steps_per_s": round(steps / best),
+    }
 
 
 def main() -> None:
@@ -100,13 +113,17 @@ def main() -> None:
     rows = [bench_vector(256, args.steps), bench_parallel(5 * args.steps)]
     for row in rows:
         print(json.dumps(row), flush=True)
-    print(f"\n{'env':13} {'B':>4} {'env steps/s':>12} {'decisions/s':>12} "
-          f"{'per CPU s':>12} {'target':>10}")
+    print(
+        f"\n{'env':13} {'B':>4} {'env steps/s':>12} {'decisions/s':>12} "
+        f"{'per CPU s':>12} {'target':>10}"
+    )
     for r in rows:
         ok = "ok" if r["decisions_per_s"] >= TARGET[r["env"]] else "MISSED"
-        print(f"{r['env']:13} {r['num_envs']:4d} {r['env_steps_per_s']:12,d} "
-              f"{r['decisions_per_s']:12,d} {r['decisions_per_cpu_s']:12,d} "
-              f"{TARGET[r['env']]:10,.0f} {ok}")
+        print(
+            f"{r['env']:13} {r['num_envs']:4d} {r['env_steps_per_s']:12,d} "
+            f"{r['decisions_per_s']:12,d} {r['decisions_per_cpu_s']:12,d} "
+            f"{TARGET[r['env']]:10,.0f} {ok}"
+        )
 
 
 if __name__ == "__main__":

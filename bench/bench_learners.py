@@ -49,14 +49,19 @@ CASES = [
     ("bbla", "map_b", "real", 25, {"preset": "beyond", "epsilon": 0.05, "rho_forget": 1e-4}),
 ]
 #: (strategy, map, weights) -> decisions/s
-TARGET = {("bbla", "map_b", "unit"): 16e6, ("gbla", "map_b", "unit"): 12e6,
-          ("bbla", "map_b", "real"): 12e6, ("gbla", "map_b", "real"): 9e6,
-          ("gbla", "map_a", "real"): 6e6}
+TARGET = {
+    ("bbla", "map_b", "unit"): 16e6,
+    ("gbla", "map_b", "unit"): 12e6,
+    ("bbla", "map_b", "real"): 12e6,
+    ("gbla", "map_b", "real"): 9e6,
+    ("gbla", "map_a", "real"): 6e6,
+}
 RSS_LIMIT_MB = 300
 
 
-def run_case(strategy: str, map_name: str, weights: str, agents: int, cycles: int,
-             params: dict | None = None) -> dict:
+def run_case(
+    strategy: str, map_name: str, weights: str, agents: int, cycles: int, params: dict | None = None
+) -> dict:
     import numpy as np
 
     from patrol_cli import strategies
@@ -68,15 +73,25 @@ def run_case(strategy: str, map_name: str, weights: str, agents: int, cycles: in
     s = strategies.get(strategy)
 
     def fresh(seed: int) -> Simulation:
-        return Simulation(graph, s, agents, np.random.default_rng(seed), weights=weights,
-                          params=s.make_params(params or {}))
+        return Simulation(
+            graph,
+            s,
+            agents,
+            np.random.default_rng(seed),
+            weights=weights,
+            params=s.make_params(params or {}),
+        )
 
     fresh(0).run(1000)  # warm the numba cache
     sim = fresh(1)
     t0 = time.perf_counter()
     if s.learner:
-        out = training.train(sim, {"cycles": cycles, "log_every": 100_000,
-                                   "checkpoint_every": cycles + 1}, None, False)
+        out = training.train(
+            sim,
+            {"cycles": cycles, "log_every": 100_000, "checkpoint_every": cycles + 1},
+            None,
+            False,
+        )
         decisions = out["train_decisions"]
     else:
         decisions = sim.run(cycles).decisions
@@ -85,9 +100,14 @@ def run_case(strategy: str, map_name: str, weights: str, agents: int, cycles: in
         training.evaluation_mode(sim)
     m = sim.run(23_000)
     return {
-        "strategy": strategy, "params": params or {}, "map": map_name, "weights": weights,
+        "strategy": strategy,
+        "params": params or {},
+        "map": map_name,
+        "weights": weights,
         "agents": agents,
-        "cycles": cycles, "wall_s": round(wall, 3), "decisions": int(decisions),
+        "cycles": cycles,
+        "wall_s": round(wall, 3),
+        "decisions": int(decisions),
         "decisions_per_s": round(decisions / wall),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "eval_normalized_average_idleness": round(m.normalized_average_idleness, 4),
@@ -97,9 +117,12 @@ def run_case(strategy: str, map_name: str, weights: str, agents: int, cycles: in
 
 def machine() -> dict:
     """What the numbers were measured on, and the load average when they were."""
-    return {"cpu": machine_info.cpu_model(), "cores": os.cpu_count(),
-            "python": platform.python_version(),
-            "load_average": [round(x, 2) for x in os.getloadavg()]}
+    return {
+        "cpu": machine_info.cpu_model(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+    }
 
 
 def main() -> None:
@@ -113,8 +136,7 @@ def main() -> None:
         strategy, map_name, weights, agents, *rest = CASES[args.case]
         params = rest[0] if rest else None
         cycles = rest[1] if len(rest) > 1 else args.cycles
-        print(json.dumps(run_case(strategy, map_name, weights, agents, cycles, params)),
-              flush=True)
+        print(json.dumps(run_case(strategy, map_name, weights, agents, cycles, params)), flush=True)
         return
     print(json.dumps({"machine": machine()}), flush=True)
     rows = []
@@ -122,23 +144,30 @@ def main() -> None:
     for i in chosen:
         best = None
         for _ in range(args.repeat):
-            child = subprocess.run([sys.executable, __file__, "--case", str(i), "--cycles",
-                                    str(args.cycles)], capture_output=True, text=True,
-                                   check=True)
+            child = subprocess.run(
+                [sys.executable, __file__, "--case", str(i), "--cycles", str(args.cycles)],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             row = json.loads(child.stdout.strip().splitlines()[-1])
             if best is None or row["decisions_per_s"] > best["decisions_per_s"]:
                 best = row
         rows.append(best)
         print(json.dumps(best), flush=True)
-    print(f"\n{'strategy':8} {'map':6} {'weights':7} {'agents':>6} {'cycles':>9} {'wall s':>7} "
-          f"{'Mdecisions/s':>12} {'target':>6} {'RSS MB':>7} {'eval norm. avg':>14}")
+    print(
+        f"\n{'strategy':8} {'map':6} {'weights':7} {'agents':>6} {'cycles':>9} {'wall s':>7} "
+        f"{'Mdecisions/s':>12} {'target':>6} {'RSS MB':>7} {'eval norm. avg':>14}"
+    )
     for r in rows:
         target = TARGET.get((r["strategy"], r["map"], r["weights"])) if not r["params"] else None
         ok = "" if target is None else ("ok" if r["decisions_per_s"] >= target else "MISS")
         rss = f"{r['peak_rss_mb']:7.0f}" + ("" if r["peak_rss_mb"] <= RSS_LIMIT_MB else "!")
-        print(f"{r['strategy']:8} {r['map']:6} {r['weights']:7} {r['agents']:6d} {r['cycles']:9d} "
-              f"{r['wall_s']:7.2f} {r['decisions_per_s'] / 1e6:12.2f} {ok:>6} {rss} "
-              f"{r['eval_normalized_average_idleness']:14.3f} {r['params'] or ''}")
+        print(
+            f"{r['strategy']:8} {r['map']:6} {r['weights']:7} {r['agents']:6d} {r['cycles']:9d} "
+            f"{r['wall_s']:7.2f} {r['decisions_per_s'] / 1e6:12.2f} {ok:>6} {rss} "
+            f"{r['eval_normalized_average_idleness']:14.3f} {r['params'] or ''}"
+        )
     print(json.dumps({"load_average_end": [round(x, 2) for x in os.getloadavg()]}))
 
 

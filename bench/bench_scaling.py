@@ -50,9 +50,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def machine() -> dict:
     """What the numbers were measured on (the machine is shared: load average too)."""
-    return {"cpu": machine_info.cpu_model(), "cores": os.cpu_count(),
-            "python": platform.python_version(),
-            "numpy": np.__version__, "load_average": os.getloadavg()}
+    return {
+        "cpu": machine_info.cpu_model(),
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "load_average": os.getloadavg(),
+    }
 
 
 def run_cost(strategy: str, map_name: str, agents: int, cycles: int, repeats: int = 3) -> dict:
@@ -67,9 +71,16 @@ def run_cost(strategy: str, map_name: str, agents: int, cycles: int, repeats: in
         sim = Simulation(graph, s, agents, np.random.default_rng(rep))
         decisions = sim.run(cycles).decisions
         best = min(best, time.process_time() - t0)
-    return {"strategy": strategy, "map": map_name, "nodes": graph.n_nodes, "agents": agents,
-            "cycles": cycles, "cpu_s": round(best, 5), "decisions": decisions,
-            "ns_per_decision": round(best / max(decisions, 1) * 1e9, 1)}
+    return {
+        "strategy": strategy,
+        "map": map_name,
+        "nodes": graph.n_nodes,
+        "agents": agents,
+        "cycles": cycles,
+        "cpu_s": round(best, 5),
+        "decisions": decisions,
+        "ns_per_decision": round(best / max(decisions, 1) * 1e9, 1),
+    }
 
 
 def scaling(quick: bool) -> list[dict]:
@@ -111,8 +122,11 @@ def hc_vs_cr(repeats: int = 7) -> dict:
             sim = Simulation(graph, strategies.get(name), 10, np.random.default_rng(rep % 3))
             sim.run(21_000, warmup=2000)
             best[name] = min(best[name], time.process_time() - t0)
-    out = {"cr_ms": round(best["cr"] * 1e3, 3), "hc_ms": round(best["hc"] * 1e3, 3),
-           "ratio": round(best["hc"] / best["cr"], 2)}
+    out = {
+        "cr_ms": round(best["cr"] * 1e3, 3),
+        "hc_ms": round(best["hc"] * 1e3, 3),
+        "ratio": round(best["hc"] / best["cr"], 2),
+    }
     print(json.dumps({"case": "hc_vs_cr", **out}), flush=True)
     return out
 
@@ -126,10 +140,17 @@ def dask_vs_loky(n_runs: int = 200) -> dict:
     from patrol_cli.experiment.tasks import COMPLETED, expand
 
     seeds = list(range(n_runs // 2))
-    spec = parse_spec({
-        "name": "bench-dask", "maps": ["map_b"], "weights": "real", "strategies": ["cr", "hc"],
-        "agents": [10], "seeds": seeds, "eval": {"cycles": 200_000, "warmup": 2000},
-    })
+    spec = parse_spec(
+        {
+            "name": "bench-dask",
+            "maps": ["map_b"],
+            "weights": "real",
+            "strategies": ["cr", "hc"],
+            "agents": [10],
+            "seeds": seeds,
+            "eval": {"cycles": 200_000, "warmup": 2000},
+        }
+    )
     tasks = expand(spec)
     assert len(tasks) == n_runs
     out: dict = {"runs": n_runs}
@@ -138,12 +159,12 @@ def dask_vs_loky(n_runs: int = 200) -> dict:
         pool.run_tasks(tasks, Path(tmp) / "loky", workers=2)
         out["loky_s"] = round(time.perf_counter() - t0, 3)
         t0 = time.perf_counter()
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                          dashboard_address=None) as cluster:
+        with LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster:
             out["cluster_start_s"] = round(time.perf_counter() - t0, 3)
             t0 = time.perf_counter()
-            records = pool.run_tasks(tasks, Path(tmp) / "dask",
-                                       cluster=cluster.scheduler_address)
+            records = pool.run_tasks(tasks, Path(tmp) / "dask", cluster=cluster.scheduler_address)
             out["dask_s"] = round(time.perf_counter() - t0, 3)
         assert all(r["status"] == COMPLETED for r in records), records[:1]
     out["overhead"] = round(out["dask_s"] / out["loky_s"] - 1, 4)
@@ -159,10 +180,15 @@ def plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    for ax, (sweep, x, label) in zip(axes, [("cycles", "cycles", "cycles (Map B, 10 agents)"),
-                                            ("agents", "agents", "agents (20x20 grid)"),
-                                            ("nodes", "nodes", "nodes (grids, 10 agents)")],
-                                     strict=True):
+    for ax, (sweep, x, label) in zip(
+        axes,
+        [
+            ("cycles", "cycles", "cycles (Map B, 10 agents)"),
+            ("agents", "agents", "agents (20x20 grid)"),
+            ("nodes", "nodes", "nodes (grids, 10 agents)"),
+        ],
+        strict=True,
+    ):
         for s in STRATEGIES:
             pts = [(r[x], r["cpu_s"]) for r in rows if r["sweep"] == sweep and r["strategy"] == s]
             if pts:
@@ -197,22 +223,31 @@ def main() -> None:
         return
     rows = scaling(args.quick)
     dask = None if args.no_dask else dask_vs_loky()
-    print(f"\n{'sweep':7} {'strategy':8} {'nodes':>6} {'agents':>6} {'cycles':>9} "
-          f"{'CPU s':>8} {'ns/decision':>11}")
+    print(
+        f"\n{'sweep':7} {'strategy':8} {'nodes':>6} {'agents':>6} {'cycles':>9} "
+        f"{'CPU s':>8} {'ns/decision':>11}"
+    )
     for r in rows:
-        print(f"{r['sweep']:7} {r['strategy']:8} {r['nodes']:6d} {r['agents']:6d} "
-              f"{r['cycles']:9d} {r['cpu_s']:8.4f} {r['ns_per_decision']:11.1f}")
-    print(f"\nhc / cr per paper evaluation run (Map B, 10 agents): {ratio['hc_ms']:.2f} ms / "
-          f"{ratio['cr_ms']:.2f} ms = {ratio['ratio']:.2f}x")
+        print(
+            f"{r['sweep']:7} {r['strategy']:8} {r['nodes']:6d} {r['agents']:6d} "
+            f"{r['cycles']:9d} {r['cpu_s']:8.4f} {r['ns_per_decision']:11.1f}"
+        )
+    print(
+        f"\nhc / cr per paper evaluation run (Map B, 10 agents): {ratio['hc_ms']:.2f} ms / "
+        f"{ratio['cr_ms']:.2f} ms = {ratio['ratio']:.2f}x"
+    )
     if dask:
-        print(f"\nDask LocalCluster(2) {dask['dask_s']:.2f} s vs loky(2) {dask['loky_s']:.2f} s "
-              f"for {dask['runs']} runs: overhead {dask['overhead']:+.1%} "
-              f"(cluster start {dask['cluster_start_s']:.1f} s, not counted)")
+        print(
+            f"\nDask LocalCluster(2) {dask['dask_s']:.2f} s vs loky(2) {dask['loky_s']:.2f} s "
+            f"for {dask['runs']} runs: overhead {dask['overhead']:+.1%} "
+            f"(cluster start {dask['cluster_start_s']:.1f} s, not counted)"
+        )
     if not args.quick:
         (ROOT / "docs").mkdir(exist_ok=True)
         (ROOT / "docs" / "scaling.json").write_text(
-            json.dumps({"machine": info, "hc_vs_cr": ratio, "rows": rows, "dask": dask},
-                       indent=1) + "\n")
+            json.dumps({"machine": info, "hc_vs_cr": ratio, "rows": rows, "dask": dask}, indent=1)
+            + "\n"
+        )
         if not args.no_plot:
             plot(rows, ROOT / "docs" / "figures" / "scaling.png")
 

@@ -41,12 +41,18 @@ def profile(out_dir: Path) -> dict:
     idle = workers * span - sum(busy.values())
     longest = max(runs, key=lambda r: r[2] - r[1])
     return {
-        "dir": str(out_dir), "runs": len(runs), "workers": workers, "span_s": span,
+        "dir": str(out_dir),
+        "runs": len(runs),
+        "workers": workers,
+        "span_s": span,
         "busy_s": {str(p): b for p, b in sorted(busy.items())},
         "idle_tail_s": t1 - min(last.values()),
         "idle_share": round(idle / (workers * span), 4) if span > 0 else 0.0,
-        "longest_run": {"run_id": longest[3], "s": longest[2] - longest[1],
-                        "ends_before_sweep_end_s": t1 - longest[2]},
+        "longest_run": {
+            "run_id": longest[3],
+            "s": longest[2] - longest[1],
+            "ends_before_sweep_end_s": t1 - longest[2],
+        },
     }
 
 

@@ -104,7 +104,8 @@ class SkrlVectorEnv(MultiAgentEnvWrapper):
         box = gymnasium.spaces.Box(0.0, 1.0, (self.encoder.size,), np.float32)
         self._observation_spaces = dict.fromkeys(self._agents, box)
         self._action_spaces = dict.fromkeys(
-            self._agents, gymnasium.spaces.Discrete(venv.max_degree + 1))
+            self._agents, gymnasium.spaces.Discrete(venv.max_degree + 1)
+        )
         self._last: dict[str, torch.Tensor] | None = None
         self.decisions = 0  # agent decisions stepped so far
 
@@ -184,13 +185,16 @@ class Policy(CategoricalMixin, Model):
     """Logits over the out-edges and the no-op; illegal actions get none of the mass."""
 
     def __init__(self, observation_space, action_space, mask_at: int, hidden: int = 128) -> None:
-        Model.__init__(self, observation_space=observation_space, action_space=action_space,
-                       device="cpu")
+        Model.__init__(
+            self, observation_space=observation_space, action_space=action_space, device="cpu"
+        )
         CategoricalMixin.__init__(self, unnormalized_log_prob=True)
         self.mask_at = mask_at
         self.net = nn.Sequential(
-            nn.Linear(self.num_observations, hidden), nn.Tanh(),
-            nn.Linear(hidden, hidden), nn.Tanh(),
+            nn.Linear(self.num_observations, hidden),
+            nn.Tanh(),
+            nn.Linear(hidden, hidden),
+            nn.Tanh(),
             nn.Linear(hidden, action_space.n),
         )
 
@@ -205,12 +209,15 @@ class Value(DeterministicMixin, Model):
     """The agent's value of its observation."""
 
     def __init__(self, observation_space, action_space, hidden: int = 128) -> None:
-        Model.__init__(self, observation_space=observation_space, action_space=action_space,
-                       device="cpu")
+        Model.__init__(
+            self, observation_space=observation_space, action_space=action_space, device="cpu"
+        )
         DeterministicMixin.__init__(self, clip_actions=False)
         self.net = nn.Sequential(
-            nn.Linear(self.num_observations, hidden), nn.Tanh(),
-            nn.Linear(hidden, hidden), nn.Tanh(),
+            nn.Linear(self.num_observations, hidden),
+            nn.Tanh(),
+            nn.Linear(hidden, hidden),
+            nn.Tanh(),
             nn.Linear(hidden, 1),
         )
 
@@ -225,15 +232,25 @@ def make_ippo(env: SkrlVectorEnv, rollouts: int, seed: int) -> IPPO:
     models = {}
     for uid in env.possible_agents:
         obs_space, act_space = env.observation_space(uid), env.action_space(uid)
-        models[uid] = {"policy": Policy(obs_space, act_space, env.encoder.mask_at),
-                       "value": Value(obs_space, act_space)}
-    memories = {uid: RandomMemory(memory_size=rollouts, num_envs=env.num_envs, device="cpu")
-                for uid in env.possible_agents}
+        models[uid] = {
+            "policy": Policy(obs_space, act_space, env.encoder.mask_at),
+            "value": Value(obs_space, act_space),
+        }
+    memories = {
+        uid: RandomMemory(memory_size=rollouts, num_envs=env.num_envs, device="cpu")
+        for uid in env.possible_agents
+    }
     uids = env.possible_agents
     cfg = IPPO_CFG(
-        rollouts=rollouts, learning_epochs=4, mini_batches=4, discount_factor=0.99,
-        gae_lambda=0.95, learning_rate=3e-4, entropy_loss_scale=0.01,
-        value_preprocessor=RunningStandardScaler, time_limit_bootstrap=True,
+        rollouts=rollouts,
+        learning_epochs=4,
+        mini_batches=4,
+        discount_factor=0.99,
+        gae_lambda=0.95,
+        learning_rate=3e-4,
+        entropy_loss_scale=0.01,
+        value_preprocessor=RunningStandardScaler,
+        time_limit_bootstrap=True,
         # skrl reads a dict-valued setting as one value per agent
         value_preprocessor_kwargs={uid: {"size": 1, "device": "cpu"} for uid in uids},
         observation_preprocessor_kwargs={uid: {} for uid in uids},
@@ -242,9 +259,16 @@ def make_ippo(env: SkrlVectorEnv, rollouts: int, seed: int) -> IPPO:
     )
     cfg.experiment.write_interval = 0
     cfg.experiment.checkpoint_interval = 0
-    return IPPO(possible_agents=env.possible_agents, models=models, memories=memories,
-                observation_spaces=env.observation_spaces, action_spaces=env.action_spaces,
-                state_spaces=env.state_spaces, device="cpu", cfg=cfg)
+    return IPPO(
+        possible_agents=env.possible_agents,
+        models=models,
+        memories=memories,
+        observation_spaces=env.observation_spaces,
+        action_spaces=env.action_spaces,
+        state_spaces=env.state_spaces,
+        device="cpu",
+        cfg=cfg,
+    )
 
 
 def policy_strategy(agent: IPPO, encoder: Encoder, max_degree: int) -> Strategy:
@@ -263,8 +287,18 @@ def policy_strategy(agent: IPPO, encoder: Encoder, max_degree: int) -> Strategy:
     def decide_py(g, sim, ss, rng, a, t):
         features, cached = ss
         if cached[0] != t:
-            stepping.paper_features(g.offsets, g.neighbors, sim.position, sim.origin, sim.edge,
-                                    sim.arrive_at, sim.last_visit, t, max_degree, features)
+            stepping.paper_features(
+                g.offsets,
+                g.neighbors,
+                sim.position,
+                sim.origin,
+                sim.edge,
+                sim.arrive_at,
+                sim.last_visit,
+                t,
+                max_degree,
+                features,
+            )
             cached[0] = t
         v = int(sim.position[a])
         lo, k = int(g.offsets[v]), int(g.offsets[v + 1] - g.offsets[v])
@@ -275,8 +309,14 @@ def policy_strategy(agent: IPPO, encoder: Encoder, max_degree: int) -> Strategy:
             logits, _ = nets[a].compute({"observations": x})
         return lo + int(torch.argmax(logits[0, :k]))
 
-    return Strategy(name="ippo", summary="skrl IPPO, greedy", params=NoParams,
-                    prepare=prepare, decide=None, decide_py=decide_py)
+    return Strategy(
+        name="ippo",
+        summary="skrl IPPO, greedy",
+        params=NoParams,
+        prepare=prepare,
+        decide=None,
+        decide_py=decide_py,
+    )
 
 
 def evaluate(agent: IPPO, encoder: Encoder, args: argparse.Namespace) -> list[dict]:
@@ -294,9 +334,13 @@ def evaluate(agent: IPPO, encoder: Encoder, args: argparse.Namespace) -> list[di
         sim = Simulation(graph, strategy, args.agents, task.rng(), backend="reference")
         metrics = sim.run(args.eval_cycles, warmup=args.eval_warmup)
         refs = bounds.reference_columns(graph, "real", 1.0, args.agents)
-        records.append({"status": "COMPLETED", "run_id": task.run_id,
-                        **record_of(task, {**metrics.as_dict(), **refs},
-                                    time.perf_counter() - t0)})
+        records.append(
+            {
+                "status": "COMPLETED",
+                "run_id": task.run_id,
+                **record_of(task, {**metrics.as_dict(), **refs}, time.perf_counter() - t0),
+            }
+        )
     return records
 
 
@@ -313,25 +357,40 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--eval-seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--eval-cycles", type=int, default=23_000)
     ap.add_argument("--eval-warmup", type=int, default=2_000)
-    ap.add_argument("--threads", type=int, default=1,
-                    help="torch threads (1: none spinning on a shared machine)")
+    ap.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads (1: none spinning on a shared machine)",
+    )
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     graph = load_map(args.map)
-    venv = vector_env(map=graph, agents=args.agents, num_envs=args.envs, observation="gbla",
-                      reward="selfish", max_cycles=args.max_cycles)
+    venv = vector_env(
+        map=graph,
+        agents=args.agents,
+        num_envs=args.envs,
+        observation="gbla",
+        reward="selfish",
+        max_cycles=args.max_cycles,
+    )
     env = SkrlVectorEnv(venv, seed=args.seed, reward_scale=args.agents / graph.n_nodes / 10)
     agent = make_ippo(env, args.rollouts, args.seed)
-    trainer = SequentialTrainer(env=env, agents=agent, cfg={
-        "timesteps": args.timesteps, "headless": True, "disable_progressbar": True})
+    trainer = SequentialTrainer(
+        env=env,
+        agents=agent,
+        cfg={"timesteps": args.timesteps, "headless": True, "disable_progressbar": True},
+    )
     t0 = time.perf_counter()
     trainer.train()
     wall = time.perf_counter() - t0
     steps = args.timesteps * args.envs
-    print(f"trained: {args.timesteps} vector_env steps x {args.envs} patrols = {steps:,} env "
-          f"steps, {env.decisions:,} agent decisions in {wall:.0f} s "
-          f"({steps / wall:,.0f} env steps/s, {env.decisions / wall:,.0f} decisions/s, "
-          "training updates included)")
+    print(
+        f"trained: {args.timesteps} vector_env steps x {args.envs} patrols = {steps:,} env "
+        f"steps, {env.decisions:,} agent decisions in {wall:.0f} s "
+        f"({steps / wall:,.0f} env steps/s, {env.decisions / wall:,.0f} decisions/s, "
+        "training updates included)"
+    )
     records = evaluate(agent, env.encoder, args)
     print(results.summary_table(results.to_frame(records)))
     return 0

@@ -117,8 +117,7 @@ def guard_package_caches() -> None:
             except OSError:
                 raise
             except Exception as exc:  # ModuleNotFoundError, AttributeError, EOFError ...
-                caching._cache_log("[cache] unreadable index %r ignored: %s",
-                                   self._index_path, exc)
+                caching._cache_log("[cache] unreadable index %r ignored: %s", self._index_path, exc)
                 return {}
 
     class PackageFunctionCache(caching.FunctionCache):

@@ -27,5 +27,7 @@ def cpu_model() -> str:
 
 def describe() -> str:
     """One line for a report: ``2 cores, AMD EPYC (x86_64), Python 3.11.7``."""
-    return (f"{os.cpu_count()} cores, {cpu_model()} ({platform.machine()}), "
-            f"Python {platform.python_version()}")
+    return (
+        f"{os.cpu_count()} cores, {cpu_model()} ({platform.machine()}), "
+        f"Python {platform.python_version()}"
+    )

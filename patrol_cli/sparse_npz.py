@@ -109,8 +109,7 @@ def write(f: IO[bytes], arrays: Mapping[str, Member]) -> None:
                 if a.size <= SPARSE_ABOVE:
                     put(name, a)
                     continue
-                a = nonzero_rows(a if a.ndim >= 2 else a.reshape(1, -1))._replace(
-                    shape=a.shape)
+                a = nonzero_rows(a if a.ndim >= 2 else a.reshape(1, -1))._replace(shape=a.shape)
             put(name + ROWS + ".shape", np.array(a.shape, np.int64))
             index_type = _index_type(a.row_size)
             for i in range(a.n_rows):
@@ -140,8 +139,12 @@ def read_rows(data, name: str) -> Rows:
     """
     if name + ROWS + ".shape" in data.files:
         shape = tuple(int(x) for x in data[name + ROWS + ".shape"])
-        missing = [i for i in range(Rows(shape, _no_row).n_rows) for part in ("gaps", "value")
-                   if f"{name}{ROWS}.{i}.{part}" not in data.files]
+        missing = [
+            i
+            for i in range(Rows(shape, _no_row).n_rows)
+            for part in ("gaps", "value")
+            if f"{name}{ROWS}.{i}.{part}" not in data.files
+        ]
         if missing:
             raise KeyError(f"{name}{ROWS}.{missing[0]}: row missing")
 
@@ -153,8 +156,11 @@ def read_rows(data, name: str) -> Rows:
     key = name + NONZERO
     if key + ".shape" in data.files:
         shape = tuple(int(x) for x in data[key + ".shape"])
-        flat = (unshuffled_index(data[key + ".gaps"]) if key + ".gaps" in data.files
-                else data[key + ".index"]).astype(np.int64)  # before gaps: a sorted index
+        flat = (
+            unshuffled_index(data[key + ".gaps"])
+            if key + ".gaps" in data.files
+            else data[key + ".index"]
+        ).astype(np.int64)  # before gaps: a sorted index
         values = data[key + ".value"]
     else:
         a = data[name]

@@ -15,9 +15,16 @@ def write_map(tmp_path):
         import yaml
 
         path = tmp_path / f"{name}.yaml"
-        path.write_text(yaml.safe_dump(
-            {"name": name, "directed": directed, "nodes": list(nodes),
-             "edges": [list(e) for e in edges]}))
+        path.write_text(
+            yaml.safe_dump(
+                {
+                    "name": name,
+                    "directed": directed,
+                    "nodes": list(nodes),
+                    "edges": [list(e) for e in edges],
+                }
+            )
+        )
         return path
 
     return write

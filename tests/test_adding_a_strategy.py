@@ -53,7 +53,8 @@ def _install_editable(project: Path, site: Path) -> None:
     info = site / f"{meta['name'].replace('-', '_')}-{meta['version']}.dist-info"
     info.mkdir(parents=True)
     (info / "METADATA").write_text(
-        f"Metadata-Version: 2.1\nName: {meta['name']}\nVersion: {meta['version']}\n")
+        f"Metadata-Version: 2.1\nName: {meta['name']}\nVersion: {meta['version']}\n"
+    )
     lines = []
     for group, eps in meta["entry-points"].items():
         lines.append(f"[{group}]")
@@ -85,24 +86,39 @@ def test_the_document_runs_as_written(tmp_path):
                 # .pth files are read only in site directories: put both on the path.
                 installed = f"{site}{os.pathsep}{project}"
                 continue
-            res = subprocess.run(["bash", "-c", command], cwd=project, capture_output=True,
-                                 text=True, env=_env(tmp_path, installed), timeout=600)
+            res = subprocess.run(
+                ["bash", "-c", command],
+                cwd=project,
+                capture_output=True,
+                text=True,
+                env=_env(tmp_path, installed),
+                timeout=600,
+            )
             assert res.returncode == 0, (command, res.stdout, res.stderr)
             outputs[command] = res.stdout
     assert set(written) == {"my_patrol/greedy.py", "gbs-vs-cr-hc.yaml", "pyproject.toml"}
-    assert "all checks passed" in outputs["PYTHONPATH=. patrol check-strategy "
-                                          "my_patrol.greedy:STRATEGY"]
+    assert (
+        "all checks passed"
+        in outputs["PYTHONPATH=. patrol check-strategy my_patrol.greedy:STRATEGY"]
+    )
     assert "all checks passed" in outputs["patrol check-strategy my_gbs"]
     assert re.search(r"^my_gbs +Greedy Bayesian Strategy", outputs["patrol strategies"], re.M)
     df = pd.read_csv(project / "results" / "gbs-vs-cr-hc" / "results.csv")
     counts = df.fillna({"params": ""}).groupby(["strategy", "params"]).size().to_dict()
-    assert counts == {("cr", ""): 3, ("hc", ""): 3, ("my_patrol.greedy:STRATEGY", ""): 3,
-                      ("my_patrol.greedy:STRATEGY", "g2=10.0"): 3}
+    assert counts == {
+        ("cr", ""): 3,
+        ("hc", ""): 3,
+        ("my_patrol.greedy:STRATEGY", ""): 3,
+        ("my_patrol.greedy:STRATEGY", "g2=10.0"): 3,
+    }
     assert len(df) == 12 and df["unvisited_nodes"].notna().all()
     assert (project / "results" / "gbs-vs-cr-hc" / "fig4.png").exists()
     table = (project / "gbs-vs-hc.md").read_text().splitlines()
     assert [row.split(" | ")[4] for row in table if row.startswith("| map_b")] == [
-        "cr", "my_patrol.greedy:STRATEGY", "my_patrol.greedy:STRATEGY[g2=10.0]"]
+        "cr",
+        "my_patrol.greedy:STRATEGY",
+        "my_patrol.greedy:STRATEGY[g2=10.0]",
+    ]
 
 
 def _write_gbs(folder: Path, twin_edit: tuple[str, str] | None = None) -> None:
@@ -120,9 +136,23 @@ def test_check_strategy_catches_a_twin_that_differs(tmp_path):
     # The twin takes the *first* of the tied neighbours instead of a random one.
     _write_gbs(tmp_path, ("if len(tied) > 1 else tied[0]", "if False else tied[0]"))
     res = subprocess.run(
-        [str(BIN / "patrol"), "check-strategy", "my_patrol.greedy:STRATEGY", "--maps", "grid:3x4",
-         "--agents", "3", "--seeds", "0"], cwd=tmp_path, capture_output=True, text=True,
-        env=_env(tmp_path, "."), timeout=600)
+        [
+            str(BIN / "patrol"),
+            "check-strategy",
+            "my_patrol.greedy:STRATEGY",
+            "--maps",
+            "grid:3x4",
+            "--agents",
+            "3",
+            "--seeds",
+            "0",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env=_env(tmp_path, "."),
+        timeout=600,
+    )
     assert res.returncode == 1, res.stdout + res.stderr
     assert re.search(r"^FAIL grid:3x4 (real|unit) agents=3 seed=0: ", res.stdout, re.M)
     assert "check(s) FAILED" in res.stderr
@@ -131,22 +161,44 @@ def test_check_strategy_catches_a_twin_that_differs(tmp_path):
 def test_check_strategy_catches_a_permissive_parameter_model(tmp_path):
     _write_gbs(tmp_path, ('ConfigDict(extra="forbid", frozen=True)', "ConfigDict(frozen=True)"))
     res = subprocess.run(
-        [str(BIN / "patrol"), "check-strategy", "my_patrol.greedy:STRATEGY", "--maps", "ring:5",
-         "--agents", "1", "--seeds", "0"], cwd=tmp_path, capture_output=True, text=True,
-        env=_env(tmp_path, "."), timeout=600)
+        [
+            str(BIN / "patrol"),
+            "check-strategy",
+            "my_patrol.greedy:STRATEGY",
+            "--maps",
+            "ring:5",
+            "--agents",
+            "1",
+            "--seeds",
+            "0",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env=_env(tmp_path, "."),
+        timeout=600,
+    )
     assert res.returncode == 1
     assert "FAIL unknown field rejected: an unknown field is accepted" in res.stdout
 
 
-@pytest.mark.parametrize(("name", "message"), [
-    ("no_such_module_xyz:STRATEGY", "strategy 'no_such_module_xyz:STRATEGY': no module named "
-                                    "'no_such_module_xyz' (put its folder on PYTHONPATH"),
-    ("patrol_cli.maps:NOPE", "module patrol_cli.maps has no attribute 'NOPE'"),
-    ("patrol_cli.maps:load_map", "patrol_cli.maps.load_map is a function, not a "
-                                 "patrol_cli.strategies.Strategy"),
-    ("patrol_cli.maps", "unknown strategy 'patrol_cli.maps'"),
-    (":STRATEGY", "an import path is module:ATTRIBUTE"),
-])
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        (
+            "no_such_module_xyz:STRATEGY",
+            "strategy 'no_such_module_xyz:STRATEGY': no module named "
+            "'no_such_module_xyz' (put its folder on PYTHONPATH",
+        ),
+        ("patrol_cli.maps:NOPE", "module patrol_cli.maps has no attribute 'NOPE'"),
+        (
+            "patrol_cli.maps:load_map",
+            "patrol_cli.maps.load_map is a function, not a patrol_cli.strategies.Strategy",
+        ),
+        ("patrol_cli.maps", "unknown strategy 'patrol_cli.maps'"),
+        (":STRATEGY", "an import path is module:ATTRIBUTE"),
+    ],
+)
 def test_import_path_errors_are_one_line(name, message):
     with pytest.raises(PatrolError, match=re.escape(message)):
         strategies.get(name)
@@ -160,8 +212,15 @@ def test_import_path_errors_are_one_line(name, message):
 
 def test_an_import_path_to_a_builtin_is_the_builtin():
     assert strategies.get("patrol_cli.strategies.conscientious:STRATEGY") is strategies.get("cr")
-    spec = parse_spec({"name": "t", "maps": ["ring:4"], "agents": [1], "strategies": [
-        {"name": "patrol_cli.strategies.coordinated:HC", "w_d": 0.5}]}, "s.yaml")
+    spec = parse_spec(
+        {
+            "name": "t",
+            "maps": ["ring:4"],
+            "agents": [1],
+            "strategies": [{"name": "patrol_cli.strategies.coordinated:HC", "w_d": 0.5}],
+        },
+        "s.yaml",
+    )
     assert strategies.get(spec.strategies[0].name).make_params(spec.strategies[0].params).w_d == 0.5
 
 
@@ -174,33 +233,67 @@ def test_entry_points_plugins_and_builtin_names(tmp_path):
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fake-plugins\nVersion: 1.0\n")
     (info / "entry_points.txt").write_text(
         "[patrol.strategies]\nmycr = patrol_cli.strategies.conscientious:STRATEGY\n"
-        "cr = patrol_cli.strategies.random_reactive:STRATEGY\nbroken = nowhere_xyz:S\n")
+        "cr = patrol_cli.strategies.random_reactive:STRATEGY\nbroken = nowhere_xyz:S\n"
+    )
     code = (
         "from patrol_cli import strategies as s\n"
         "print(s.plugins())\n"
         "assert s.get('mycr') is s.REGISTRY['cr']\n"
         "assert s.get('cr') is s.REGISTRY['cr']\n"
-        "try:\n    s.get('broken')\nexcept Exception as e:\n    print('ERR', e)\n")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=_env(tmp_path, str(site)), timeout=300)
+        "try:\n    s.get('broken')\nexcept Exception as e:\n    print('ERR', e)\n"
+    )
+    res = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env=_env(tmp_path, str(site)),
+        timeout=300,
+    )
     assert res.returncode == 0, res.stderr
     first, err = res.stdout.splitlines()
-    assert first == ("{'mycr': 'patrol_cli.strategies.conscientious:STRATEGY', "
-                     "'broken': 'nowhere_xyz:S'}")
-    assert err == ("ERR plugin 'broken' (patrol.strategies): strategy 'nowhere_xyz:S': no module "
-                   "named 'nowhere_xyz' (put its folder on PYTHONPATH or install its package)")
-    listing = subprocess.run([str(BIN / "patrol"), "strategies"], capture_output=True, text=True,
-                             env=_env(tmp_path, str(site)), timeout=300)
+    assert first == (
+        "{'mycr': 'patrol_cli.strategies.conscientious:STRATEGY', 'broken': 'nowhere_xyz:S'}"
+    )
+    assert err == (
+        "ERR plugin 'broken' (patrol.strategies): strategy 'nowhere_xyz:S': no module "
+        "named 'nowhere_xyz' (put its folder on PYTHONPATH or install its package)"
+    )
+    listing = subprocess.run(
+        [str(BIN / "patrol"), "strategies"],
+        capture_output=True,
+        text=True,
+        env=_env(tmp_path, str(site)),
+        timeout=300,
+    )
     assert listing.returncode == 0
     assert "plugins (entry points patrol.strategies):" in listing.stdout
-    assert re.search(r"^mycr +Conscientious Reactive.*\[patrol_cli.strategies.conscientious:"
-                     r"STRATEGY\]$", listing.stdout, re.M)
+    assert re.search(
+        r"^mycr +Conscientious Reactive.*\[patrol_cli.strategies.conscientious:"
+        r"STRATEGY\]$",
+        listing.stdout,
+        re.M,
+    )
     assert re.search(r"^broken +cannot load: plugin 'broken'", listing.stdout, re.M)
 
 
 def test_check_strategy_with_parameters():
-    res = CliRunner().invoke(app, ["check-strategy", "hc", "-p", "lambda=1.0", "-p", "w_d=0.5",
-                                   "--maps", "grid:3x4", "--agents", "4", "--seeds", "7"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "check-strategy",
+            "hc",
+            "-p",
+            "lambda=1.0",
+            "-p",
+            "w_d=0.5",
+            "--maps",
+            "grid:3x4",
+            "--agents",
+            "4",
+            "--seeds",
+            "7",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert res.output.startswith("hc: Heuristic Coordinator")
     assert "[lambda=1.0, w_d=0.5]" in res.output
@@ -209,8 +302,10 @@ def test_check_strategy_with_parameters():
 
 
 def test_check_strategy_on_a_builtin_passes():
-    res = CliRunner().invoke(app, ["check-strategy", "hc", "--maps", "ring:6,map_b",
-                                   "--agents", "1,3", "--seeds", "0", "-v"])
+    res = CliRunner().invoke(
+        app,
+        ["check-strategy", "hc", "--maps", "ring:6,map_b", "--agents", "1,3", "--seeds", "0", "-v"],
+    )
     assert res.exit_code == 0, res.output
     assert "kernel == reference: 8/8 runs identical" in res.output
     assert "ok   wrong type rejected: lambda" in res.output

@@ -19,8 +19,7 @@ from patrol_cli.sim.state import new_state
 
 
 def _cr(map_name, agents, seed):
-    return Simulation(load_map(map_name), strategies.get("cr"), agents,
-                      np.random.default_rng(seed))
+    return Simulation(load_map(map_name), strategies.get("cr"), agents, np.random.default_rng(seed))
 
 
 def _is_agent_red(rgb):
@@ -30,9 +29,24 @@ def _is_agent_red(rgb):
 
 def test_cli_writes_a_gif_whose_first_frame_shows_the_start(tmp_path):
     out = tmp_path / "ring.gif"
-    result = CliRunner().invoke(app, ["animate", "--map", "ring:8", "--strategy", "cr",
-                                      "--agents", "2", "--cycles", "30", "--seed", "3",
-                                      "-o", str(out)])
+    result = CliRunner().invoke(
+        app,
+        [
+            "animate",
+            "--map",
+            "ring:8",
+            "--strategy",
+            "cr",
+            "--agents",
+            "2",
+            "--cycles",
+            "30",
+            "--seed",
+            "3",
+            "-o",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "30 frames" in result.stdout
     with Image.open(out) as gif:
@@ -52,16 +66,40 @@ def test_cli_writes_a_gif_whose_first_frame_shows_the_start(tmp_path):
 
 
 def test_a_learner_needs_a_policy(tmp_path):
-    result = CliRunner().invoke(app, ["animate", "--map", "ring:8", "--strategy", "gbla",
-                                      "--agents", "2", "-o", str(tmp_path / "x.gif")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "animate",
+            "--map",
+            "ring:8",
+            "--strategy",
+            "gbla",
+            "--agents",
+            "2",
+            "-o",
+            str(tmp_path / "x.gif"),
+        ],
+    )
     assert result.exit_code == 2
     assert result.stderr.startswith("error:") and result.stderr.count("\n") == 1
     assert not (tmp_path / "x.gif").exists()
 
 
 def test_a_policy_is_only_for_learners(tmp_path):
-    result = CliRunner().invoke(app, ["animate", "--map", "ring:8", "--strategy", "cr",
-                                      "--policy", str(tmp_path), "-o", str(tmp_path / "x.gif")])
+    result = CliRunner().invoke(
+        app,
+        [
+            "animate",
+            "--map",
+            "ring:8",
+            "--strategy",
+            "cr",
+            "--policy",
+            str(tmp_path),
+            "-o",
+            str(tmp_path / "x.gif"),
+        ],
+    )
     assert result.exit_code == 2 and "learners" in result.stderr
 
 
@@ -99,9 +137,26 @@ def test_cli_writes_an_mp4_whose_frames_show_the_patrol(tmp_path):
     import imageio_ffmpeg
 
     out = tmp_path / "ring.mp4"
-    result = CliRunner().invoke(app, ["animate", "--map", "ring:8", "--strategy", "cr",
-                                      "--agents", "2", "--cycles", "30", "--seed", "3",
-                                      "--fps", "10", "-o", str(out)])
+    result = CliRunner().invoke(
+        app,
+        [
+            "animate",
+            "--map",
+            "ring:8",
+            "--strategy",
+            "cr",
+            "--agents",
+            "2",
+            "--cycles",
+            "30",
+            "--seed",
+            "3",
+            "--fps",
+            "10",
+            "-o",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "30 frames" in result.stdout
     assert [p.name for p in tmp_path.iterdir()] == ["ring.mp4"]  # no temporary file left
@@ -115,8 +170,10 @@ def test_cli_writes_an_mp4_whose_frames_show_the_patrol(tmp_path):
     fresh = _cr("ring:8", 2, seed=3)
     starts = set(fresh.state.origin.tolist())
     pixels = Frames(fresh.graph, fresh.g, 2).node_pixels().round().astype(int)
-    red = [{v for v, (col, row) in enumerate(pixels) if _is_agent_red(frame[row, col])}
-           for frame in (video[0], video[5])]
+    red = [
+        {v for v, (col, row) in enumerate(pixels) if _is_agent_red(frame[row, col])}
+        for frame in (video[0], video[5])
+    ]
     assert red[0] == starts
     assert red[1] and red[1] != starts
 
@@ -124,13 +181,29 @@ def test_cli_writes_an_mp4_whose_frames_show_the_patrol(tmp_path):
 def test_a_trained_learner_plays_its_policy(tmp_path):
     from patrol_cli.experiment import training
 
-    learner = Simulation(load_map("ring:8"), strategies.get("bbla"), 2,
-                         np.random.default_rng(0), weights="unit")
+    learner = Simulation(
+        load_map("ring:8"), strategies.get("bbla"), 2, np.random.default_rng(0), weights="unit"
+    )
     training.train(learner, {"cycles": 5000, "log_every": 5000}, tmp_path)
     training.save_policy(learner, tmp_path)
     out = tmp_path / "bbla.gif"
-    args = ["animate", "--map", "ring:8", "--strategy", "bbla", "--agents", "2",
-            "--weights", "unit", "--policy", str(tmp_path), "--cycles", "10", "-o", str(out)]
+    args = [
+        "animate",
+        "--map",
+        "ring:8",
+        "--strategy",
+        "bbla",
+        "--agents",
+        "2",
+        "--weights",
+        "unit",
+        "--policy",
+        str(tmp_path),
+        "--cycles",
+        "10",
+        "-o",
+        str(out),
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     with Image.open(out) as gif:

@@ -42,8 +42,7 @@ def test_the_checker_finds_an_upward_import(tmp_path, monkeypatch):
     (fake / "sim" / "__init__.py").write_text("")
     (fake / "experiment" / "__init__.py").write_text("")
     (fake / "experiment" / "tasks.py").write_text("")
-    (fake / "sim" / "loop.py").write_text(
-        "def f():\n    from patrol_cli.experiment import tasks\n")
+    (fake / "sim" / "loop.py").write_text("def f():\n    from patrol_cli.experiment import tasks\n")
     monkeypatch.setattr(arch, "PACKAGE", fake)
     monkeypatch.setattr(arch, "REPO", tmp_path)
     assert arch.violations() == ["sim -> experiment: patrol_cli/sim/loop.py:2"]

@@ -39,8 +39,7 @@ LEARN = {
     **BASE,
     "strategies": ["bbla"],
     # Checkpoints kept, so a run can be made to look interrupted after its last one.
-    "train": {"cycles": 400, "log_every": 100, "checkpoint_every": 200,
-              "keep_checkpoints": True},
+    "train": {"cycles": 400, "log_every": 100, "checkpoint_every": 200, "keep_checkpoints": True},
     "eval": {"cycles": 100},
 }
 
@@ -64,8 +63,11 @@ def _cli_warned(*args: str):
 def _snapshot(root: Path) -> dict[str, bytes] | None:
     if not root.exists():
         return None
-    return {p.relative_to(root).as_posix(): p.read_bytes()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 @pytest.fixture(scope="module")
@@ -104,10 +106,16 @@ CASES = {
     "bad-weights": ({"weights": "heavy"}, [], ["weights.0", "'real' or 'unit'"]),
     "unknown-map": ({"maps": ["no_such_map"]}, [], ["no_such_map", "unknown map"]),
     "too-many-agents": ({"agents": [7]}, [], ["agents", "7 agents on ring:6 (6 nodes)"]),
-    "start-unknown-node": ({"maps": ["ring:3"], "start": ["0", "9"]}, [],
-                           ["start", "'9'", "ring:3"]),
-    "start-unknown-on-second-map": ({"maps": ["ring:6", "ring:3"], "start": [0, 5]}, [],
-                                    ["start", "'5'", "ring:3"]),
+    "start-unknown-node": (
+        {"maps": ["ring:3"], "start": ["0", "9"]},
+        [],
+        ["start", "'9'", "ring:3"],
+    ),
+    "start-unknown-on-second-map": (
+        {"maps": ["ring:6", "ring:3"], "start": [0, 5]},
+        [],
+        ["start", "'5'", "ring:3"],
+    ),
     "start-wrong-length": ({"start": ["0", "1", "2"]}, [], ["start", "3 nodes", "2 agents"]),
     "start-bad-word": ({"start": "randon"}, [], ["start", "random", "same", "node ids"]),
 }
@@ -143,26 +151,52 @@ def _corrupt_policy(out: Path, run: Path) -> Path:
 OUT_CASES = {
     "resume-changed-eval": (
         {**LEARN, "strategies": ["bbla", "cr"], "eval": {"cycles": 150}},
-        ["--resume"], None, ["{run}", "eval.cycles", "100", "150", "--out", "--rerun-changed"]),
+        ["--resume"],
+        None,
+        ["{run}", "eval.cycles", "100", "150", "--out", "--rerun-changed"],
+    ),
     "resume-changed-learning": (
         {**LEARN, "strategies": ["bbla", "cr"], "learning": {"gamma": 0.5}},
-        ["--resume"], None, ["{run}", "learning.gamma", "--rerun-changed"]),
+        ["--resume"],
+        None,
+        ["{run}", "learning.gamma", "--rerun-changed"],
+    ),
     "resume-checkpoint-changed-training": (
         {**LEARN, "strategies": ["bbla", "cr"], "train": {**LEARN["train"], "cycles": 600}},
-        ["--resume"], lambda out, run: _interrupt(run), ["{run}", "checkpoint", "train.cycles"]),
+        ["--resume"],
+        lambda out, run: _interrupt(run),
+        ["{run}", "checkpoint", "train.cycles"],
+    ),
     "policy-other-population": (
-        {**LEARN, "agents": [3]}, ["--policy", "{run_dir}"], None,
-        ["policy.npz", "agents", "2", "3"]),
+        {**LEARN, "agents": [3]},
+        ["--policy", "{run_dir}"],
+        None,
+        ["policy.npz", "agents", "2", "3"],
+    ),
     "policy-other-map": (
-        {**LEARN, "maps": ["ring:7"]}, ["--policy", "{run_dir}"], None,
-        ["policy.npz", "map", "ring:6", "ring:7"]),
+        {**LEARN, "maps": ["ring:7"]},
+        ["--policy", "{run_dir}"],
+        None,
+        ["policy.npz", "map", "ring:6", "ring:7"],
+    ),
     "policy-other-strategy": (
-        {**LEARN, "strategies": ["gbla"]}, ["--policy", "{run_dir}"], None,
-        ["policy.npz", "strategy", "'bbla'", "'gbla'"]),
+        {**LEARN, "strategies": ["gbla"]},
+        ["--policy", "{run_dir}"],
+        None,
+        ["policy.npz", "strategy", "'bbla'", "'gbla'"],
+    ),
     "policy-missing-for-run": (
-        {**LEARN, "maps": ["ring:7"]}, ["--policy", "{out}"], None, ["{out}", "ring-7"]),
+        {**LEARN, "maps": ["ring:7"]},
+        ["--policy", "{out}"],
+        None,
+        ["{out}", "ring-7"],
+    ),
     "policy-damaged": (
-        LEARN, ["--policy", "{run_dir}"], _corrupt_policy, ["policy.npz", "damaged"]),
+        LEARN,
+        ["--policy", "{run_dir}"],
+        _corrupt_policy,
+        ["policy.npz", "damaged"],
+    ),
 }
 
 
@@ -179,8 +213,12 @@ def test_bad_input_on_an_output_directory(tmp_path, trained, case):
     before = _snapshot(out)
     target = out if "--resume" in args else tmp_path / "new"
     res = _cli("eval", spec, "--out", target, *args)
-    _assert_rejected(res, target, before if target == out else None,
-                     [str(spec), *(w.format(**fill) for w in words)])
+    _assert_rejected(
+        res,
+        target,
+        before if target == out else None,
+        [str(spec), *(w.format(**fill) for w in words)],
+    )
     assert _snapshot(out) == before
 
 
@@ -214,10 +252,13 @@ def test_an_output_path_that_cannot_be_a_directory(tmp_path, case):
 
 def _lock_holder(out: Path) -> subprocess.Popen:
     """Another process holding ``out``'s lock until killed."""
-    code = ("import sys, time\nfrom patrol_cli.experiment import outdirs\n"
-            "with outdirs.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n")
-    proc = subprocess.Popen([sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE,
-                            text=True)
+    code = (
+        "import sys, time\nfrom patrol_cli.experiment import outdirs\n"
+        "with outdirs.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE, text=True
+    )
     assert proc.stdout.readline().strip() == "held"
     return proc
 
@@ -247,8 +288,9 @@ def test_resume_is_compared_under_the_lock(tmp_path, trained):
     """Regression: another process on the output directory stops
     --resume before it compares the runs (they may be changing under it)."""
     out = _copy(trained, tmp_path)
-    spec = _write(tmp_path / "s.yaml", {**LEARN, "strategies": ["bbla", "cr"],
-                                        "eval": {"cycles": 150}})  # alone: a changed run
+    spec = _write(
+        tmp_path / "s.yaml", {**LEARN, "strategies": ["bbla", "cr"], "eval": {"cycles": 150}}
+    )  # alone: a changed run
     owner = _lock_holder(out)
     try:
         before = _snapshot(out)
@@ -299,11 +341,14 @@ def test_a_lock_from_another_host_is_left_alone(tmp_path):
     assert (out / outdirs.LOCK).read_text() == text
 
 
-@pytest.mark.parametrize(("text", "words"), [
-    (None, ["cannot read spec"]),
-    ("name: [unclosed\n", ["not valid YAML at line"]),
-    ("- just\n- a list\n", ["a spec must be a YAML mapping"]),
-])
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        (None, ["cannot read spec"]),
+        ("name: [unclosed\n", ["not valid YAML at line"]),
+        ("- just\n- a list\n", ["a spec must be a YAML mapping"]),
+    ],
+)
 def test_unreadable_spec_matrix(tmp_path, text, words):
     spec = tmp_path / "bad.yaml"
     if text is not None:
@@ -327,23 +372,33 @@ def test_resume_skips_identical_runs_and_rerun_changed_redoes_only_those(tmp_pat
     res = _cli("eval", spec, "--out", out, "--resume")
     assert res.exit_code == 0, res.output
     after = _snapshot(out)
-    assert {k: v for k, v in after.items() if k != "results.csv"} == \
-        {k: v for k, v in before.items() if k != "results.csv"}  # nothing ran again
+    assert {k: v for k, v in after.items() if k != "results.csv"} == {
+        k: v for k, v in before.items() if k != "results.csv"
+    }  # nothing ran again
     # A field that cannot change results is not a change.
-    spec = _write(tmp_path / "s.yaml", {**LEARN, "strategies": ["bbla", "cr"],
-                                        "train": {**LEARN["train"], "checkpoint_every": 300}})
+    spec = _write(
+        tmp_path / "s.yaml",
+        {
+            **LEARN,
+            "strategies": ["bbla", "cr"],
+            "train": {**LEARN["train"], "checkpoint_every": 300},
+        },
+    )
     assert _cli("eval", spec, "--out", out, "--resume").exit_code == 0
     # Only the learner's training changed: cr is kept, bbla is redone with the new spec.
-    spec = _write(tmp_path / "s.yaml", {**LEARN, "strategies": ["bbla", "cr"],
-                                        "train": {**LEARN["train"], "cycles": 300}})
+    spec = _write(
+        tmp_path / "s.yaml",
+        {**LEARN, "strategies": ["bbla", "cr"], "train": {**LEARN["train"], "cycles": 300}},
+    )
     res = _cli("eval", spec, "--out", out, "--resume", "--rerun-changed")
     assert res.exit_code == 0, res.output
     assert "1 changed run" in res.stderr
     df = results.read_csv(out / "results.csv").set_index("strategy")
     assert df.loc["bbla", "train_cycles"] == 300
     cr_run = next(p for p in out.iterdir() if "__cr__" in p.name).name
-    assert _snapshot(out / cr_run) == {k.split("/", 1)[1]: v for k, v in before.items()
-                                       if k.startswith(cr_run + "/")}
+    assert _snapshot(out / cr_run) == {
+        k.split("/", 1)[1]: v for k, v in before.items() if k.startswith(cr_run + "/")
+    }
 
 
 def test_a_field_absent_from_an_old_spec_yaml_is_its_default(tmp_path, trained):
@@ -367,8 +422,15 @@ def test_a_field_absent_from_an_old_spec_yaml_is_its_default(tmp_path, trained):
         del d["eval_warmup"], d["speed"]
         saved.write_text(yaml.safe_dump(d, sort_keys=False))
     assert _cli("eval", spec, "--out", out, "--resume").exit_code == 0
-    spec = _write(tmp_path / "s.yaml", {**LEARN, "strategies": ["bbla", "cr"], "train": train,
-                                        "eval": {"cycles": 100, "warmup": 5}})
+    spec = _write(
+        tmp_path / "s.yaml",
+        {
+            **LEARN,
+            "strategies": ["bbla", "cr"],
+            "train": train,
+            "eval": {"cycles": 100, "warmup": 5},
+        },
+    )
     res = _cli("eval", spec, "--out", out, "--resume")
     assert res.exit_code == 2 and "eval.warmup = 0, the spec now gives 5" in res.stderr
 

@@ -8,10 +8,20 @@ from patrol_cli.studies import beyond
 
 
 def _rows(map_name, strategy, params, agents, values, unvisited=0):
-    return [{"map": map_name, "weights": "real", "strategy": strategy, "params": params,
-             "agents": agents, "seed": i, "normalized_average_idleness": v,
-             "normalized_worst_idleness": 2 * v, "unvisited_nodes": unvisited}
-            for i, v in enumerate(values)]
+    return [
+        {
+            "map": map_name,
+            "weights": "real",
+            "strategy": strategy,
+            "params": params,
+            "agents": agents,
+            "seed": i,
+            "normalized_average_idleness": v,
+            "normalized_worst_idleness": 2 * v,
+            "unvisited_nodes": unvisited,
+        }
+        for i, v in enumerate(values)
+    ]
 
 
 def _frame(preset_values, starved=0):
@@ -30,7 +40,8 @@ def test_goal_passes_only_within_ten_percent_of_sc_and_below_hc():
     lines, ok = beyond.goal_table(_frame({2: 4.3, 10: 4.5}))  # 4.5 / 4.0 = 1.125
     assert ok == {"sc": False, "hc": True, "starved": True}
     assert "| map_b | 10 | 3 | 4.500 [4.500, 4.500] | 4.000 | 4.600 | 7.000 | 1.125 |" in "\n".join(
-        lines)
+        lines
+    )
     _, ok = beyond.goal_table(_frame({2: 4.7}))
     assert ok == {"sc": False, "hc": False, "starved": True}
     _, ok = beyond.goal_table(_frame({2: 4.1}, starved=1))

@@ -26,11 +26,19 @@ def test_reward_rules_by_hand(write_map, rule, sign_a, sign_b, backend):
     # b visited 6 times (degree 2: 3 per degree), idleness 11 - 2 = 9.
     # Counts: a least visited (+), b most (-). Source as compiled: every candidate in
     # both sets, so the idlest (b) gains and the least idle (a) loses.
-    g = load_map(write_map(["c", "a", "b", "d"],
-                           [("c", "a", 1.0), ("c", "b", 1.0), ("b", "d", 1.0)]))
+    g = load_map(
+        write_map(["c", "a", "b", "d"], [("c", "a", 1.0), ("c", "b", 1.0), ("b", "d", 1.0)])
+    )
     s = strategies.get("cbls")
-    sim = Simulation(g, s, 1, np.random.default_rng(0), params=s.make_params(
-        {"reward_rule": rule}), start=["c"], backend=backend)
+    sim = Simulation(
+        g,
+        s,
+        1,
+        np.random.default_rng(0),
+        params=s.make_params({"reward_rule": rule}),
+        start=["c"],
+        backend=backend,
+    )
     idx = g.index_of
     sim.ss.node_count[[idx("a"), idx("b")]] = [2, 6]
     sim.state.last_visit[[idx("a"), idx("b")]] = [6, 2]

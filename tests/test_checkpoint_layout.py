@@ -17,8 +17,14 @@ from patrol_cli.sim import Simulation
 
 def _sim(seed=0):
     s = strategies.get("bbla")
-    return Simulation(load_map("ring:6"), s, 2, np.random.default_rng(seed),
-                      params=s.make_params({}), weights="unit")
+    return Simulation(
+        load_map("ring:6"),
+        s,
+        2,
+        np.random.default_rng(seed),
+        params=s.make_params({}),
+        weights="unit",
+    )
 
 
 def test_an_older_layout_leaves_the_run_untouched_and_resume_starts_fresh(tmp_path):
@@ -48,6 +54,11 @@ def test_intention_bits_refuse_a_node_of_more_than_62_neighbours(write_map):
     g = load_map(write_map(["hub", *leaves], [("hub", x, 1.0) for x in leaves]))
     s = strategies.get("bbla")
     with pytest.raises(PatrolError, match="63 neighbours"):
-        Simulation(g, s, 1, np.random.default_rng(0),
-                   params=s.make_params({"coordination": "avoid_announced"}))
+        Simulation(
+            g,
+            s,
+            1,
+            np.random.default_rng(0),
+            params=s.make_params({"coordination": "avoid_announced"}),
+        )
     Simulation(g, s, 1, np.random.default_rng(0), params=s.make_params({}))  # no bits: fine

@@ -42,13 +42,15 @@ def test_encoder_is_one_hot_features_bits_and_mask(deep):
 def test_adapter_steps_the_batch_as_the_single_envs(deep):
     # Random legal actions through the adapter: patrol b of the batch plays the episodes a
     # parallel_env with its seed plays with the same actions, across the auto-reset.
-    venv = vector_env(map="map_b", agents=3, num_envs=2, observation="gbla", max_cycles=150,
-                      seed=4)
+    venv = vector_env(map="map_b", agents=3, num_envs=2, observation="gbla", max_cycles=150, seed=4)
     env = deep.SkrlVectorEnv(venv, seed=4, reward_scale=2.0)
-    singles = [parallel_env(map="map_b", agents=3, observation="gbla", max_cycles=150)
-               for _ in range(2)]
-    single_obs = [s.reset(options={"rng": np.random.default_rng(venv.env_seed(b, 4))})[0]
-                  for b, s in enumerate(singles)]
+    singles = [
+        parallel_env(map="map_b", agents=3, observation="gbla", max_cycles=150) for _ in range(2)
+    ]
+    single_obs = [
+        s.reset(options={"rng": np.random.default_rng(venv.env_seed(b, 4))})[0]
+        for b, s in enumerate(singles)
+    ]
     obs, _ = env.reset()
     assert env.reset()[0] is obs  # a batch resets itself: later resets change nothing
     picker = np.random.default_rng(0)
@@ -59,19 +61,26 @@ def test_adapter_steps_the_batch_as_the_single_envs(deep):
             for name, o in single_obs[b].items():
                 expected = env.encoder(o["observation"], o["action_mask"])
                 assert obs[name][b].tolist() == expected.tolist(), (step, b, name)
-        picks = {name: [int(picker.choice(np.flatnonzero(single_obs[b][name]["action_mask"])))
-                        for b in range(2)] for name in env.possible_agents}
+        picks = {
+            name: [
+                int(picker.choice(np.flatnonzero(single_obs[b][name]["action_mask"])))
+                for b in range(2)
+            ]
+            for name in env.possible_agents
+        }
         obs, rewards, _, truncated, _ = env.step(
-            {name: torch.tensor(p).reshape(2, 1) for name, p in picks.items()})
+            {name: torch.tensor(p).reshape(2, 1) for name, p in picks.items()}
+        )
         for b, s in enumerate(singles):
             if ended[b]:  # this step reset patrol b: its actions were ignored
                 single_obs[b], _ = s.reset()
-                r, trunc = dict.fromkeys(s.possible_agents, 0.0), dict.fromkeys(
-                    s.possible_agents, False)
+                r, trunc = (
+                    dict.fromkeys(s.possible_agents, 0.0),
+                    dict.fromkeys(s.possible_agents, False),
+                )
                 ended[b], resets = False, resets + 1
             else:
-                single_obs[b], r, _, trunc, _ = s.step(
-                    {name: picks[name][b] for name in s.agents})
+                single_obs[b], r, _, trunc, _ = s.step({name: picks[name][b] for name in s.agents})
                 ended[b] = not s.agents
             for name in s.possible_agents:
                 assert float(rewards[name][b, 0]) == pytest.approx(2.0 * r[name]), (step, b)
@@ -83,9 +92,31 @@ def test_adapter_steps_the_batch_as_the_single_envs(deep):
 
 
 def test_a_short_training_run_prints_patrol_eval_columns(deep, capsys):
-    assert deep.main(["--agents", "3", "--envs", "4", "--timesteps", "64", "--rollouts", "16",
-                      "--max-cycles", "200", "--eval-seeds", "0", "--eval-cycles", "300",
-                      "--eval-warmup", "50", "--threads", "1"]) == 0
+    assert (
+        deep.main(
+            [
+                "--agents",
+                "3",
+                "--envs",
+                "4",
+                "--timesteps",
+                "64",
+                "--rollouts",
+                "16",
+                "--max-cycles",
+                "200",
+                "--eval-seeds",
+                "0",
+                "--eval-cycles",
+                "300",
+                "--eval-warmup",
+                "50",
+                "--threads",
+                "1",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "agent decisions" in out
     assert "ippo" in out and "norm. average" in out and "map_b" in out

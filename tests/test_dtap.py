@@ -14,14 +14,31 @@ from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
 from patrol_cli.strategies import dtap, paths
 
-FIELDS = ("goal", "path_len", "cursor", "claimed_at", "owner", "bid", "n_tasks", "centre",
-          "home", "counts")
+FIELDS = (
+    "goal",
+    "path_len",
+    "cursor",
+    "claimed_at",
+    "owner",
+    "bid",
+    "n_tasks",
+    "centre",
+    "home",
+    "counts",
+)
 
 
 def sim(graph, agents, params=None, backend="kernel", **kw):
     s = strategies.get("dtap")
-    return Simulation(graph, s, agents, np.random.default_rng(0),
-                      params=s.make_params(params), backend=backend, **kw)
+    return Simulation(
+        graph,
+        s,
+        agents,
+        np.random.default_rng(0),
+        params=s.make_params(params),
+        backend=backend,
+        **kw,
+    )
 
 
 def _line(write_map, n):
@@ -39,8 +56,9 @@ def _decide(g, setup, params=None, t=20, starts=("0", "4")):
         f(s.g, s.state, s.ss, np.random.default_rng(0), 0, t)
         out.append(s)
     for field in FIELDS:
-        np.testing.assert_array_equal(getattr(out[0].ss, field), getattr(out[1].ss, field),
-                                      err_msg=field)
+        np.testing.assert_array_equal(
+            getattr(out[0].ss, field), getattr(out[1].ss, field), err_msg=field
+        )
     return out[0].ss
 
 
@@ -141,12 +159,16 @@ def test_partition_stays_consistent(map_name):
         s = sim(g, agents)
         s.run(cycles=3000, warmup=0)
         ss = s.ss
-        np.testing.assert_array_equal(ss.n_tasks, np.bincount(ss.owner[ss.owner >= 0],
-                                                              minlength=agents))
+        np.testing.assert_array_equal(
+            ss.n_tasks, np.bincount(ss.owner[ss.owner >= 0], minlength=agents)
+        )
         for b in range(agents):
             if ss.n_tasks[b]:
                 assert ss.owner[ss.centre[b]] == b
-        pending = [int(ss.goal[b]) for b in range(agents)
-                   if s.state.arrive_at[b] > s.state.t[0] or s.state.position[b] != ss.goal[b]]
+        pending = [
+            int(ss.goal[b])
+            for b in range(agents)
+            if s.state.arrive_at[b] > s.state.t[0] or s.state.position[b] != ss.goal[b]
+        ]
         assert len(pending) == len(set(pending))
         assert ss.counts[0] > 0 and s.extra()["dtap_auctions"] == ss.counts[0]

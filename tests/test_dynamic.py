@@ -24,8 +24,9 @@ DYNAMIC = ["random", "cr", "hcr", "hc", "sc", "cgg", "msp", "bbla", "gbla"]
 
 def sim(graph, name, agents=2, seed=0, params=None, **kw):
     s = strategies.get(name)
-    return Simulation(graph, s, agents, np.random.default_rng(seed),
-                      params=s.make_params(params), **kw)
+    return Simulation(
+        graph, s, agents, np.random.default_rng(seed), params=s.make_params(params), **kw
+    )
 
 
 # --- priorities in maps ------------------------------------------------------------------------
@@ -43,13 +44,16 @@ def test_yaml_priority_round_trip(tmp_path):
     assert plain.priority is None and "priority" not in dump_map(plain)
 
 
-@pytest.mark.parametrize(("text", "needle"), [
-    ("{b: 0}", "priority at line 3.b: priority must be a positive finite number, got 0"),
-    ("{b: -2}", "got -2"),
-    ("{z: 2}", "unknown node 'z'"),
-    ("{b: high}", "got 'high'"),
-    ("[1, 2]", "priority: expected a mapping node id -> value"),
-])
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("{b: 0}", "priority at line 3.b: priority must be a positive finite number, got 0"),
+        ("{b: -2}", "got -2"),
+        ("{z: 2}", "unknown node 'z'"),
+        ("{b: high}", "got 'high'"),
+        ("[1, 2]", "priority: expected a mapping node id -> value"),
+    ],
+)
 def test_yaml_bad_priority_is_one_line_naming_file_and_field(tmp_path, text, needle):
     path = tmp_path / "p.yaml"
     path.write_text(f"nodes: [a, b]\nedges: [[a, b, 1]]\npriority: {text}\n")
@@ -60,11 +64,15 @@ def test_yaml_bad_priority_is_one_line_naming_file_and_field(tmp_path, text, nee
 
 def test_simpatrol_node_priority(tmp_path):
     path = tmp_path / "s.xml"
-    path.write_text('<graph label="t"><node id="v1" priority="2"/><node id="v2"/>'
-                    '<edge id="e1" source="v1" target="v2" length="1"/></graph>')
+    path.write_text(
+        '<graph label="t"><node id="v1" priority="2"/><node id="v2"/>'
+        '<edge id="e1" source="v1" target="v2" length="1"/></graph>'
+    )
     assert load_map(path).priorities.tolist() == [2.0, 1.0]
-    path.write_text('<graph label="t"><node id="v1" priority="0"/><node id="v2"/>'
-                    '<edge id="e1" source="v1" target="v2" length="1"/></graph>')
+    path.write_text(
+        '<graph label="t"><node id="v1" priority="0"/><node id="v2"/>'
+        '<edge id="e1" source="v1" target="v2" length="1"/></graph>'
+    )
     with pytest.raises(MapError, match=r"s\.xml: <node> priority\.v1: priority must be"):
         load_map(path)
 
@@ -179,21 +187,32 @@ def test_no_agent_takes_a_blocked_edge(name):
     g = load_map("map_a")
     u, v = g.index_of("v1"), g.index_of("v4")
     ev = events_of([{"at": 0, "block_edge": ["v1", "v4"]}])
-    s = sim(g, name, agents=4, seed=1, events=ev, params={"epsilon": 1.0}
-            if strategies.get(name).learner else None)
+    s = sim(
+        g,
+        name,
+        agents=4,
+        seed=1,
+        events=ev,
+        params={"epsilon": 1.0} if strategies.get(name).learner else None,
+    )
     s.schedule(ev, origin=20)
     for t in range(1, 1500):
         s.advance(t)
         moved = s.state.depart_at > 20
-        pairs = set(zip(s.state.origin[moved].tolist(), s.state.position[moved].tolist(),
-                        strict=True))
+        pairs = set(
+            zip(s.state.origin[moved].tolist(), s.state.position[moved].tolist(), strict=True)
+        )
         assert (u, v) not in pairs and (v, u) not in pairs, t
 
 
 def test_removed_agents_never_visit_again_and_added_ones_start_at_their_node():
     g = load_map("map_a")
-    ev = events_of([{"at": 100, "remove_agents": [1, 2]},
-                    {"at": 200, "add_agents": {"count": 2, "nodes": ["v5", "v9"]}}])
+    ev = events_of(
+        [
+            {"at": 100, "remove_agents": [1, 2]},
+            {"at": 200, "add_agents": {"count": 2, "nodes": ["v5", "v9"]}},
+        ]
+    )
     s = sim(g, "cr", agents=3, seed=0, events=ev)
     s.schedule(ev, origin=0)
     s.advance(100)
@@ -216,8 +235,10 @@ def test_sc_replans_on_the_open_graph():
     assert s.extra()["sc_tour_cycles"] >= before
     u, v = g.index_of("v1"), g.index_of("v4")
     # The walk's edges index the open graph s.g; none of them is v1 -- v4.
-    walked = {(int(np.searchsorted(s.g.offsets, k, side="right") - 1), int(s.g.neighbors[k]))
-              for k in s.ss.walk_edges.tolist()}
+    walked = {
+        (int(np.searchsorted(s.g.offsets, k, side="right") - 1), int(s.g.neighbors[k]))
+        for k in s.ss.walk_edges.tolist()
+    }
     assert (u, v) not in walked and (v, u) not in walked
     assert set(s.ss.walk_nodes.tolist()) == set(range(g.n_nodes))
 
@@ -227,8 +248,7 @@ def _evenly_spaced(places, c):
     r = len(places)
     slots = np.arange(r) * c // r
     have = sorted((np.asarray(places) % c).tolist())
-    return any(sorted(((slots + lam) % c).tolist()) == have
-               for lam in range(c))
+    return any(sorted(((slots + lam) % c).tolist()) == have for lam in range(c))
 
 
 def test_sc_respace_waits_are_the_least_total_wait_of_every_even_spacing():
@@ -243,8 +263,11 @@ def test_sc_respace_waits_are_the_least_total_wait_of_every_even_spacing():
         assert ((w >= 0) & (w < c)).all()
         assert _evenly_spaced(x - w, c), (x, c, w)
         slots = np.arange(r) * c // r
-        brute = min(sum((int(x[a]) - lam - int(slots[perm[a]])) % c for a in range(r))
-                    for lam in range(c) for perm in itertools.permutations(range(r)))
+        brute = min(
+            sum((int(x[a]) - lam - int(slots[perm[a]])) % c for a in range(r))
+            for lam in range(c)
+            for perm in itertools.permutations(range(r))
+        )
         assert w.sum() == brute, (x, c, w)
 
 
@@ -277,17 +300,21 @@ def test_sc_removing_one_of_four_on_a_ring_of_12_waits_2_1_0_then_every_interval
     assert acc.interval_max[0] == 6 and acc.worst[0] == 5
 
 
-@pytest.mark.parametrize(("n", "r", "events", "after"), [
-    (10, 4, [{"at": 23, "remove_agents": 1}], 3),
-    (10, 4, [{"at": 23, "remove_agents": 2}], 2),
-    (13, 5, [{"at": 7, "remove_agents": 3}], 2),
-    (13, 6, [{"at": 31, "remove_agents": [0, 4]}, {"at": 50, "remove_agents": 1}], 3),
-    (12, 2, [{"at": 17, "add_agents": 2}], 4),
-    (13, 3, [{"at": 9, "add_agents": {"count": 2, "nodes": ["0", "0"]}}], 5),
-    (11, 5, [{"at": 30, "remove_agents": 3}, {"at": 70, "add_agents": 4}], 6),
-])
+@pytest.mark.parametrize(
+    ("n", "r", "events", "after"),
+    [
+        (10, 4, [{"at": 23, "remove_agents": 1}], 3),
+        (10, 4, [{"at": 23, "remove_agents": 2}], 2),
+        (13, 5, [{"at": 7, "remove_agents": 3}], 2),
+        (13, 6, [{"at": 31, "remove_agents": [0, 4]}, {"at": 50, "remove_agents": 1}], 3),
+        (12, 2, [{"at": 17, "add_agents": 2}], 4),
+        (13, 3, [{"at": 9, "add_agents": {"count": 2, "nodes": ["0", "0"]}}], 5),
+        (11, 5, [{"at": 30, "remove_agents": 3}, {"at": 70, "add_agents": 4}], 6),
+    ],
+)
 def test_sc_after_attrition_or_reinforcement_a_ring_is_patrolled_every_ceil_n_over_r(
-        n, r, events, after):
+    n, r, events, after
+):
     # Steady state on a ring of n unit edges with r' agents evenly spaced: every node's
     # visit interval is floor(n/r') or ceil(n/r'), so the worst idleness is ceil(n/r') - 1.
     ev = events_of(events)
@@ -337,8 +364,15 @@ def test_team_reward_through_removed_and_added_agents_kernel_equals_reference(na
     events = events_of(list(EVENTS.values()))
     runs = []
     for backend in ("kernel", "reference"):
-        s = sim(load_map("map_a"), name, agents=4, seed=7, backend=backend, events=events,
-                params={"reward": "team", "epsilon": 0.2})
+        s = sim(
+            load_map("map_a"),
+            name,
+            agents=4,
+            seed=7,
+            backend=backend,
+            events=events,
+            params={"reward": "team", "epsilon": 0.2},
+        )
         runs.append((s, s.run(1200, warmup=50, events=events, series_every=100)))
     (ks, km), (rs, rm) = runs
     assert km == rm and ks.series == rs.series
@@ -356,8 +390,16 @@ def test_team_reward_of_a_lone_survivor_is_its_selfish_reward(backend):
     ev = events_of([{"at": 0, "remove_agents": [1]}])
     runs = {}
     for reward in ("team", "selfish"):
-        s = sim(generate("ring:7"), "bbla", agents=2, seed=11, backend=backend, events=ev,
-                params={"reward": reward, "epsilon": 0.3}, start=["0", "3"])
+        s = sim(
+            generate("ring:7"),
+            "bbla",
+            agents=2,
+            seed=11,
+            backend=backend,
+            events=ev,
+            params={"reward": reward, "epsilon": 0.3},
+            start=["0", "3"],
+        )
         s.schedule(ev, origin=0)
         s.advance(0)
         parked = (s.ss.returns[1], s.ss.q[1].copy())
@@ -369,17 +411,20 @@ def test_team_reward_of_a_lone_survivor_is_its_selfish_reward(backend):
 
 
 @pytest.mark.parametrize("name", ["sc", "cgg", "msp"])
-def test_a_planned_strategy_on_a_graph_cut_by_allow_disconnect_is_one_line_naming_the_event(
-        name):
+def test_a_planned_strategy_on_a_graph_cut_by_allow_disconnect_is_one_line_naming_the_event(name):
     # Without the check, the walk's shortest-path expansion loops for ever on the cut.
     ev = events_of([{"at": 5, "block_edge": ["0", "1"]}, {"at": 5, "block_edge": ["3", "4"]}])
     s = sim(generate("ring:6"), name, agents=2, seed=0, events=ev, allow_disconnect=True)
     with pytest.raises(PatrolError) as e:
         s.run(100, events=ev)
-    assert str(e.value) == (f"events.1: {name}: the graph is not strongly connected: "
-                            + ("no closed walk visits every node" if name != "msp" else
-                               "msp's approaches and routes need every node reachable from "
-                               "every other"))
+    assert str(e.value) == (
+        f"events.1: {name}: the graph is not strongly connected: "
+        + (
+            "no closed walk visits every node"
+            if name != "msp"
+            else "msp's approaches and routes need every node reachable from every other"
+        )
+    )
 
 
 # --- events: checks ------------------------------------------------------------------------
@@ -395,23 +440,38 @@ def test_blocking_a_bridge_is_a_spec_error_unless_allowed():
         check_events(g, events_of([{"at": 5, "block_edge": [0, 1]}]), 2, allow_disconnect=True)
 
 
-@pytest.mark.parametrize(("event", "needle"), [
-    ({"at": 99999, "remove_agents": 1}, "events.0.at: 99999 is past the eval phase"),
-    ({"at": 5, "remove_agents": 1, "add_agents": 1}, "exactly one of"),
-    ({"at": 5, "priority": {"v1": 0}}, "priority.v1: must be > 0"),
-    ({"at": 5, "block_edge": ["v1"]}, "expected an edge [u, v]"),
-])
+@pytest.mark.parametrize(
+    ("event", "needle"),
+    [
+        ({"at": 99999, "remove_agents": 1}, "events.0.at: 99999 is past the eval phase"),
+        ({"at": 5, "remove_agents": 1, "add_agents": 1}, "exactly one of"),
+        ({"at": 5, "priority": {"v1": 0}}, "priority.v1: must be > 0"),
+        ({"at": 5, "block_edge": ["v1"]}, "expected an edge [u, v]"),
+    ],
+)
 def test_bad_events_are_spec_errors(event, needle):
-    data = {"name": "x", "maps": ["map_a"], "strategies": ["cr"], "agents": [2],
-            "eval": {"cycles": 1000}, "events": [event]}
+    data = {
+        "name": "x",
+        "maps": ["map_a"],
+        "strategies": ["cr"],
+        "agents": [2],
+        "eval": {"cycles": 1000},
+        "events": [event],
+    }
     with pytest.raises(SpecError) as e:
         parse_spec(data, "x.yaml")
     assert needle in str(e.value) and str(e.value).startswith("x.yaml: ")
 
 
 def test_a_strategy_without_on_change_refuses_structural_events():
-    data = {"name": "x", "maps": ["map_a"], "strategies": ["dtag"], "agents": [2],
-            "eval": {"cycles": 1000}, "events": [{"at": 5, "remove_agents": 1}]}
+    data = {
+        "name": "x",
+        "maps": ["map_a"],
+        "strategies": ["dtag"],
+        "agents": [2],
+        "eval": {"cycles": 1000},
+        "events": [{"at": 5, "remove_agents": 1}],
+    }
     with pytest.raises(SpecError, match="strategy 'dtag' does not support remove_agents"):
         parse_spec(data, "x.yaml")
     data["events"] = [{"at": 5, "priority": {"v1": 2}}]
@@ -430,8 +490,9 @@ def test_recovery_figures_by_hand():
     assert f["steady_after"] == pytest.approx(32 / 3)
     # The band is 10.67 +- 1.07: 12 is outside, every block from the next 11 on inside.
     assert f["recovery_cycles"] == 80 - 40
-    never = recovery.figures([10, 10, 30, 10, 30], [10, 20, 30, 40, 50], 10, at=20, prev=0,
-                             nxt=50, steady=3)
+    never = recovery.figures(
+        [10, 10, 30, 10, 30], [10, 20, 30, 40, 50], 10, at=20, prev=0, nxt=50, steady=3
+    )
     assert math.isnan(never["recovery_cycles"])
 
 
@@ -444,9 +505,15 @@ def test_a_run_with_events_writes_series_and_recovery_columns(tmp_path):
     from patrol_cli.experiment import pool
     from patrol_cli.experiment.tasks import expand
 
-    data = {"name": "d", "maps": ["map_a"], "strategies": ["cr"], "agents": [3], "seeds": [0],
-            "eval": {"cycles": 2000, "warmup": 100, "series_every": 100, "steady_windows": 3},
-            "events": [{"at": 1000, "remove_agents": 1}]}
+    data = {
+        "name": "d",
+        "maps": ["map_a"],
+        "strategies": ["cr"],
+        "agents": [3],
+        "seeds": [0],
+        "eval": {"cycles": 2000, "warmup": 100, "series_every": 100, "steady_windows": 3},
+        "events": [{"at": 1000, "remove_agents": 1}],
+    }
     tasks = expand(parse_spec(data, "d.yaml"))
     [record] = pool.run_tasks(tasks, tmp_path)
     run_dir = tmp_path / tasks[0].run_id

@@ -65,8 +65,7 @@ def test_parallel_api(map_name, observation, events):
 @_pz_advice
 @pytest.mark.parametrize("observation", MODES)
 def test_parallel_api_of_sequential_decisions_with_events(observation):
-    env = parallel_env(map="map_b", observation=observation, events=EVENTS,
-                       decisions="sequential")
+    env = parallel_env(map="map_b", observation=observation, events=EVENTS, decisions="sequential")
     parallel_api_test(env, num_cycles=3000)
 
 
@@ -86,8 +85,7 @@ def test_the_api_tests_meet_every_event():
     picker = np.random.default_rng(0)
     seen, blocked_masked = set(), False
     while env.agents:
-        observations, _, terminations, *_ = env.step(
-            _random_actions(env, observations, picker))
+        observations, _, terminations, *_ = env.step(_random_actions(env, observations, picker))
         seen |= {name for name, done in terminations.items() if done}
         seen |= set(env.agents) - set(env.possible_agents[:10])
         blocked_masked |= not env.world.edge_open.all()
@@ -123,8 +121,10 @@ def _assert_same(a, b, what):
 def test_same_seed_same_rollout_at_every_step(observation, events):
     # team: its reward is paid to every agent, parked slots' accrual included.
     reward = "selfish" if events else "team"
-    envs = [parallel_env(map="map_b", observation=observation, reward=reward, events=events)
-            for _ in range(2)]
+    envs = [
+        parallel_env(map="map_b", observation=observation, reward=reward, events=events)
+        for _ in range(2)
+    ]
     obs = [env.reset(seed=42) for env in envs]
     _assert_same(obs[0], obs[1], "reset")
     pickers = [np.random.default_rng(7), np.random.default_rng(7)]
@@ -141,8 +141,9 @@ def test_same_seed_same_rollout_at_every_step(observation, events):
 @WITH_EVENTS
 def test_reset_with_seed_fully_reseeds(events):
     def make():
-        return parallel_env(map="map_a", agents=5, observation="gbla", max_cycles=500,
-                            events=events)
+        return parallel_env(
+            map="map_a", agents=5, observation="gbla", max_cycles=500, events=events
+        )
 
     env = make()
     first = env.reset(seed=3)
@@ -183,11 +184,16 @@ NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner
 )
 @pytest.mark.parametrize("name", NON_LEARNERS)
 def test_env_driven_by_a_strategy_equals_the_simulation(map_name, weights, agents, start, name):
-    env = parallel_env(map=map_name, agents=agents, weights=weights, start=start,
-                       max_cycles=3000)
+    env = parallel_env(map=map_name, agents=agents, weights=weights, start=start, max_cycles=3000)
     metrics, infos = _drive(env, name, seed=11)
-    expected = Simulation(load_map(map_name), strategies.get(name), agents,
-                          np.random.default_rng(11), weights=weights, start=start).run(3000)
+    expected = Simulation(
+        load_map(map_name),
+        strategies.get(name),
+        agents,
+        np.random.default_rng(11),
+        weights=weights,
+        start=start,
+    ).run(3000)
     assert metrics == expected
     assert infos["agent_0"]["average_idleness"] == expected.average_idleness
     assert infos["agent_0"]["worst_idleness"] == expected.worst_idleness
@@ -195,15 +201,24 @@ def test_env_driven_by_a_strategy_equals_the_simulation(map_name, weights, agent
 
 # Every event kind, on map_b / grid:3x3 (v1 -- v2 and 0_0 -- 0_1 keep them connected).
 STRUCTURAL = {
-    "map_b": [{"at": 300, "block_edge": ["v1", "v2"]}, {"at": 800, "remove_agents": 3},
-              {"at": 1200, "add_agents": 2}, {"at": 1200, "add_agents": {"count": 1,
-                                                                       "nodes": ["v9"]}},
-              {"at": 2000, "open_edge": ["v1", "v2"]}],
-    "grid:3x3": [{"at": 0, "block_edge": ["0_0", "0_1"]}, {"at": 5, "remove_agents": [0, 2]},
-                 {"at": 9, "add_agents": 1}, {"at": 50, "open_edge": ["0_0", "0_1"]}],
+    "map_b": [
+        {"at": 300, "block_edge": ["v1", "v2"]},
+        {"at": 800, "remove_agents": 3},
+        {"at": 1200, "add_agents": 2},
+        {"at": 1200, "add_agents": {"count": 1, "nodes": ["v9"]}},
+        {"at": 2000, "open_edge": ["v1", "v2"]},
+    ],
+    "grid:3x3": [
+        {"at": 0, "block_edge": ["0_0", "0_1"]},
+        {"at": 5, "remove_agents": [0, 2]},
+        {"at": 9, "add_agents": 1},
+        {"at": 50, "open_edge": ["0_0", "0_1"]},
+    ],
 }
-PRIORITY = {"map_b": {"at": 500, "priority": {"v5": 4.0}},
-            "grid:3x3": {"at": 3, "priority": {"1_1": 2.0}}}
+PRIORITY = {
+    "map_b": {"at": 500, "priority": {"v5": 4.0}},
+    "grid:3x3": {"at": 3, "priority": {"1_1": 2.0}},
+}
 WITH_EVENTS_STRATEGIES = sorted(n for n in NON_LEARNERS if strategies.get(n).on_change)
 PLAIN = [k for k in Metrics.__dataclass_fields__ if "weighted" not in k]
 
@@ -222,22 +237,44 @@ def test_env_with_events_driven_by_a_strategy_equals_the_simulation(
 ):
     # Structural events only: every column, the weighted ones (= plain, priority 1) too.
     events = STRUCTURAL[map_name]
-    env = parallel_env(map=map_name, agents=agents, weights=weights, start=start,
-                       max_cycles=3000, events=events, backend=backend)
+    env = parallel_env(
+        map=map_name,
+        agents=agents,
+        weights=weights,
+        start=start,
+        max_cycles=3000,
+        events=events,
+        backend=backend,
+    )
     metrics, infos = _drive(env, name, seed=11)
-    sim = Simulation(load_map(map_name), strategies.get(name), agents, np.random.default_rng(11),
-                     weights=weights, start=start, events=events_of(events))
+    sim = Simulation(
+        load_map(map_name),
+        strategies.get(name),
+        agents,
+        np.random.default_rng(11),
+        weights=weights,
+        start=start,
+        events=events_of(events),
+    )
     expected = sim.run(3000, events=events_of(events))
     assert metrics == expected
     assert np.array_equal(env.sim.last_visit, sim.state.last_visit)  # (the simulator's
     # agents arriving at the last cycle also decide there, the truncated env's do not)
     assert np.array_equal(env.world.active, sim.active)
     assert env.agents == [] and set(infos) == {
-        env.possible_agents[a] for a in np.flatnonzero(sim.active)}
+        env.possible_agents[a] for a in np.flatnonzero(sim.active)
+    }
     # With a priority event too: the same run; the env leaves the weighted columns out.
     events = [*events, PRIORITY[map_name]]
-    env = parallel_env(map=map_name, agents=agents, weights=weights, start=start,
-                       max_cycles=3000, events=events, backend=backend)
+    env = parallel_env(
+        map=map_name,
+        agents=agents,
+        weights=weights,
+        start=start,
+        max_cycles=3000,
+        events=events,
+        backend=backend,
+    )
     metrics, _ = _drive(env, name, seed=11)
     assert {k: getattr(metrics, k) for k in PLAIN} == {k: getattr(expected, k) for k in PLAIN}
     assert np.isnan(metrics.weighted_average_idleness)
@@ -245,10 +282,15 @@ def test_env_with_events_driven_by_a_strategy_equals_the_simulation(
 
 def test_a_blocked_edge_is_masked_until_it_is_opened():
     # ring:4, unit: node 0's neighbours are (1, 3), node 1's (0, 2), node 2's (1, 3).
-    env = parallel_env(map="ring:4", agents=1, weights="unit", observation="bbla",
-                       start=["0"], max_cycles=20,
-                       events=[{"at": 0, "block_edge": ["0", "1"]},
-                               {"at": 2, "open_edge": ["1", "0"]}])
+    env = parallel_env(
+        map="ring:4",
+        agents=1,
+        weights="unit",
+        observation="bbla",
+        start=["0"],
+        max_cycles=20,
+        events=[{"at": 0, "block_edge": ["0", "1"]}, {"at": 2, "open_edge": ["1", "0"]}],
+    )
     obs, _ = env.reset(seed=0)
     assert obs["agent_0"]["action_mask"].tolist() == [1, 1, 0]  # cycle 0: still open
     obs, *_ = env.step({"agent_0": 0})  # 0 -> 1, then the block (after cycle 0's decisions)
@@ -271,13 +313,21 @@ def test_the_reward_is_priority_times_idleness(reward):
     from dataclasses import replace
 
     graph = replace(load_map("ring:4"), priority=np.array([0.5, 1.0, 1.0, 1.0]))
-    env = parallel_env(map=graph, agents=1, weights="unit", observation="bbla", start=["0"],
-                       reward=reward, max_cycles=10, events=[{"at": 1, "priority": {"2": 3.0}}])
+    env = parallel_env(
+        map=graph,
+        agents=1,
+        weights="unit",
+        observation="bbla",
+        start=["0"],
+        reward=reward,
+        max_cycles=10,
+        events=[{"at": 1, "priority": {"2": 3.0}}],
+    )
     obs, _ = env.reset(seed=0)
     rewards = []
     for _ in range(4):
         v = int(obs["agent_0"]["observation"][0])
-        ahead = list(env.graph.neighbors[env.graph.offsets[v]:env.graph.offsets[v + 1]])
+        ahead = list(env.graph.neighbors[env.graph.offsets[v] : env.graph.offsets[v + 1]])
         obs, reward_of, *_ = env.step({"agent_0": ahead.index((v + 1) % 4)})
         rewards.append(reward_of["agent_0"])
     assert rewards == [1.0, 3.0 * 2, 3.0, 0.5 * 4]
@@ -286,10 +336,18 @@ def test_the_reward_is_priority_times_idleness(reward):
 def test_removed_agents_terminate_and_added_ones_join():
     # ring:6, unit: agents on 0, 2, 4 all walk clockwise; agent_1 leaves after cycle 0, one
     # agent joins on node 3 after cycle 1 and arrives there at cycle 2.
-    env = parallel_env(map="ring:6", agents=3, weights="unit", observation="full",
-                       start=["0", "2", "4"], max_cycles=30,
-                       events=[{"at": 0, "remove_agents": [1]},
-                               {"at": 1, "add_agents": {"count": 1, "nodes": ["3"]}}])
+    env = parallel_env(
+        map="ring:6",
+        agents=3,
+        weights="unit",
+        observation="full",
+        start=["0", "2", "4"],
+        max_cycles=30,
+        events=[
+            {"at": 0, "remove_agents": [1]},
+            {"at": 1, "add_agents": {"count": 1, "nodes": ["3"]}},
+        ],
+    )
     assert env.possible_agents == ["agent_0", "agent_1", "agent_2", "agent_3"]
     obs, _ = env.reset(seed=0)
     assert env.agents == ["agent_0", "agent_1", "agent_2"]
@@ -301,7 +359,7 @@ def test_removed_agents_terminate_and_added_ones_join():
         out = {}
         for name in env.deciding_agents:
             v = int(env.sim.position[env.agent_name_mapping[name]])
-            ahead = list(env.graph.neighbors[env.graph.offsets[v]:env.graph.offsets[v + 1]])
+            ahead = list(env.graph.neighbors[env.graph.offsets[v] : env.graph.offsets[v + 1]])
             out[name] = ahead.index((v + 1) % 6)
         return out
 
@@ -331,8 +389,10 @@ def test_removed_agents_terminate_and_added_ones_join():
     [
         ([{"at": 5, "block_edge": ["v1"]}], r"^events\.0\.block_edge: expected an edge \[u, v\]$"),
         ([{"at": 5, "bock_edge": ["v1", "v2"]}], r"^events\.0\.bock_edge: unknown field"),
-        ([{"at": 5, "priority": {"v1": 2}}, {"at": 9, "block_edge": ["v1", "v3"]}],
-         r"^events\.1: map map_b has no edge v1 -- v3$"),
+        (
+            [{"at": 5, "priority": {"v1": 2}}, {"at": 9, "block_edge": ["v1", "v3"]}],
+            r"^events\.1: map map_b has no edge v1 -- v3$",
+        ),
         ([{"at": 5, "priority": {"nowhere": 2}}], r"^events\.0\.priority: node 'nowhere'"),
         ([{"at": 5, "phase": "train", "remove_agents": 1}], r"^events\.0\.phase: the env"),
         ([{"at": 100, "remove_agents": 1}], r"^events\.0\.at: 100 is past the episode"),
@@ -347,12 +407,14 @@ def test_bad_events_are_one_line_user_errors(events, message):
 
 
 def test_a_strategy_without_an_event_hook_is_refused():
-    env = parallel_env(map="map_b", agents=3, max_cycles=100,
-                       events=[{"at": 5, "block_edge": ["v1", "v2"]}])
+    env = parallel_env(
+        map="map_b", agents=3, max_cycles=100, events=[{"at": 5, "block_edge": ["v1", "v2"]}]
+    )
     with pytest.raises(PatrolError, match=r"events\.0: strategy 'grav' does not support"):
         policy(env, "grav")
-    priority_only = parallel_env(map="map_b", agents=3, max_cycles=100,
-                                 events=[{"at": 5, "priority": {"v1": 2}}])
+    priority_only = parallel_env(
+        map="map_b", agents=3, max_cycles=100, events=[{"at": 5, "priority": {"v1": 2}}]
+    )
     policy(priority_only, "grav")  # priorities need no hook
 
 
@@ -363,16 +425,35 @@ def test_stepping_reproduces_the_reference_loop(twin):
     ours = Simulation(graph, cr, 6, np.random.default_rng(9), weights="unit")
     ref = Simulation(graph, cr, 6, np.random.default_rng(9), weights="unit", backend="reference")
     next_cycle, depart, on_visit, decide = (
-        (stepping.next_cycle, stepping.depart, cr.on_visit, cr.decide) if twin == "compiled"
+        (stepping.next_cycle, stepping.depart, cr.on_visit, cr.decide)
+        if twin == "compiled"
         else (stepping.next_cycle.py_func, stepping.depart.py_func, cr.on_visit_py, cr.decide_py)
     )
     acc = new_acc(graph.n_nodes, 6)
     pending, found, priority = np.zeros(6), np.zeros(6, np.int64), np.ones(graph.n_nodes)
-    while next_cycle(on_visit, ours.g, ours.state, ours.ss, ours.rng, acc, 0, 300,
-                     stepping.SELFISH, 1.0, 1.0, pending, found, priority):
+    while next_cycle(
+        on_visit,
+        ours.g,
+        ours.state,
+        ours.ss,
+        ours.rng,
+        acc,
+        0,
+        300,
+        stepping.SELFISH,
+        1.0,
+        1.0,
+        pending,
+        found,
+        priority,
+    ):
         for a in ours.state.order[: ours.state.n_order[0]]:
-            depart(ours.g, ours.state, a, decide(ours.g, ours.state, ours.ss, ours.rng, a,
-                                                 ours.state.t[0]))
+            depart(
+                ours.g,
+                ours.state,
+                a,
+                decide(ours.g, ours.state, ours.ss, ours.rng, a, ours.state.t[0]),
+            )
     close_window(ours.state, acc, 300, 0)
     assert window_metrics(acc, 300) == ref.run(300)
     assert np.array_equal(ours.ss.my_last_visit, ref.ss.my_last_visit)
@@ -383,9 +464,20 @@ def test_env_with_cr_equals_patrol_eval():
     from patrol_cli.experiment.runs import simulate
     from patrol_cli.experiment.tasks import RunTask
 
-    task = RunTask(spec="t", map="map_b", weights="real", strategy="cr", params=(), agents=10,
-                   seed=5, base_seed=2004, speed=1.0, start="random", eval_cycles=2000,
-                   eval_warmup=0)
+    task = RunTask(
+        spec="t",
+        map="map_b",
+        weights="real",
+        strategy="cr",
+        params=(),
+        agents=10,
+        seed=5,
+        base_seed=2004,
+        speed=1.0,
+        start="random",
+        eval_cycles=2000,
+        eval_warmup=0,
+    )
     record, _ = simulate(task)
     env = parallel_env(map="map_b", agents=10, max_cycles=2000)
     metrics, _ = _drive(env, "cr", seed=None, options={"rng": task.rng()})
@@ -404,8 +496,13 @@ def test_step_needs_a_legal_action_from_every_deciding_agent():
 
 def test_masks_and_semi_markov_steps(write_map):
     # a --1-- b --3-- c: from a and c an agent reaches b in 1 and 3 cycles.
-    env = parallel_env(map=load_map(write_map("abc", [("a", "b", 1.0), ("b", "c", 3.0)])),
-                       agents=2, observation="bbla", start=["a", "c"], max_cycles=20)
+    env = parallel_env(
+        map=load_map(write_map("abc", [("a", "b", 1.0), ("b", "c", 3.0)])),
+        agents=2,
+        observation="bbla",
+        start=["a", "c"],
+        max_cycles=20,
+    )
     obs, infos = env.reset(seed=0)
     assert sorted(env.deciding_agents) == ["agent_0", "agent_1"]
     for agent in env.agents:
@@ -418,8 +515,14 @@ def test_masks_and_semi_markov_steps(write_map):
     assert rewards == {"agent_0": 1.0, "agent_1": 0.0}  # b was idle for 1 cycle
     # (i) node b; (ii) came from a = neighbour 0; (iii)/(iv) a and c tie: lowest index
     assert obs["agent_0"]["observation"].tolist() == [1, 0, 0, 0]
-    assert infos["agent_1"] == {"cycle": 1, "average_idleness": 2 / 3, "worst_idleness": 1,
-                                "graph_idleness": 2 / 3, "deciding": False, "duration": 1}
+    assert infos["agent_1"] == {
+        "cycle": 1,
+        "average_idleness": 2 / 3,
+        "worst_idleness": 1,
+        "graph_idleness": 2 / 3,
+        "deciding": False,
+        "duration": 1,
+    }
     obs, rewards, *_ = env.step({"agent_0": 0, "agent_1": 0})  # agent_0 back to a
     assert env.t == 2 and env.deciding_agents == ["agent_0"]
     obs, rewards, *_ = env.step({"agent_0": 0, "agent_1": 0})  # both reach b at cycle 3
@@ -431,8 +534,13 @@ def test_masks_and_semi_markov_steps(write_map):
 
 
 def test_gbla_sees_announced_targets(write_map):
-    env = parallel_env(map=load_map(write_map("abc", [("a", "b", 1.0), ("b", "c", 3.0)])),
-                       agents=2, observation="gbla", start=["b", "c"], max_cycles=20)
+    env = parallel_env(
+        map=load_map(write_map("abc", [("a", "b", 1.0), ("b", "c", 3.0)])),
+        agents=2,
+        observation="gbla",
+        start=["b", "c"],
+        max_cycles=20,
+    )
     obs, _ = env.reset(seed=0)
     assert obs["agent_0"]["observation"][4] == 0  # nobody is moving yet
     obs, *_ = env.step({"agent_0": 0, "agent_1": 0})  # agent_0 to a, agent_1 to b
@@ -444,8 +552,7 @@ def test_gbla_sees_announced_targets(write_map):
 def test_reward_models_add_up(weights):
     totals = {}
     for reward in ("selfish", "team"):
-        env = parallel_env(map="map_b", agents=6, weights=weights, reward=reward,
-                           max_cycles=1500)
+        env = parallel_env(map="map_b", agents=6, weights=weights, reward=reward, max_cycles=1500)
         cr = policy(env, "cr")
         observations, _ = env.reset(seed=1)
         total = 0.0
@@ -461,8 +568,15 @@ def test_reward_models_add_up(weights):
 def test_wonderful_life_penalises_shared_arrivals():
     rewards_of = {}
     for reward in ("selfish", "wonderful_life"):
-        env = parallel_env(map="ring:5", agents=2, weights="unit", reward=reward, start="same",
-                           observation="bbla", max_cycles=30)
+        env = parallel_env(
+            map="ring:5",
+            agents=2,
+            weights="unit",
+            reward=reward,
+            start="same",
+            observation="bbla",
+            max_cycles=30,
+        )
         env.reset(seed=0)
         total = 0.0
         while env.agents:  # both always go the same way and arrive together
@@ -473,13 +587,20 @@ def test_wonderful_life_penalises_shared_arrivals():
 
 
 def test_gamma_discounts_from_the_decision():
-    env = parallel_env(map="ring:4", agents=1, weights="unit", gamma=0.5, start=["0"],
-                       observation="bbla", max_cycles=10)
+    env = parallel_env(
+        map="ring:4",
+        agents=1,
+        weights="unit",
+        gamma=0.5,
+        start=["0"],
+        observation="bbla",
+        max_cycles=10,
+    )
     obs, _ = env.reset(seed=0)
     rewards = []
     for _ in range(5):  # round the ring: 0 -> 1 -> 2 -> 3 -> 0 -> 1
         v = int(obs["agent_0"]["observation"][0])
-        ahead = list(env.graph.neighbors[env.graph.offsets[v]:env.graph.offsets[v + 1]])
+        ahead = list(env.graph.neighbors[env.graph.offsets[v] : env.graph.offsets[v + 1]])
         obs, reward, *_ = env.step({"agent_0": ahead.index((v + 1) % 4)})
         rewards.append(reward["agent_0"])
     assert rewards == [0.5 * 1, 0.5 * 2, 0.5 * 3, 0.5 * 4, 0.5 * 4]  # one cycle per edge
@@ -491,7 +612,8 @@ def test_truncation_at_max_cycles():
     picker = np.random.default_rng(1)
     while True:
         observations, _, terminations, truncations, infos = env.step(
-            _random_actions(env, observations, picker))
+            _random_actions(env, observations, picker)
+        )
         if any(truncations.values()):
             break
     assert all(truncations.values()) and not any(terminations.values())
@@ -534,17 +656,34 @@ def test_events_before_the_first_arrival_apply_before_it(name, backend):
     # On real weights Single Cycle's agents wait before their first arrival (its prepare),
     # so events of the first cycles come before anyone arrives: the env applies them at
     # reset, as Simulation.advance does (cr: everyone arrives at cycle 0, the usual path).
-    events = [{"at": 0, "block_edge": ["v1", "v2"]}, {"at": 0, "add_agents": 1},
-              {"at": 1, "remove_agents": [1]}, {"at": 700, "open_edge": ["v1", "v2"]}]
-    env = parallel_env(map="map_b", agents=3, weights="real", max_cycles=3000,
-                       events=events, backend=backend)
+    events = [
+        {"at": 0, "block_edge": ["v1", "v2"]},
+        {"at": 0, "add_agents": 1},
+        {"at": 1, "remove_agents": [1]},
+        {"at": 700, "open_edge": ["v1", "v2"]},
+    ]
+    env = parallel_env(
+        map="map_b", agents=3, weights="real", max_cycles=3000, events=events, backend=backend
+    )
     metrics, _ = _drive(env, name, seed=0)
-    sim = Simulation(load_map("map_b"), strategies.get(name), 3, np.random.default_rng(0),
-                     weights="real", events=events_of(events))
+    sim = Simulation(
+        load_map("map_b"),
+        strategies.get(name),
+        3,
+        np.random.default_rng(0),
+        weights="real",
+        events=events_of(events),
+    )
     expected = sim.run(3000, events=events_of(events))
     if name == "sc":  # the case this test is for: nobody arrives before cycle 2
-        first = Simulation(load_map("map_b"), strategies.get(name), 3,
-                           np.random.default_rng(0), weights="real", events=events_of(events))
+        first = Simulation(
+            load_map("map_b"),
+            strategies.get(name),
+            3,
+            np.random.default_rng(0),
+            weights="real",
+            events=events_of(events),
+        )
         assert int(first.state.arrive_at[:3].min()) >= 2
     assert metrics == expected
     assert np.array_equal(env.world.active, sim.active)

@@ -43,8 +43,9 @@ def trained(request, tmp_path_factory):
     path.write_text(yaml.safe_dump(_spec(name, learning)))
     res = CliRunner().invoke(app, ["train", str(path), "--out", str(tmp / "train")])
     assert res.exit_code == 0, res.output
-    res = CliRunner().invoke(app, ["eval", str(path), "--out", str(tmp / "eval"),
-                                   "--policy", str(tmp / "train")])
+    res = CliRunner().invoke(
+        app, ["eval", str(path), "--out", str(tmp / "eval"), "--policy", str(tmp / "train")]
+    )
     assert res.exit_code == 0, res.output
     (task,) = expand(load_spec(path))
     row = json.loads((tmp / "eval" / task.run_id / "metrics.json").read_text())
@@ -67,8 +68,9 @@ def _drive(env, pol, rng):
 
 def test_saved_policy_through_the_env_equals_patrol_eval_policy(trained):
     name, task, run_dir, row = trained
-    env = parallel_env(map="map_b", agents=5, observation="gbla", max_cycles=CYCLES,
-                       decisions="sequential")
+    env = parallel_env(
+        map="map_b", agents=5, observation="gbla", max_cycles=CYCLES, decisions="sequential"
+    )
     metrics, _ = _drive(env, policy(env, str(run_dir)), task.rng())
     assert metrics.as_dict().items() <= row.items()
 
@@ -81,8 +83,9 @@ def test_saved_policy_read_into_compact_tables_plays_the_same(trained, monkeypat
 
     name, task, run_dir, row = trained
     monkeypatch.setattr(learners.layout, "COMPACT_ABOVE", -1)
-    env = parallel_env(map="map_b", agents=5, observation="gbla", max_cycles=CYCLES,
-                       decisions="sequential")
+    env = parallel_env(
+        map="map_b", agents=5, observation="gbla", max_cycles=CYCLES, decisions="sequential"
+    )
     pol = policy(env, str(run_dir))
     assert pol.ss.compact
     metrics, _ = _drive(env, pol, task.rng())
@@ -94,13 +97,16 @@ def test_plain_env_hides_same_cycle_intentions_from_gbla(trained):
     # one cycle do not see each other's targets: BBLA, which does not read them, plays
     # patrol eval's game there too; GBLA another one.
     name, task, run_dir, row = trained
-    sequential = parallel_env(map="map_b", agents=5, observation="gbla", max_cycles=CYCLES,
-                              decisions="sequential")
+    sequential = parallel_env(
+        map="map_b", agents=5, observation="gbla", max_cycles=CYCLES, decisions="sequential"
+    )
     _, seen = _drive(sequential, policy(sequential, str(run_dir)), task.rng())
     plain = parallel_env(map="map_b", agents=5, observation="gbla", max_cycles=CYCLES)
     metrics, _ = _drive(plain, policy(plain, str(run_dir)), task.rng())
-    print(f"{name}: {seen} decisions saw a target announced earlier in their cycle; plain env "
-          f"average idleness {metrics.average_idleness:.4f}, eval {row['average_idleness']:.4f}")
+    print(
+        f"{name}: {seen} decisions saw a target announced earlier in their cycle; plain env "
+        f"average idleness {metrics.average_idleness:.4f}, eval {row['average_idleness']:.4f}"
+    )
     assert seen > 0
     assert (metrics.average_idleness == row["average_idleness"]) == (name == "bbla")
 
@@ -108,8 +114,14 @@ def test_plain_env_hides_same_cycle_intentions_from_gbla(trained):
 def test_later_deciders_see_the_targets_announced_before_them(write_map):
     # a - b - c; both agents start on b and decide at cycle 0, one after the other.
     graph = load_map(write_map("abc", [("a", "b", 1.0), ("b", "c", 2.0)]))
-    env = parallel_env(map=graph, agents=2, observation="gbla", start=["b", "b"],
-                       max_cycles=20, decisions="sequential")
+    env = parallel_env(
+        map=graph,
+        agents=2,
+        observation="gbla",
+        start=["b", "b"],
+        max_cycles=20,
+        decisions="sequential",
+    )
     obs, infos = env.reset(seed=0)
     first, second = env.unwrapped.deciding_agents
     assert env.deciding_agents == [first] and infos[first]["deciding"]
@@ -141,8 +153,14 @@ def test_sequential_decisions_pass_the_parallel_api_test(observation):
 
 def test_full_observations_carry_earlier_targets(write_map):
     graph = load_map(write_map("abc", [("a", "b", 1.0), ("b", "c", 2.0)]))
-    env = parallel_env(map=graph, agents=2, observation="full", start=["b", "b"],
-                       max_cycles=20, decisions="sequential")
+    env = parallel_env(
+        map=graph,
+        agents=2,
+        observation="full",
+        start=["b", "b"],
+        max_cycles=20,
+        decisions="sequential",
+    )
     obs, _ = env.reset(seed=0)
     first, second = env.unwrapped.deciding_agents
     f, s = int(first[-1]), int(second[-1])
@@ -161,6 +179,7 @@ def test_bad_runs_and_envs_are_user_errors(trained, tmp_path):
         policy(parallel_env(map="map_a", agents=5), str(run_dir))
     with pytest.raises(PatrolError, match="map: trained on map_b"):
         policy(parallel_env(map="map_b", agents=5, weights="unit"), str(run_dir))
-    with pytest.raises(PatrolError, match="reads gbla observations" if name == "gbla"
-                       else "reads bbla or gbla"):
+    with pytest.raises(
+        PatrolError, match="reads gbla observations" if name == "gbla" else "reads bbla or gbla"
+    ):
         policy(parallel_env(map="map_b", agents=5, observation="full"), str(run_dir))

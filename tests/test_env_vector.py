@@ -88,8 +88,15 @@ def test_env_b_of_a_batch_is_a_single_env_with_its_seed(observation, reward):
 @pytest.mark.parametrize(
     "kwargs",
     [
-        dict(map="map_a", agents=5, reward="wonderful_life", gamma=0.9, wlu_penalty=0.5,
-             start="same", weights="unit"),
+        dict(
+            map="map_a",
+            agents=5,
+            reward="wonderful_life",
+            gamma=0.9,
+            wlu_penalty=0.5,
+            start="same",
+            weights="unit",
+        ),
         dict(map="ring:9", agents=3, reward="team", gamma=0.8, start=["0", "4", "5"]),
     ],
 )
@@ -102,8 +109,10 @@ def _compare_batch(**kwargs):
     venv = vector_env(num_envs=n, seed=2026, **kwargs)
     singles = [parallel_env(backend="reference", **kwargs) for _ in range(n)]
     venv_out = venv.reset()
-    outs = [env.reset(options={"rng": np.random.default_rng(venv.env_seed(b))})
-            for b, env in enumerate(singles)]
+    outs = [
+        env.reset(options={"rng": np.random.default_rng(venv.env_seed(b))})
+        for b, env in enumerate(singles)
+    ]
     picker = np.random.default_rng(0)
     resets = 0
     for step in range(600):
@@ -112,8 +121,9 @@ def _compare_batch(**kwargs):
         actions = _random_actions(venv_out[0]["action_mask"], picker)
         for b, env in enumerate(singles):
             if env.agents:
-                outs[b] = env.step({name: int(actions[b, k])
-                                    for k, name in enumerate(env.possible_agents)})
+                outs[b] = env.step(
+                    {name: int(actions[b, k]) for k, name in enumerate(env.possible_agents)}
+                )
             else:  # NEXT_STEP autoreset: the batch resets env b now, its generator runs on
                 outs[b] = env.reset()
                 resets += 1
@@ -173,8 +183,15 @@ def test_kernel_backend_equals_reference_backend(map_name):
 @pytest.mark.parametrize("name", NON_LEARNERS)
 def test_batch_driven_by_a_strategy_equals_the_simulation(map_name, weights, agents, start, name):
     cycles, n = 1500, 3
-    venv = vector_env(map=map_name, agents=agents, weights=weights, start=start, num_envs=n,
-                      max_cycles=cycles, seed=77)
+    venv = vector_env(
+        map=map_name,
+        agents=agents,
+        weights=weights,
+        start=start,
+        num_envs=n,
+        max_cycles=cycles,
+        seed=77,
+    )
     policy = vector_policy(venv, name)
     venv.reset()
     finished: dict[int, object] = {}
@@ -183,9 +200,14 @@ def test_batch_driven_by_a_strategy_equals_the_simulation(map_name, weights, age
         for b in np.flatnonzero(truncations[:, 0]).tolist():
             finished.setdefault(b, (venv.metrics(b), float(infos["average_idleness"][b])))
     for b in range(n):
-        expected = Simulation(load_map(map_name), strategies.get(name), agents,
-                              np.random.default_rng(venv.env_seed(b)), weights=weights,
-                              start=start).run(cycles)
+        expected = Simulation(
+            load_map(map_name),
+            strategies.get(name),
+            agents,
+            np.random.default_rng(venv.env_seed(b)),
+            weights=weights,
+            start=start,
+        ).run(cycles)
         metrics, average = finished[b]
         assert metrics == expected
         assert average == expected.average_idleness
@@ -195,8 +217,7 @@ def test_batch_driven_by_a_strategy_equals_the_simulation(map_name, weights, age
 
 
 def test_spaces_and_outputs_are_batched():
-    venv = vector_env(map="map_b", agents=5, num_envs=4, observation="gbla", max_cycles=100,
-                      seed=0)
+    venv = vector_env(map="map_b", agents=5, num_envs=4, observation="gbla", max_cycles=100, seed=0)
     assert isinstance(venv, VectorEnv)
     assert venv.metadata["autoreset_mode"].value == "NextStep"
     obs, infos = venv.reset()
@@ -221,8 +242,15 @@ def test_spaces_and_outputs_are_batched():
 
 
 def test_truncation_keeps_the_final_metrics_then_resets():
-    venv = vector_env(map="ring:6", agents=2, num_envs=2, weights="unit", observation="bbla",
-                      max_cycles=10, seed=1)
+    venv = vector_env(
+        map="ring:6",
+        agents=2,
+        num_envs=2,
+        weights="unit",
+        observation="bbla",
+        max_cycles=10,
+        seed=1,
+    )
     venv.reset()
     steps = 0
     while True:  # unit ring, every agent decides every cycle: 10 steps to cycle 10
@@ -243,8 +271,7 @@ def test_truncation_keeps_the_final_metrics_then_resets():
 
 
 def test_illegal_actions_move_nothing():
-    venv = vector_env(map="ring:6", agents=2, num_envs=3, observation="bbla", max_cycles=50,
-                      seed=0)
+    venv = vector_env(map="ring:6", agents=2, num_envs=3, observation="bbla", max_cycles=50, seed=0)
     venv.reset()
     before = venv.state.position.copy()
     actions = np.zeros((3, 2), np.int64)

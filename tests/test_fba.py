@@ -19,8 +19,15 @@ FIELDS = [f for f in fba.FbaState._fields if not f.startswith("scratch")]
 
 def sim(graph, agents, params=None, backend="kernel", seed=0, **kw):
     s = strategies.get("fba")
-    return Simulation(graph, s, agents, np.random.default_rng(seed),
-                      params=s.make_params(params), backend=backend, **kw)
+    return Simulation(
+        graph,
+        s,
+        agents,
+        np.random.default_rng(seed),
+        params=s.make_params(params),
+        backend=backend,
+        **kw,
+    )
 
 
 def _line(write_map, n):
@@ -50,8 +57,9 @@ def _decide(g, setup, params=None, t=20, starts=("0",)):
         k = f(s.g, s.state, s.ss, np.random.default_rng(0), 0, t)
         out.append((s, int(k)))
     for field in FIELDS:
-        np.testing.assert_array_equal(getattr(out[0][0].ss, field), getattr(out[1][0].ss, field),
-                                      err_msg=field)
+        np.testing.assert_array_equal(
+            getattr(out[0][0].ss, field), getattr(out[1][0].ss, field), err_msg=field
+        )
     assert out[0][1] == out[1][1]
     return out[0]
 
@@ -112,8 +120,11 @@ def test_next_node_by_idleness_and_distance(write_map, p, goal):
     assert ss.order[0].tolist() == [2, 1, 0, 3, 4]
     assert ss.hsum.tolist() == [0, 2, 4, 6, 8] and ss.hcount.tolist() == [1] * 5
     values = fba.goal_values_py(ss, 0, 0)
-    expected = {1: 0.4375, 2: 0.5, 3: 0.5625, 4: 0.625} if p == 0.75 else \
-        {1: 0.8125, 2: 0.5, 3: 0.1875, 4: -0.125}
+    expected = (
+        {1: 0.4375, 2: 0.5, 3: 0.5625, 4: 0.625}
+        if p == 0.75
+        else {1: 0.8125, 2: 0.5, 3: 0.1875, 4: -0.125}
+    )
     assert values == pytest.approx(expected)
     assert ss.goal[0] == goal and ss.path_len[0] == goal and ss.cursor[0] == 1
     assert s.g.neighbors[k] == 1
@@ -142,12 +153,15 @@ def _two_agents(s):
     _own(s, [[1, 0, 4], [3, 2, 5]])
 
 
-@pytest.mark.parametrize(("a", "readings", "offers"), [
-    (0.5, [0, 0, 0], (4, 0)),    # no idleness spread: scores 0.5 gain = 0, 0.125, 0.375
-    (0.5, [8, 4, 0], (4, 0)),    # Ī(1, 0, 4) = 8, 4, 0: + 0.5 (8 - Ī) / 8 = 0, 0.25, 0.5
-    (1.0, [0, 4, 8], (1, 0)),    # idleness only: 1 (lowest Ī: visited last), then 0
-    (0.0, [0, 0, 0], (4, 0)),    # gain only: 0.75 (4), 0.25 (0); 1 gains 0, never offered
-])
+@pytest.mark.parametrize(
+    ("a", "readings", "offers"),
+    [
+        (0.5, [0, 0, 0], (4, 0)),  # no idleness spread: scores 0.5 gain = 0, 0.125, 0.375
+        (0.5, [8, 4, 0], (4, 0)),  # Ī(1, 0, 4) = 8, 4, 0: + 0.5 (8 - Ī) / 8 = 0, 0.25, 0.5
+        (1.0, [0, 4, 8], (1, 0)),  # idleness only: 1 (lowest Ī: visited last), then 0
+        (0.0, [0, 0, 0], (4, 0)),  # gain only: 0.75 (4), 0.25 (0); 1 gains 0, never offered
+    ],
+)
 def test_which_nodes_are_auctioned(write_map, a, readings, offers):
     # Removing 1, 0, 4 from [1, 0, 4] leaves tours of 8, 6, 2: gains 0, 0.25, 0.75.
     # score = (1 - a) gain + a (Ī_max - Ī) / (Ī_max - Ī_min); both the kernel and the
@@ -277,8 +291,9 @@ def test_kernel_equals_reference(map_name, agents):
     for x, y in zip(accs[0], accs[1], strict=True):  # every node's visits and idleness sums
         np.testing.assert_array_equal(x, y)
     for field in FIELDS:
-        np.testing.assert_array_equal(getattr(runs[0].ss, field), getattr(runs[1].ss, field),
-                                      err_msg=field)
+        np.testing.assert_array_equal(
+            getattr(runs[0].ss, field), getattr(runs[1].ss, field), err_msg=field
+        )
     for x, y in zip(runs[0].state, runs[1].state, strict=True):
         np.testing.assert_array_equal(x, y)
     assert runs[0].rng.bit_generator.state == runs[1].rng.bit_generator.state

@@ -21,8 +21,9 @@ SHIPPED = sorted(p.stem for p in MAPS_DIR.glob("*.yaml"))
 
 def sim(graph, name, agents=1, seed=0, params=None, **kw):
     s = strategies.get(name)
-    return Simulation(graph, s, agents, np.random.default_rng(seed),
-                      params=s.make_params(params), **kw)
+    return Simulation(
+        graph, s, agents, np.random.default_rng(seed), params=s.make_params(params), **kw
+    )
 
 
 # --- cgg ---------------------------------------------------------------------------------------
@@ -130,8 +131,9 @@ def test_msp_partition_is_deterministic():
 
 def _star(write_map):
     # c in the middle; a behind an edge of 1 cycle, b of 4, d of 2.
-    return load_map(write_map(["c", "a", "b", "d"],
-                              [("c", "a", 1.0), ("c", "b", 4.0), ("c", "d", 2.0)]))
+    return load_map(
+        write_map(["c", "a", "b", "d"], [("c", "a", 1.0), ("c", "b", 4.0), ("c", "d", 2.0)])
+    )
 
 
 def _decisions(s, agent, t, seeds=range(40)):
@@ -139,8 +141,10 @@ def _decisions(s, agent, t, seeds=range(40)):
     st = s.strategy
     out = set()
     for seed in seeds:
-        ks = [int(f(s.g, s.state, s.ss, np.random.default_rng(seed), agent, t))
-              for f in (st.decide, st.decide_py)]
+        ks = [
+            int(f(s.g, s.state, s.ss, np.random.default_rng(seed), agent, t))
+            for f in (st.decide, st.decide_py)
+        ]
         assert ks[0] == ks[1]
         out.add(s.graph.node_ids[int(s.g.neighbors[ks[0]])])
     return out
@@ -206,10 +210,16 @@ def _line_with_coords(tmp_path):
     import yaml
 
     path = tmp_path / "line4.yaml"
-    path.write_text(yaml.safe_dump({
-        "name": "line4", "directed": False,
-        "nodes": {"0": [0.0, 0.0], "1": [1.0, 0.0], "2": [2.0, 0.0], "3": [3.0, 0.0]},
-        "edges": [["0", "1", 1.0], ["1", "2", 1.0], ["2", "3", 1.0]]}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": "line4",
+                "directed": False,
+                "nodes": {"0": [0.0, 0.0], "1": [1.0, 0.0], "2": [2.0, 0.0], "3": [3.0, 0.0]},
+                "edges": [["0", "1", 1.0], ["1", "2", 1.0], ["2", "3", 1.0]],
+            }
+        )
+    )
     return load_map(path)
 
 
@@ -269,14 +279,19 @@ def test_dtag_announced_goals_look_visited_and_conflicts_replan(tmp_path):
 
 def _cbls_graph(write_map):
     # a - c - b - d, every edge 1 cycle: a is a dead end, b looks ahead to d.
-    return load_map(write_map(["c", "a", "b", "d"],
-                              [("c", "a", 1.0), ("c", "b", 1.0), ("b", "d", 1.0)]))
+    return load_map(
+        write_map(["c", "a", "b", "d"], [("c", "a", 1.0), ("c", "b", 1.0), ("b", "d", 1.0)])
+    )
 
 
 def _cbls_state(s):
     idx = s.graph.index_of
-    for node, count, avg, last in (("a", 2, 3.0, 6), ("b", 1, 4.0, 2), ("c", 3, 1.0, 10),
-                                   ("d", 0, 0.0, 0)):
+    for node, count, avg, last in (
+        ("a", 2, 3.0, 6),
+        ("b", 1, 4.0, 2),
+        ("c", 3, 1.0, 10),
+        ("d", 0, 0.0, 0),
+    ):
         s.ss.node_count[idx(node)] = count
         s.ss.avg_idle[idx(node)] = avg
         s.state.last_visit[idx(node)] = last

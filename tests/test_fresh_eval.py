@@ -13,14 +13,26 @@ from patrol_cli.experiment.spec import parse_spec
 
 
 def _spec(start: str, **extra):
-    return parse_spec({"name": "fresh", "maps": ["ring:6"], "strategies": ["bbla"],
-                       "agents": [2], "train": {"cycles": 3000, "log_every": 1000},
-                       "eval": {"cycles": 60, "start": start}, **extra})
+    return parse_spec(
+        {
+            "name": "fresh",
+            "maps": ["ring:6"],
+            "strategies": ["bbla"],
+            "agents": [2],
+            "train": {"cycles": 3000, "log_every": 1000},
+            "eval": {"cycles": 60, "start": start},
+            **extra,
+        }
+    )
 
 
 def test_default_is_continue_and_bad_values_are_spec_errors():
-    assert parse_spec({"name": "x", "maps": ["ring:6"], "strategies": ["cr"],
-                       "agents": [1]}).eval.start == "continue"
+    assert (
+        parse_spec(
+            {"name": "x", "maps": ["ring:6"], "strategies": ["cr"], "agents": [1]}
+        ).eval.start
+        == "continue"
+    )
     with pytest.raises(SpecError, match="eval.start"):
         _spec("restart")
 
@@ -65,8 +77,7 @@ def test_fresh_metrics_equal_a_hand_built_fresh_evaluation():
     rsim = _trained(copy.deepcopy(task))
     s = strategies.get("bbla")
     rng = np.random.Generator(np.random.PCG64(task.seed_sequence().spawn(1)[0]))
-    by_hand = Simulation(tasks.cached_map("ring:6"), s, 2, rng,
-                         params=s.make_params(task.learning))
+    by_hand = Simulation(tasks.cached_map("ring:6"), s, 2, rng, params=s.make_params(task.learning))
     by_hand.ss.q[...] = rsim.ss.q
     by_hand.ss.visits[...] = rsim.ss.visits
     training.evaluation_mode(by_hand)
@@ -80,8 +91,13 @@ def _trained(task):
     from patrol_cli.sim import Simulation
 
     s = strategies.get(task.strategy)
-    sim = Simulation(tasks.cached_map(task.map), s, task.agents, task.rng(),
-                     params=s.make_params({**task.learning, **dict(task.params)}))
+    sim = Simulation(
+        tasks.cached_map(task.map),
+        s,
+        task.agents,
+        task.rng(),
+        params=s.make_params({**task.learning, **dict(task.params)}),
+    )
     training.train(sim, task.train)
     return sim
 
@@ -98,8 +114,13 @@ def test_continue_is_unchanged_and_fresh_differs_only_after_training():
 
 
 def test_non_learners_ignore_it():
-    spec = {"name": "x", "maps": ["ring:6"], "strategies": ["cr"], "agents": [2],
-            "eval": {"cycles": 50}}
+    spec = {
+        "name": "x",
+        "maps": ["ring:6"],
+        "strategies": ["cr"],
+        "agents": [2],
+        "eval": {"cycles": 50},
+    }
     a, _ = runs.simulate(tasks.expand(parse_spec(spec))[0])
     spec["eval"]["start"] = "fresh"
     b, _ = runs.simulate(tasks.expand(parse_spec(spec))[0])

@@ -18,14 +18,16 @@ from patrol_cli.strategies.gravitational import masses_py, pulls_py
 
 def sim(graph, agents=1, params=None, seed=0, **kw):
     s = strategies.get("grav")
-    return Simulation(graph, s, agents, np.random.default_rng(seed),
-                      params=s.make_params(params), **kw)
+    return Simulation(
+        graph, s, agents, np.random.default_rng(seed), params=s.make_params(params), **kw
+    )
 
 
 def _line(write_map):
     # a - u - b - c, every edge 1 cycle.
-    return load_map(write_map(["u", "a", "b", "c"],
-                              [("a", "u", 1.0), ("u", "b", 1.0), ("b", "c", 1.0)]))
+    return load_map(
+        write_map(["u", "a", "b", "c"], [("a", "u", 1.0), ("u", "b", 1.0), ("b", "c", 1.0)])
+    )
 
 
 def _setup(g, params, agents=1):
@@ -40,8 +42,10 @@ def _choice(s, t=10):
     st = s.strategy
     out = set()
     for seed in range(20):
-        ks = [int(f(s.g, s.state, s.ss, np.random.default_rng(seed), 0, t))
-              for f in (st.decide, st.decide_py)]
+        ks = [
+            int(f(s.g, s.state, s.ss, np.random.default_rng(seed), 0, t))
+            for f in (st.decide, st.decide_py)
+        ]
         assert ks[0] == ks[1]
         out.add(s.graph.node_ids[int(s.g.neighbors[ks[0]])])
     return out
@@ -49,23 +53,27 @@ def _choice(s, t=10):
 
 def _pulls(s, t=10):
     u = int(s.state.position[0])
-    targets = [s.graph.node_ids[int(s.g.neighbors[k])]
-               for k in range(s.g.offsets[u], s.g.offsets[u + 1])]
+    targets = [
+        s.graph.node_ids[int(s.g.neighbors[k])] for k in range(s.g.offsets[u], s.g.offsets[u + 1])
+    ]
     return dict(zip(targets, pulls_py(s.g, s.state, s.ss, 0, t), strict=True))
 
 
-@pytest.mark.parametrize("params, pulls, want", [
-    # Edge propagation: toward a only a's force 4/1^e; toward b, b's 1/1^e and c's 10/2^e.
-    ({"exponent": 2.0}, {"a": 4.0, "b": 1 + 10 / 4}, "a"),
-    ({"exponent": 1.0}, {"a": 4.0, "b": 1 + 10 / 2}, "b"),
-    ({"exponent": 2.0, "combine": "max"}, {"a": 4.0, "b": 10 / 4}, "a"),
-    ({"exponent": 1.0, "combine": "max"}, {"a": 4.0, "b": 10 / 2}, "b"),
-    # Node propagation: every mass pulls on the neighbour itself, its own with factor 1.
-    ({"propagation": "node"}, {"a": 4 + 1 / 4 + 10 / 9, "b": 4 / 4 + 1 + 10}, "b"),
-    # Masses 1.05^(I - 10): a 1.05^-6, b 1.05^-9, c 1; and all 1 without growth.
-    ({"mass": "geometric"}, {"a": 1.05 ** -6, "b": 1.05 ** -9 + 1 / 4}, "b"),
-    ({"mass": "none"}, {"a": 1.0, "b": 1.25}, "b"),
-])
+@pytest.mark.parametrize(
+    "params, pulls, want",
+    [
+        # Edge propagation: toward a only a's force 4/1^e; toward b, b's 1/1^e and c's 10/2^e.
+        ({"exponent": 2.0}, {"a": 4.0, "b": 1 + 10 / 4}, "a"),
+        ({"exponent": 1.0}, {"a": 4.0, "b": 1 + 10 / 2}, "b"),
+        ({"exponent": 2.0, "combine": "max"}, {"a": 4.0, "b": 10 / 4}, "a"),
+        ({"exponent": 1.0, "combine": "max"}, {"a": 4.0, "b": 10 / 2}, "b"),
+        # Node propagation: every mass pulls on the neighbour itself, its own with factor 1.
+        ({"propagation": "node"}, {"a": 4 + 1 / 4 + 10 / 9, "b": 4 / 4 + 1 + 10}, "b"),
+        # Masses 1.05^(I - 10): a 1.05^-6, b 1.05^-9, c 1; and all 1 without growth.
+        ({"mass": "geometric"}, {"a": 1.05**-6, "b": 1.05**-9 + 1 / 4}, "b"),
+        ({"mass": "none"}, {"a": 1.0, "b": 1.25}, "b"),
+    ],
+)
 def test_pulls_by_hand(write_map, params, pulls, want):
     s = _setup(_line(write_map), params)
     got = _pulls(s)
@@ -92,9 +100,14 @@ def test_equal_pulls_tie_at_random(write_map):
     assert _choice(s, t=0) == {"a", "b"}
 
 
-@pytest.mark.parametrize("params", [
-    {"propagation": "node", "combine": "max"}, {"mass": "geometric", "exponent": 1.0},
-    {"mass": "none", "combine": "max"}])
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"propagation": "node", "combine": "max"},
+        {"mass": "geometric", "exponent": 1.0},
+        {"mass": "none", "combine": "max"},
+    ],
+)
 def test_variants_kernel_equals_reference(params):
     for map_name in ("map_a", "example", "move_base_arena"):
         g = load_map(map_name)

@@ -32,31 +32,48 @@ def test_leaderboard_spec_skips_teams_larger_than_the_map():
 def _rows():
     # Two maps, two team sizes, strategies a, b, c; seed medians chosen by hand.
     rows = []
-    avg = {("m1", 1): {"a": [1.0, 1.2, 5.0], "b": [2.0, 2.0, 2.0], "c": [3.0, 3.0, 3.0]},
-           ("m1", 2): {"a": [2.0, 2.0, 2.0], "b": [1.0, 1.0, 9.0], "c": [3.0, 3.0, 3.0]},
-           ("m2", 1): {"a": [1.0, 1.0, 1.0], "b": [1.0, 1.0, 1.0], "c": [0.5, 0.5, 0.5]}}
+    avg = {
+        ("m1", 1): {"a": [1.0, 1.2, 5.0], "b": [2.0, 2.0, 2.0], "c": [3.0, 3.0, 3.0]},
+        ("m1", 2): {"a": [2.0, 2.0, 2.0], "b": [1.0, 1.0, 9.0], "c": [3.0, 3.0, 3.0]},
+        ("m2", 1): {"a": [1.0, 1.0, 1.0], "b": [1.0, 1.0, 1.0], "c": [0.5, 0.5, 0.5]},
+    }
     for (m, r), per in avg.items():
         for s, values in per.items():
             for seed, x in enumerate(values):
-                rows.append({
-                    "spec": "leaderboard", "map": m, "weights": "real", "strategy": s,
-                    "params": "", "agents": r, "seed": seed, "warmup": 10, "cycles": 100,
-                    "average_idleness": x, "worst_idleness": 2 * x,
-                    "normalized_average_idleness": x, "normalized_worst_idleness": 2 * x,
-                    "interval_qmean": 10 * x, "unvisited_nodes": int(s == "c" and m == "m2"),
-                    "wall_s": 0.5, "sc_tour_cycles": 12,
-                    "sc_predicted_normalized_average": 0.25,
-                    "sc_predicted_normalized_worst": 0.5,
-                    "lower_bound_normalized_average": 0.125,
-                })
+                rows.append(
+                    {
+                        "spec": "leaderboard",
+                        "map": m,
+                        "weights": "real",
+                        "strategy": s,
+                        "params": "",
+                        "agents": r,
+                        "seed": seed,
+                        "warmup": 10,
+                        "cycles": 100,
+                        "average_idleness": x,
+                        "worst_idleness": 2 * x,
+                        "normalized_average_idleness": x,
+                        "normalized_worst_idleness": 2 * x,
+                        "interval_qmean": 10 * x,
+                        "unvisited_nodes": int(s == "c" and m == "m2"),
+                        "wall_s": 0.5,
+                        "sc_tour_cycles": 12,
+                        "sc_predicted_normalized_average": 0.25,
+                        "sc_predicted_normalized_worst": 0.5,
+                        "lower_bound_normalized_average": 0.125,
+                    }
+                )
     return pd.DataFrame(rows)
 
 
 def test_ranks_from_known_medians():
     df = leaderboard.prepare(_rows())
     rk = leaderboard.ranks(df)
-    got = {(m, r, e): k for m, r, e, k in rk[["map", "agents", "entry", "rank"]].itertuples(
-        index=False)}
+    got = {
+        (m, r, e): k
+        for m, r, e, k in rk[["map", "agents", "entry", "rank"]].itertuples(index=False)
+    }
     # m1/1: medians a 1.2, b 2, c 3; m1/2: b 1, a 2, c 3; m2/1: c 0.5, a = b = 1 (tie: 2.5).
     assert got[("m1", 1, "a")] == 1 and got[("m1", 2, "b")] == 1 and got[("m2", 1, "c")] == 1
     assert got[("m2", 1, "a")] == got[("m2", 1, "b")] == 2.5
@@ -89,8 +106,10 @@ def test_report_without_results_is_one_line_error(tmp_path):
 
     from patrol_cli.cli import app
 
-    res = CliRunner().invoke(app, ["study", "leaderboard", "--report-only", "--runs",
-                                   str(tmp_path), "--out", str(tmp_path)])
+    res = CliRunner().invoke(
+        app,
+        ["study", "leaderboard", "--report-only", "--runs", str(tmp_path), "--out", str(tmp_path)],
+    )
     assert res.exit_code == 2
     assert "results.csv" in res.output
     assert not (tmp_path / "LEADERBOARD.md").exists()

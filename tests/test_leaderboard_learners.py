@@ -10,23 +10,50 @@ from patrol_cli.studies import leaderboard, leaderboard_learners
 
 
 def _row(strategy, agents, seed, x, unvisited=0):
-    return {"spec": "s", "map": "m1", "weights": "real", "strategy": strategy, "params": "",
-            "agents": agents, "seed": seed, "warmup": 10, "cycles": 100, "train_cycles": 600,
-            "average_idleness": x, "worst_idleness": 2 * x,
-            "normalized_average_idleness": x, "normalized_worst_idleness": 2 * x,
-            "interval_qmean": 10 * x, "unvisited_nodes": unvisited, "wall_s": 1.0,
-            "sc_tour_cycles": 12, "sc_predicted_normalized_average": 0.25,
-            "sc_predicted_normalized_worst": 0.5, "lower_bound_normalized_average": 0.125}
+    return {
+        "spec": "s",
+        "map": "m1",
+        "weights": "real",
+        "strategy": strategy,
+        "params": "",
+        "agents": agents,
+        "seed": seed,
+        "warmup": 10,
+        "cycles": 100,
+        "train_cycles": 600,
+        "average_idleness": x,
+        "worst_idleness": 2 * x,
+        "normalized_average_idleness": x,
+        "normalized_worst_idleness": 2 * x,
+        "interval_qmean": 10 * x,
+        "unvisited_nodes": unvisited,
+        "wall_s": 1.0,
+        "sc_tour_cycles": 12,
+        "sc_predicted_normalized_average": 0.25,
+        "sc_predicted_normalized_worst": 0.5,
+        "lower_bound_normalized_average": 0.125,
+    }
 
 
 def _tables(tmp_path):
     # Board on m1: sc 2.0 / 1.0, hc 3.0 / 4.0, cr 5.0 / 0.5 at 2 / 5 agents.
-    board = [_row(s, a, seed, x) for s, per in
-             {"sc": {2: 2.0, 5: 1.0}, "hc": {2: 3.0, 5: 4.0}, "cr": {2: 5.0, 5: 0.5}}.items()
-             for a, x in per.items() for seed in range(2)]
+    board = [
+        _row(s, a, seed, x)
+        for s, per in {
+            "sc": {2: 2.0, 5: 1.0},
+            "hc": {2: 3.0, 5: 4.0},
+            "cr": {2: 5.0, 5: 0.5},
+        }.items()
+        for a, x in per.items()
+        for seed in range(2)
+    ]
     # gbla: medians 2.5 (seeds 2, 3) at 2 agents and 6.0 at 5 (a node unvisited in one seed).
-    learn = [_row("gbla", 2, 0, 2.0), _row("gbla", 2, 1, 3.0),
-             _row("gbla", 5, 0, 6.0, unvisited=1), _row("gbla", 5, 1, 6.0)]
+    learn = [
+        _row("gbla", 2, 0, 2.0),
+        _row("gbla", 2, 1, 3.0),
+        _row("gbla", 5, 0, 6.0, unvisited=1),
+        _row("gbla", 5, 1, 6.0),
+    ]
     results.write_csv(pd.DataFrame(board), tmp_path / "board" / "results.csv")
     results.write_csv(pd.DataFrame(learn), tmp_path / "learn" / "results.csv")
     return leaderboard.prepare(pd.DataFrame(learn)), leaderboard.prepare(pd.DataFrame(board))
@@ -44,8 +71,9 @@ def test_places_from_known_medians(tmp_path):
 
 def test_report_marks_training_and_the_board_rows(tmp_path):
     _tables(tmp_path)
-    path = leaderboard_learners.write_learners(tmp_path / "learn", tmp_path / "board", tmp_path,
-                                               wall_s=42.0)
+    path = leaderboard_learners.write_learners(
+        tmp_path / "learn", tmp_path / "board", tmp_path, wall_s=42.0
+    )
     text = path.read_text()
     assert "600 cycles" in text and "42 s" in text
     assert "| gbla (trained on this map) | 2.500 | 6.000 † |" in text
@@ -60,8 +88,17 @@ def test_missing_board_is_one_line_error(tmp_path, capsys):
 
     from patrol_cli.cli import app
 
-    args = ["study", "leaderboard-learners", "--report-only", "--runs", str(tmp_path / "learn"),
-            "--board", str(tmp_path / "nope"), "--out", str(tmp_path)]
+    args = [
+        "study",
+        "leaderboard-learners",
+        "--report-only",
+        "--runs",
+        str(tmp_path / "learn"),
+        "--board",
+        str(tmp_path / "nope"),
+        "--out",
+        str(tmp_path),
+    ]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 2
     assert "make leaderboard" in res.output

@@ -17,8 +17,15 @@ from patrol_cli.strategies import learners
 
 def make(graph, name="bbla", agents=1, seed=0, backend="kernel", start="random", **params):
     s = strategies.get(name)
-    return Simulation(graph, s, agents, np.random.default_rng(seed), params=s.make_params(params),
-                      start=start, backend=backend)
+    return Simulation(
+        graph,
+        s,
+        agents,
+        np.random.default_rng(seed),
+        params=s.make_params(params),
+        start=start,
+        backend=backend,
+    )
 
 
 # --- gamma per mean step -----------------------------------------------------------------
@@ -26,8 +33,9 @@ def make(graph, name="bbla", agents=1, seed=0, backend="kernel", start="random",
 
 def test_gamma_per_mean_step_on_a_weighted_ring(write_map):
     # A 4-ring of edges 1, 2, 3, 6 cycles: mean travel 3, so gamma per cycle = 0.9^(1/3).
-    g = load_map(write_map("abcd", [("a", "b", 1.0), ("b", "c", 2.0), ("c", "d", 3.0),
-                                 ("d", "a", 6.0)]))
+    g = load_map(
+        write_map("abcd", [("a", "b", 1.0), ("b", "c", 2.0), ("c", "d", 3.0), ("d", "a", 6.0)])
+    )
     per_cycle = make(g).ss.discount
     per_step = make(g, gamma_per="mean_step").ss.discount
     assert per_cycle[3] == pytest.approx(0.9**3)
@@ -42,9 +50,16 @@ def test_gamma_per_mean_step_needs_smdp():
     with pytest.raises(ValidationError, match="needs discount: smdp"):
         learners.LearnerParams(gamma_per="mean_step", discount="mdp")
     # A sweep that makes the combination is caught before any run starts.
-    spec = parse_spec({"name": "x", "maps": ["ring:4"], "agents": [1],
-                       "strategies": ["bbla"], "learning": {"gamma_per": "mean_step"},
-                       "sweep": {"discount": ["smdp", "mdp"]}})
+    spec = parse_spec(
+        {
+            "name": "x",
+            "maps": ["ring:4"],
+            "agents": [1],
+            "strategies": ["bbla"],
+            "learning": {"gamma_per": "mean_step"},
+            "sweep": {"discount": ["smdp", "mdp"]},
+        }
+    )
     with pytest.raises(PatrolError, match=r"^sweep: run .*discount=mdp.* needs discount: smdp"):
         tasks.check_tasks(tasks.expand(spec))
 
@@ -54,8 +69,15 @@ def test_gamma_per_mean_step_needs_smdp():
 
 def _first_q(graph, start, agents, backend, **params):
     """Each agent's Q for its first action, after one step: alpha x R = R / 2."""
-    sim = make(graph, "bbla", agents=agents, start=start, backend=backend,
-               reward="wonderful_life", **params)
+    sim = make(
+        graph,
+        "bbla",
+        agents=agents,
+        start=start,
+        backend=backend,
+        reward="wonderful_life",
+        **params,
+    )
     sim.advance(0)
     first = sim.ss.prev.copy()
     sim.advance(1)
@@ -89,8 +111,10 @@ def test_wlu_same_cycle_penalty_on_two_agents_meeting(backend, write_map):
 @pytest.mark.parametrize("option", [{"wlu": "same_cycle"}, {"gamma_per": "mean_step"}])
 def test_kernel_equals_reference_with_the_reading_options(option):
     g = load_map("map_b")
-    runs = [make(g, "gbla", 5, 3, backend=b, reward="wonderful_life", **option)
-            for b in ("kernel", "reference")]
+    runs = [
+        make(g, "gbla", 5, 3, backend=b, reward="wonderful_life", **option)
+        for b in ("kernel", "reference")
+    ]
     assert runs[0].run(3000) == runs[1].run(3000)
     for f, x, y in zip(runs[0].ss._fields, runs[0].ss, runs[1].ss, strict=True):
         np.testing.assert_array_equal(x, y, err_msg=f)

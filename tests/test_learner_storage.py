@@ -23,12 +23,28 @@ OPTIONS = [
 ]
 
 
-def make(name, params, compact, monkeypatch, agents=4, seed=5, backend="kernel",
-         map_name="map_b", weights="real"):
+def make(
+    name,
+    params,
+    compact,
+    monkeypatch,
+    agents=4,
+    seed=5,
+    backend="kernel",
+    map_name="map_b",
+    weights="real",
+):
     monkeypatch.setattr(layout, "COMPACT_ABOVE", -1 if compact else 2**62)
     s = strategies.get(name)
-    sim = Simulation(load_map(map_name), s, agents, np.random.default_rng(seed),
-                     params=s.make_params(params), weights=weights, backend=backend)
+    sim = Simulation(
+        load_map(map_name),
+        s,
+        agents,
+        np.random.default_rng(seed),
+        params=s.make_params(params),
+        weights=weights,
+        backend=backend,
+    )
     assert sim.ss.compact == compact
     return sim
 
@@ -65,8 +81,18 @@ def test_compact_tables_give_the_full_tables_runs(name, params, monkeypatch):
 @pytest.mark.parametrize("one_action_slots", [True, False], ids=["one-action", "whole-rows"])
 @pytest.mark.parametrize("name", ["bbla", "gbla"])
 def test_compact_kernel_equals_reference(name, one_action_slots, monkeypatch):
-    runs = [make(name, {"reward": "wonderful_life"}, True, monkeypatch, agents=3,
-                 backend=b, map_name="map_a") for b in ("kernel", "reference")]
+    runs = [
+        make(
+            name,
+            {"reward": "wonderful_life"},
+            True,
+            monkeypatch,
+            agents=3,
+            backend=b,
+            map_name="map_a",
+        )
+        for b in ("kernel", "reference")
+    ]
     for sim in runs:
         assert sim.ss.one_bits == 3  # map_a: at most 7 actions
         if not one_action_slots:  # what a pool too large for them does: whole rows only
@@ -76,8 +102,7 @@ def test_compact_kernel_equals_reference(name, one_action_slots, monkeypatch):
         np.testing.assert_array_equal(x, y, err_msg=f)  # the same slots, in the same order
     assert_same_run(*runs)
     assert ((runs[0].ss.slots < 0).any()) == one_action_slots
-    full = make(name, {"reward": "wonderful_life"}, False, monkeypatch, agents=3,
-                map_name="map_a")
+    full = make(name, {"reward": "wonderful_life"}, False, monkeypatch, agents=3, map_name="map_a")
     full.run(1500)
     assert_same_run(runs[0], full)
 
@@ -92,8 +117,10 @@ def test_compact_policy_and_checkpoint_are_the_full_tables(tmp_path, monkeypatch
         (out / "ranks").mkdir()
         training.save_policy(sim, out / "ranks", "ranks")
     for sub in (".", "ranks"):
-        with np.load(tmp_path / "full" / sub / training.POLICY) as a, \
-                np.load(tmp_path / "compact" / sub / training.POLICY) as b:
+        with (
+            np.load(tmp_path / "full" / sub / training.POLICY) as a,
+            np.load(tmp_path / "compact" / sub / training.POLICY) as b,
+        ):
             assert sorted(a.files) == sorted(b.files)
             for key in a.files:  # the same file content: the state layout either way
                 np.testing.assert_array_equal(a[key], b[key], err_msg=key)
@@ -102,8 +129,9 @@ def test_compact_policy_and_checkpoint_are_the_full_tables(tmp_path, monkeypatch
         for c in (False, True):
             sim = make("gbla", {}, c, monkeypatch)
             training.load_policy(sim, tmp_path / source)
-            for x, y in zip(learners.dense_tables(sim.ss)[:2], learners.dense_tables(full.ss)[:2],
-                            strict=True):
+            for x, y in zip(
+                learners.dense_tables(sim.ss)[:2], learners.dense_tables(full.ss)[:2], strict=True
+            ):
                 np.testing.assert_array_equal(x, y)
             # A state of one stored action is loaded as that entry alone.
             assert (sim.ss.slots < 0).any() == c
@@ -121,8 +149,10 @@ def test_compact_policy_and_checkpoint_are_the_full_tables(tmp_path, monkeypatch
     split = make("gbla", {}, True, monkeypatch)
     training.train(split, {**train, "cycles": 3000}, tmp_path / "split")
     resumed = make("gbla", {}, True, monkeypatch)
-    assert training.train(resumed, train, tmp_path / "split", resume=True)[
-        "train_resumed_from"] == 3000
+    assert (
+        training.train(resumed, train, tmp_path / "split", resume=True)["train_resumed_from"]
+        == 3000
+    )
     assert_same_run(compact, resumed)
     for f, x, y in zip(compact.ss._fields, compact.ss, resumed.ss, strict=True):
         np.testing.assert_array_equal(x, y, err_msg=f)
@@ -135,8 +165,9 @@ def test_fresh_start_copies_compact_tables(monkeypatch):
     fresh.run(500)  # its own tables, overwritten below
     fresh.ss.prev[...] = -1  # as a new simulation's
     training.fresh_start(trained, fresh)
-    for x, y in zip(learners.dense_tables(trained.ss)[:2], learners.dense_tables(fresh.ss)[:2],
-                    strict=True):
+    for x, y in zip(
+        learners.dense_tables(trained.ss)[:2], learners.dense_tables(fresh.ss)[:2], strict=True
+    ):
         np.testing.assert_array_equal(x, y)
     np.testing.assert_array_equal(trained.ss.slots, fresh.ss.slots)
 
@@ -152,28 +183,35 @@ def test_ranks_of_a_state_by_hand(monkeypatch):
     v3, v4 = (int(np.flatnonzero(degree == k)[0]) for k in (3, 4))
     q_offset = ss.q_offset
     n_q = ss.q.shape[1]
-    rows = {(1, int(q_offset[v4]) + 4 * 2): ([3.0, 1.0, 3.0, -2.0], [2, 1, 2, 0]),
-            (0, int(q_offset[v3]) + 3 * 5): ([0.5, 0.5, 0.5], [0, 0, 0]),
-            (3, int(q_offset[v3])): ([-1.0, 0.0, 7.0], [0, 1, 2])}
+    rows = {
+        (1, int(q_offset[v4]) + 4 * 2): ([3.0, 1.0, 3.0, -2.0], [2, 1, 2, 0]),
+        (0, int(q_offset[v3]) + 3 * 5): ([0.5, 0.5, 0.5], [0, 0, 0]),
+        (3, int(q_offset[v3])): ([-1.0, 0.0, 7.0], [0, 1, 2]),
+    }
     for (agent, row), (q, _) in rows.items():
-        ss.q[agent, row:row + len(q)] = q
+        ss.q[agent, row : row + len(q)] = q
     flat, ranks = learners.rank_tables(ss)
     dense = np.zeros(ss.q.size, np.int64)
     dense[flat] = ranks
     for (agent, row), (q, want) in rows.items():
-        assert dense[agent * n_q + row: agent * n_q + row + len(q)].tolist() == want
+        assert dense[agent * n_q + row : agent * n_q + row + len(q)].tolist() == want
     assert dense.sum() == 2 + 1 + 2 + 1 + 2  # every other state: all Q 0, all ranks 0
     assert ranks.dtype == np.uint8 and (ranks > 0).all()
 
 
-RANKS_CASES = [*[(n, p, False) for n, p in OPTIONS], ("gbla", {}, True),
-               ("bbla", {"objective": "average"}, True)]  # average: Q below 0 beside unseen 0s
+RANKS_CASES = [
+    *[(n, p, False) for n, p in OPTIONS],
+    ("gbla", {}, True),
+    ("bbla", {"objective": "average"}, True),
+]  # average: Q below 0 beside unseen 0s
 
 
-@pytest.mark.parametrize(("name", "params", "compact"), RANKS_CASES,
-                         ids=[f"{n}-{p}-{'compact' if c else 'full'}" for n, p, c in RANKS_CASES])
-def test_a_policy_of_ranks_evaluates_as_the_q_tables(name, params, compact, tmp_path,
-                                                    monkeypatch):
+@pytest.mark.parametrize(
+    ("name", "params", "compact"),
+    RANKS_CASES,
+    ids=[f"{n}-{p}-{'compact' if c else 'full'}" for n, p, c in RANKS_CASES],
+)
+def test_a_policy_of_ranks_evaluates_as_the_q_tables(name, params, compact, tmp_path, monkeypatch):
     trained = make(name, params, compact, monkeypatch)
     trained.run(6000)
     for kind in learners.POLICY_KINDS:
@@ -184,20 +222,31 @@ def test_a_policy_of_ranks_evaluates_as_the_q_tables(name, params, compact, tmp_
     runs, sims = [], []
     for kind in learners.POLICY_KINDS:  # the storage make() chose still holds
         s = strategies.get(name)
-        sim = Simulation(load_map("map_b"), s, 4, np.random.default_rng(11),
-                         params=s.make_params(params), weights="real", events=events)
+        sim = Simulation(
+            load_map("map_b"),
+            s,
+            4,
+            np.random.default_rng(11),
+            params=s.make_params(params),
+            weights="real",
+            events=events,
+        )
         assert sim.ss.compact == compact
         training.load_policy(sim, tmp_path / kind)
         training.evaluation_mode(sim)
-        runs.append((sim.run(3000, warmup=100, events=events), sim.extra(),
-                     sim.rng.bit_generator.state))
+        runs.append(
+            (sim.run(3000, warmup=100, events=events), sim.extra(), sim.rng.bit_generator.state)
+        )
         sims.append(sim)
     assert runs[0] == runs[1]  # the same choices, ties and draws; the same visited counts
     for sim in sims:  # n(s, a) kept exactly either way
-        np.testing.assert_array_equal(learners.dense_tables(sim.ss)[1],
-                                      learners.dense_tables(trained.ss)[1])
-    with np.load(tmp_path / "ranks" / training.POLICY) as a, \
-            np.load(tmp_path / "tables" / training.POLICY) as b:
+        np.testing.assert_array_equal(
+            learners.dense_tables(sim.ss)[1], learners.dense_tables(trained.ss)[1]
+        )
+    with (
+        np.load(tmp_path / "ranks" / training.POLICY) as a,
+        np.load(tmp_path / "tables" / training.POLICY) as b,
+    ):
         assert not any(f.split(":")[0] == "q" for f in a.files)  # no Q values kept
         assert any(f.split(":")[0] == "q" for f in b.files)
     with pytest.raises(PatrolError, match="eval.learning: true"):

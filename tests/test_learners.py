@@ -27,11 +27,20 @@ LEARNERS = ["bbla", "gbla"]
 GAMMA = 0.8  # Fig. 1's example
 
 
-def make(graph, name="bbla", agents=1, seed=0, backend="kernel", weights="real", start="random",
-         **params):
+def make(
+    graph, name="bbla", agents=1, seed=0, backend="kernel", weights="real", start="random", **params
+):
     s = strategies.get(name)
-    return Simulation(graph, s, agents, np.random.default_rng(seed), params=s.make_params(params),
-                      weights=weights, start=start, backend=backend)
+    return Simulation(
+        graph,
+        s,
+        agents,
+        np.random.default_rng(seed),
+        params=s.make_params(params),
+        weights=weights,
+        start=start,
+        backend=backend,
+    )
 
 
 def entry(sim, node, came, hi, lo, action, mask=None):
@@ -153,8 +162,16 @@ def test_gbla_intention_bits_follow_the_agents_in_transit():
 
 def _both_reach_the_middle(backend, reward, **params):
     # line 0-1-2, agents on both ends: both reach node 1 (idle for 1 cycle) at cycle 1.
-    sim = make(load_map("line:3"), "bbla", agents=2, start=["0", "2"], reward=reward,
-               gamma=0.9, backend=backend, **params)
+    sim = make(
+        load_map("line:3"),
+        "bbla",
+        agents=2,
+        start=["0", "2"],
+        reward=reward,
+        gamma=0.9,
+        backend=backend,
+        **params,
+    )
     sim.advance(1, measure_from=0)
     q = sim.ss.q
     # Each agent's first action (from its end, came = none, k = 1) was updated once at
@@ -168,8 +185,7 @@ def test_rewards_of_two_agents_reaching_one_node(backend):
     assert _both_reach_the_middle(backend, "selfish") == [0.0, half]  # the second finds 0
     # WLU: as the first arrives the other still heads there; lambda = 1 takes it all.
     assert _both_reach_the_middle(backend, "wonderful_life") == [0.0, 0.0]
-    assert _both_reach_the_middle(backend, "wonderful_life", wlu_penalty=0.25) == [
-        0.0, 0.75 * half]
+    assert _both_reach_the_middle(backend, "wonderful_life", wlu_penalty=0.25) == [0.0, 0.75 * half]
     assert _both_reach_the_middle(backend, "team") == [half, half]  # both get the sum
 
 
@@ -212,30 +228,60 @@ def _graphs():
 
 
 CASES = [(s, r, "all") for s in LEARNERS for r in learners.REWARDS] + [
-    ("gbla", "selfish", "adjacent")]
+    ("gbla", "selfish", "adjacent")
+]
 # The options beyond the paper, alone and combined (with identical tables asserted below).
 AVERAGE = {"objective": "average", "rho_forget": 0.001}
 LEVELS = {"state": "levels", "levels": 3, "level_scale": 1.5}
 AVOID = {"coordination": "avoid_announced"}
-OPTIONS = {"average": AVERAGE, "levels": LEVELS, "avoid": AVOID,
-           "all": {**AVERAGE, **LEVELS, "levels": 2, **AVOID},
-           "nocame": {"came": False}, "nocame-all": {**AVERAGE, **LEVELS, **AVOID, "came": False}}
-CASES += [(s, r, "all", o) for s in LEARNERS for r, o in (
-    ("selfish", "average"), ("team", "average"), ("selfish", "levels"),
-    ("wonderful_life", "avoid"), ("ex_gbla", "all"), ("selfish", "nocame"),
-    ("ex_gbla", "nocame-all"))]
+OPTIONS = {
+    "average": AVERAGE,
+    "levels": LEVELS,
+    "avoid": AVOID,
+    "all": {**AVERAGE, **LEVELS, "levels": 2, **AVOID},
+    "nocame": {"came": False},
+    "nocame-all": {**AVERAGE, **LEVELS, **AVOID, "came": False},
+}
+CASES += [
+    (s, r, "all", o)
+    for s in LEARNERS
+    for r, o in (
+        ("selfish", "average"),
+        ("team", "average"),
+        ("selfish", "levels"),
+        ("wonderful_life", "avoid"),
+        ("ex_gbla", "all"),
+        ("selfish", "nocame"),
+        ("ex_gbla", "nocame-all"),
+    )
+]
 CASES += [("gbla", "selfish", "adjacent", "avoid")]
 CASES = [c if len(c) == 4 else (*c, None) for c in CASES]
 
 
-@pytest.mark.parametrize(("name", "reward", "broadcast", "options"), CASES,
-                         ids=[f"{s}-{r}-{b}" + (f"-{o}" if o else "") for s, r, b, o in CASES])
+@pytest.mark.parametrize(
+    ("name", "reward", "broadcast", "options"),
+    CASES,
+    ids=[f"{s}-{r}-{b}" + (f"-{o}" if o else "") for s, r, b, o in CASES],
+)
 def test_kernel_equals_reference(name, reward, broadcast, options):
     extra = OPTIONS.get(options, {})
     for g in _graphs():
         for weights in ("real", "unit"):
-            runs = [make(g, name, 5, 3, backend=b, weights=weights, reward=reward,
-                         broadcast=broadcast, **extra) for b in ("kernel", "reference")]
+            runs = [
+                make(
+                    g,
+                    name,
+                    5,
+                    3,
+                    backend=b,
+                    weights=weights,
+                    reward=reward,
+                    broadcast=broadcast,
+                    **extra,
+                )
+                for b in ("kernel", "reference")
+            ]
             ms = [r.run(5000) for r in runs]
             assert ms[0] == ms[1], (g.name, weights)
             for f, x, y in zip(runs[0].ss._fields, runs[0].ss, runs[1].ss, strict=True):
@@ -266,8 +312,9 @@ def test_adjacent_broadcast_sends_fewer_messages_for_the_same_run():
 
 def _train(run_dir, cycles, resume=False):
     sim = make(load_map("map_b"), "gbla", agents=4, seed=9)
-    extra = training.train(sim, {"cycles": cycles, "log_every": 2500, "checkpoint_every": 5000},
-                           run_dir, resume)
+    extra = training.train(
+        sim, {"cycles": cycles, "log_every": 2500, "checkpoint_every": 5000}, run_dir, resume
+    )
     return sim, extra
 
 
@@ -336,16 +383,21 @@ def test_cli_train_same_seed_same_csv_then_eval_the_policy(tmp_path):
         curves = [(o / run / "curve.csv").read_text() for o in outs]
         assert curves[0] == curves[1]
     # Evaluate the saved policies (no training): every learner run finds its own policy.
-    res = CliRunner().invoke(app, ["eval", str(path), "--out", str(tmp_path / "c"),
-                                   "--policy", str(outs[0])])
+    res = CliRunner().invoke(
+        app, ["eval", str(path), "--out", str(tmp_path / "c"), "--policy", str(outs[0])]
+    )
     assert res.exit_code == 0, res.output
     c = results.read_csv(tmp_path / "c" / "results.csv")
     assert len(c) == 6 and "train_cycles" not in c.columns  # nothing was trained
 
 
 def test_keep_checkpoints_keeps_the_final_checkpoint(tmp_path):
-    spec = {**SPEC, "strategies": ["bbla"], "seeds": [0],
-            "train": {**SPEC["train"], "keep_checkpoints": True}}
+    spec = {
+        **SPEC,
+        "strategies": ["bbla"],
+        "seeds": [0],
+        "train": {**SPEC["train"], "keep_checkpoints": True},
+    }
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump(spec))
     res = CliRunner().invoke(app, ["train", str(path), "--out", str(tmp_path / "o")])
@@ -395,8 +447,14 @@ def test_large_tables_are_saved_sparse_and_exactly():
     idx = np.flatnonzero(table).astype(np.int32)
     for index in ({"t::nonzero.gaps": sparse_npz.shuffled_gaps(idx)}, {"t::nonzero.index": idx}):
         old = io.BytesIO()
-        np.savez(old, **{"t::nonzero.shape": np.array(table.shape), **index,
-                         "t::nonzero.value": table.reshape(-1)[idx]})
+        np.savez(
+            old,
+            **{
+                "t::nonzero.shape": np.array(table.shape),
+                **index,
+                "t::nonzero.value": table.reshape(-1)[idx],
+            },
+        )
         with np.load(io.BytesIO(old.getvalue())) as npz:
             np.testing.assert_array_equal(sparse_npz.read(npz)["t"], table)
             rows = sparse_npz.read_rows(npz, "t")
@@ -432,14 +490,28 @@ def test_rows_given_by_a_function_are_written_as_given():
 def _walk_line2(backend, **params):
     # line 0-1, one agent on 0, unit weights: every action takes 1 cycle and finds the other
     # node's idleness. Greedy (epsilon = 0), average objective.
-    sim = make(load_map("line:2"), "bbla", start=["0"], weights="unit", epsilon=0.0,
-               objective="average", backend=backend, **params)
+    sim = make(
+        load_map("line:2"),
+        "bbla",
+        start=["0"],
+        weights="unit",
+        epsilon=0.0,
+        objective="average",
+        backend=backend,
+        **params,
+    )
     q = sim.ss.q[0]
     values = []
     for t in range(1, 5):
         sim.advance(t, measure_from=t - 1)
-        values.append((float(q[entry(sim, 0, 1, 0, 0, 0)]), float(q[entry(sim, 0, 0, 0, 0, 0)]),
-                       float(q[entry(sim, 1, 0, 0, 0, 0)]), float(sim.ss.rho[0])))
+        values.append(
+            (
+                float(q[entry(sim, 0, 1, 0, 0, 0)]),
+                float(q[entry(sim, 0, 0, 0, 0, 0)]),
+                float(q[entry(sim, 1, 0, 0, 0, 0)]),
+                float(sim.ss.rho[0]),
+            )
+        )
     return values
 
 
@@ -453,8 +525,12 @@ def test_r_learning_by_hand(backend):
     # t=3: Q(0,from1) = 0.5 (2 - 3/2 + Q(1,from0)=0.5); rho = 5/3
     # t=4: Q(1,from0) = 0.5 + 15/31 (2 - 5/3 + 0.5 - 0.5); rho = 7/4
     got = _walk_line2(backend)
-    expected = [(0.5, 0.0, 0.0, 1.0), (0.5, 0.0, 0.5, 1.5), (0.5, 0.5, 0.5, 5 / 3),
-                (0.5, 0.5, 0.5 + 15 / 31 * (1 / 3), 7 / 4)]
+    expected = [
+        (0.5, 0.0, 0.0, 1.0),
+        (0.5, 0.0, 0.5, 1.5),
+        (0.5, 0.5, 0.5, 5 / 3),
+        (0.5, 0.5, 0.5 + 15 / 31 * (1 / 3), 7 / 4),
+    ]
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
 
 
@@ -469,16 +545,25 @@ def test_r_learning_rho_forgets_and_ignores_exploration(backend):
     np.testing.assert_allclose(got, rhos, rtol=0, atol=1e-12)
     # Exploring (epsilon = 1, the only action is taken anyway) never updates rho: Q learns
     # with rho = 0, like an undiscounted Q-learner.
-    sim = make(load_map("line:2"), "bbla", start=["0"], weights="unit", epsilon=1.0,
-               objective="average", backend=backend)
+    sim = make(
+        load_map("line:2"),
+        "bbla",
+        start=["0"],
+        weights="unit",
+        epsilon=1.0,
+        objective="average",
+        backend=backend,
+    )
     sim.advance(3, measure_from=0)
     assert sim.ss.rho[0] == 0.0
     assert sim.ss.q[0, entry(sim, 1, 0, 0, 0, 0)] == 0.5 * 2  # R = 2, max Q(node 0, from 1) = 0
 
 
 def test_average_objective_ignores_gamma_and_discount():
-    runs = [make(load_map("map_b"), "gbla", 4, 2, objective="average", gamma=gm, discount=dc)
-            for gm, dc in ((0.9, "smdp"), (0.5, "mdp"))]
+    runs = [
+        make(load_map("map_b"), "gbla", 4, 2, objective="average", gamma=gm, discount=dc)
+        for gm, dc in ((0.9, "smdp"), (0.5, "mdp"))
+    ]
     assert runs[0].run(3000) == runs[1].run(3000)
     np.testing.assert_array_equal(runs[0].ss.q, runs[1].ss.q)
     np.testing.assert_array_equal(runs[0].ss.visits, runs[1].ss.visits)
@@ -489,8 +574,9 @@ def test_average_objective_ignores_gamma_and_discount():
 def test_levels_state_by_hand(name, hook):
     # line 0-1-2, one agent on node 1 (neighbours [0, 2]), unit weights: the top threshold
     # is S = n dbar / r = 3 cycles; L = 3 levels: idleness < 1.5 -> 0, < 3 -> 1, else 2.
-    sim = make(load_map("line:3"), name, start=["1"], weights="unit", epsilon=0.0,
-               state="levels", levels=3)
+    sim = make(
+        load_map("line:3"), name, start=["1"], weights="unit", epsilon=0.0, state="levels", levels=3
+    )
     assert learners.level_scale_cycles(3, sim.g.travel, 1, 1.0) == 3.0
     assert [learners.idleness_level(i, 2 / 3, 3) for i in (0, 1, 2, 3, 100)] == [0, 0, 1, 2, 2]
     s, ss = sim.state, sim.ss
@@ -535,8 +621,15 @@ def test_came_false_drops_the_came_from_feature(name, backend):
     # (k+1)·k·k = 12 states with came and k·k = 4 without (times 2^k for GBLA).
     bits = 2 if name == "gbla" else 0
     for came, local, per_node in ((True, 4, 12), (False, 0, 4)):
-        sim = make(load_map("line:3"), name, start=["2"], weights="unit", epsilon=0.0,
-                   came=came, backend=backend)
+        sim = make(
+            load_map("line:3"),
+            name,
+            start=["2"],
+            weights="unit",
+            epsilon=0.0,
+            came=came,
+            backend=backend,
+        )
         sim.advance(1, measure_from=0)
         ss = sim.ss
         q_offset = ss.q_offset
@@ -548,14 +641,21 @@ def test_came_false_drops_the_came_from_feature(name, backend):
     # Under state: levels the digits alone: at t = 10 node 0 is idle 1 (level 0), node 2
     # idle 2 (level 1, S = 3 cycles); local = 0 + 1·B, and a node owns B^k states.
     radix = 4 if name == "gbla" else 3
-    sim = make(load_map("line:3"), name, start=["1"], weights="unit", epsilon=0.0,
-               state="levels", levels=3, came=False)
+    sim = make(
+        load_map("line:3"),
+        name,
+        start=["1"],
+        weights="unit",
+        epsilon=0.0,
+        state="levels",
+        levels=3,
+        came=False,
+    )
     sim.state.last_visit[:] = [9, 0, 8]
     decide = getattr(learners, f"decide_{name}" + ("_py" if backend == "reference" else ""))
     e = decide(sim.g, sim.state, sim.ss, np.random.default_rng(0), 0, 10)
     q_offset = sim.ss.q_offset
-    assert int(sim.ss.prev[0]) == int(q_offset[1]) + 1 * radix * 2 + int(
-        e - sim.g.offsets[1])
+    assert int(sim.ss.prev[0]) == int(q_offset[1]) + 1 * radix * 2 + int(e - sim.g.offsets[1])
     assert sim.ss.n_states == radix + radix**2 + radix
 
 
@@ -564,8 +664,10 @@ def test_came_false_state_counts(name):
     g = load_map(name)
     k = g.degree.astype(np.int64)
     for levels in (0, 2, 3):
-        with_came, without = learners.state_counts(g, levels), learners.state_counts(g, levels,
-                                                                                   came=False)
+        with_came, without = (
+            learners.state_counts(g, levels),
+            learners.state_counts(g, levels, came=False),
+        )
         per_node = k * k if levels == 0 else levels**k
         assert without["bbla_states"] == int(per_node.sum())
         assert without["bbla_entries"] == int((per_node * k).sum())
@@ -584,8 +686,15 @@ def test_avoid_announced_sends_the_second_agent_elsewhere(backend):
     # Both agents on node 1 of line 0-1-2 prefer node 0. With avoid_announced the second
     # decider skips node 0, which the first has announced, even as BBLA.
     def positions(coordination):
-        sim = make(load_map("line:3"), "bbla", agents=2, start=["1", "1"], epsilon=0.0,
-                   coordination=coordination, backend=backend)
+        sim = make(
+            load_map("line:3"),
+            "bbla",
+            agents=2,
+            start=["1", "1"],
+            epsilon=0.0,
+            coordination=coordination,
+            backend=backend,
+        )
         for a in range(2):
             sim.ss.q[a, entry(sim, 1, 2, 0, 0, 0)] = 1.0
         training.evaluation_mode(sim)
@@ -602,8 +711,15 @@ def test_avoid_announced_update_takes_the_max_over_free_actions(hook):
     # Q(s', to 0) = 5 is announced by someone else, Q(s', to 2) = 1 is free: the target is
     # R + gamma max = 1 + 0.5 * 1, not 1 + 0.5 * 5; alpha = 1/2 on a zero entry.
     for coordination, best in (("none", 5.0), ("avoid_announced", 1.0)):
-        sim = make(load_map("line:3"), "bbla", start=["1"], weights="unit", epsilon=0.0,
-                   gamma=0.5, coordination=coordination)
+        sim = make(
+            load_map("line:3"),
+            "bbla",
+            start=["1"],
+            weights="unit",
+            epsilon=0.0,
+            gamma=0.5,
+            coordination=coordination,
+        )
         s, ss = sim.state, sim.ss
         s.last_visit[:] = [4, 5, 4]  # hi = lo = 0
         s.origin[0], s.edge[0], s.depart_at[0] = 0, 0, 4
@@ -624,22 +740,30 @@ def test_avoid_announced_update_takes_the_max_over_free_actions(hook):
 @pytest.mark.parametrize("backend", ["kernel", "reference"])
 def test_ex_gbla_is_wonderful_life_with_full_penalty(backend):
     assert _both_reach_the_middle(backend, "ex_gbla") == [0.0, 0.0]
-    runs = [make(load_map("map_b"), "gbla", 5, 1, reward=r, backend=backend)
-            for r in ("ex_gbla", "wonderful_life")]
+    runs = [
+        make(load_map("map_b"), "gbla", 5, 1, reward=r, backend=backend)
+        for r in ("ex_gbla", "wonderful_life")
+    ]
     assert runs[0].run(3000) == runs[1].run(3000)
     np.testing.assert_array_equal(runs[0].ss.q, runs[1].ss.q)
     np.testing.assert_array_equal(runs[0].ss.visits, runs[1].ss.visits)
 
 
-@pytest.mark.parametrize(("params", "message"), [
-    ({"reward": "ex_gbla", "wlu_penalty": 0.5}, "ex_gbla is wonderful_life with wlu_penalty = 1"),
-    ({"reward": "ex_gbla", "wlu": "same_cycle"}, "and wlu: announced"),
-    ({"state": "levels"}, "state: levels needs levels"),
-    ({"levels": 3}, "only with state: levels"),
-    ({"level_scale": 2.0}, "only with state: levels"),
-    ({"rho_forget": 0.1}, "only with objective: average"),
-    ({"state": "levels", "levels": 1}, "greater than or equal to 2"),
-])
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        (
+            {"reward": "ex_gbla", "wlu_penalty": 0.5},
+            "ex_gbla is wonderful_life with wlu_penalty = 1",
+        ),
+        ({"reward": "ex_gbla", "wlu": "same_cycle"}, "and wlu: announced"),
+        ({"state": "levels"}, "state: levels needs levels"),
+        ({"levels": 3}, "only with state: levels"),
+        ({"level_scale": 2.0}, "only with state: levels"),
+        ({"rho_forget": 0.1}, "only with objective: average"),
+        ({"state": "levels", "levels": 1}, "greater than or equal to 2"),
+    ],
+)
 def test_invalid_combinations_are_one_line_spec_errors(tmp_path, params, message):
     from patrol_cli.errors import SpecError
     from patrol_cli.experiment.spec import parse_spec
@@ -649,8 +773,11 @@ def test_invalid_combinations_are_one_line_spec_errors(tmp_path, params, message
     for where in ("strategy", "learning"):
         if where == "learning" and "reward" in params:
             continue
-        spec = {**SPEC, "strategies": [{"name": "gbla", **params}]} if where == "strategy" \
+        spec = (
+            {**SPEC, "strategies": [{"name": "gbla", **params}]}
+            if where == "strategy"
             else {**SPEC, "learning": params}
+        )
         with pytest.raises(SpecError, match=message) as err:
             parse_spec(spec, "x.yaml")
         assert "\n" not in str(err.value) and str(err.value).startswith("x.yaml: ")
@@ -660,8 +787,18 @@ def test_options_combine_with_each_other_and_every_reward():
     g = load_map("map_b")
     for reward in (*learners.REWARDS, "ex_gbla"):
         for name in LEARNERS:
-            sim = make(g, name, 3, 0, reward=reward, objective="average", state="levels",
-                       levels=2, coordination="avoid_announced", rho_forget=0.001)
+            sim = make(
+                g,
+                name,
+                3,
+                0,
+                reward=reward,
+                objective="average",
+                state="levels",
+                levels=2,
+                coordination="avoid_announced",
+                rho_forget=0.001,
+            )
             m = sim.run(2000)
             assert m.decisions > 0 and np.count_nonzero(sim.ss.q) > 0
 
@@ -670,8 +807,10 @@ def test_options_combine_with_each_other_and_every_reward():
 def test_gbla_without_intention_bits_is_bbla_plus_its_coordination(backend):
     g = load_map("map_b")
     options = {"coordination": "avoid_announced", "state": "levels", "levels": 2}
-    runs = [make(g, "bbla", 5, 2, backend=backend, **options),
-            make(g, "gbla", 5, 2, backend=backend, intention_bits=False, **options)]
+    runs = [
+        make(g, "bbla", 5, 2, backend=backend, **options),
+        make(g, "gbla", 5, 2, backend=backend, intention_bits=False, **options),
+    ]
     assert runs[0].run(3000) == runs[1].run(3000)
     np.testing.assert_array_equal(runs[0].ss.q, runs[1].ss.q)
     np.testing.assert_array_equal(runs[0].ss.visits, runs[1].ss.visits)

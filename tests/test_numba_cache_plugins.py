@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-PLUGIN = textwrap.dedent('''
+PLUGIN = textwrap.dedent("""
     from typing import NamedTuple
 
     import numpy as np
@@ -50,9 +50,9 @@ PLUGIN = textwrap.dedent('''
 
     STRATEGY = Strategy(name="first", summary="ties", params=NoParams, prepare=prepare,
                         decide=decide, decide_py=decide_py)
-''')
+""")
 
-RUN = textwrap.dedent('''
+RUN = textwrap.dedent("""
     import sys
 
     import numpy as np
@@ -70,7 +70,7 @@ RUN = textwrap.dedent('''
             strategy = get(name)
         sim = Simulation(load_map("ring:5"), strategy, 2, np.random.default_rng(1))
         print(name, sim.run(200).average_idleness)
-''')
+""")
 
 
 def _run(tmp_path, args, plugin_on_path):
@@ -80,8 +80,13 @@ def _run(tmp_path, args, plugin_on_path):
     if plugin_on_path:
         path.insert(0, str(tmp_path / "plugin"))
     env["PYTHONPATH"] = os.pathsep.join(path)
-    return subprocess.run([sys.executable, str(tmp_path / "run.py"), *args], env=env,
-                          capture_output=True, text=True, cwd=tmp_path)
+    return subprocess.run(
+        [sys.executable, str(tmp_path / "run.py"), *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
 
 
 def _package_indexes(tmp_path):
@@ -113,7 +118,7 @@ def test_outside_strategy_does_not_poison_the_shared_cache(tmp_path):
     assert again.stdout == plug.stdout
 
 
-POISON = textwrap.dedent('''
+POISON = textwrap.dedent("""
     import pickle, sys, types
     from pathlib import Path
 
@@ -126,7 +131,7 @@ POISON = textwrap.dedent('''
         body = pickle.dumps(("stamp", {(mod.State(),): "kernel.noop_visit-0.py311.1.nbc"}))
         index.write_bytes(pickle.dumps(numba.__version__, protocol=-1) + body)
         print(index)
-''')
+""")
 
 
 def test_an_unreadable_index_is_a_cache_miss(tmp_path):
@@ -158,10 +163,15 @@ def test_every_cached_function_of_the_package_has_the_guarded_cache():
         if info.name != "patrol_cli.strategies.base":  # a deprecated alias, warns on import
             importlib.import_module(info.name)
     guarded = CPUDispatcher._patrol_package_cache
-    cached = [(m.__name__, name, obj) for m in list(sys.modules.values())
-              if getattr(m, "__name__", "").startswith("patrol_cli")
-              for name, obj in vars(m).items() if isinstance(obj, CPUDispatcher)
-              and obj.__module__ == m.__name__ and not isinstance(obj._cache, NullCache)]
+    cached = [
+        (m.__name__, name, obj)
+        for m in list(sys.modules.values())
+        if getattr(m, "__name__", "").startswith("patrol_cli")
+        for name, obj in vars(m).items()
+        if isinstance(obj, CPUDispatcher)
+        and obj.__module__ == m.__name__
+        and not isinstance(obj._cache, NullCache)
+    ]
     assert len(cached) > 20
     assert [(m, n) for m, n, obj in cached if not isinstance(obj._cache, guarded)] == []
 

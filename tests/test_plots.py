@@ -15,19 +15,29 @@ def _df():
     for s, base in (("cr", 6.0), ("gbla", 4.0)):
         for r in (2, 5, 10):
             for seed in range(3):
-                rows.append({"map": "map_b", "weights": "real", "strategy": s, "params": "",
-                             "agents": r, "seed": seed,
-                             "normalized_average_idleness": base + (0, 1, 5)[seed],
-                             "normalized_worst_idleness": 3 * base + seed,
-                             "average_idleness": base, "sc_predicted_normalized_average": 2.0,
-                             "lower_bound_normalized_average": 1.0,
-                             "sc_predicted_normalized_worst": 4.0})
+                rows.append(
+                    {
+                        "map": "map_b",
+                        "weights": "real",
+                        "strategy": s,
+                        "params": "",
+                        "agents": r,
+                        "seed": seed,
+                        "normalized_average_idleness": base + (0, 1, 5)[seed],
+                        "normalized_worst_idleness": 3 * base + seed,
+                        "average_idleness": base,
+                        "sc_predicted_normalized_average": 2.0,
+                        "lower_bound_normalized_average": 1.0,
+                        "sc_predicted_normalized_worst": 4.0,
+                    }
+                )
     return pd.DataFrame(rows)
 
 
 def _containers(ax):
-    return {c.get_label(): c for c in ax.containers
-            if not c.get_label().startswith("_container")}  # unlabelled IQR bars
+    return {
+        c.get_label(): c for c in ax.containers if not c.get_label().startswith("_container")
+    }  # unlabelled IQR bars
 
 
 def test_fig4_plots_medians_with_iqr_bars_and_the_references():
@@ -64,7 +74,11 @@ def test_legend_outside_the_axes_once_for_all_panels():
     assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
     legend = fig.legends[0]
     assert [t.get_text() for t in legend.get_texts()] == [
-        "cr", "gbla", "Single Cycle prediction", "lower bound"]
+        "cr",
+        "gbla",
+        "Single Cycle prediction",
+        "lower bound",
+    ]
     box = legend.get_window_extent()
     for ax in fig.axes:
         assert not box.overlaps(ax.get_window_extent())
@@ -77,8 +91,15 @@ def test_one_colour_per_strategy_everywhere_and_learners_bolder():
     assert alone["gbla"].lines[0].get_color() == gbla.get_color() == plots.colour("gbla")
     assert both["cr"].lines[0].get_color() == plots.colour("cr") != plots.colour("gbla")
     assert gbla.get_linewidth() > both["cr"].lines[0].get_linewidth()
-    curve = pd.DataFrame({"strategy": "gbla", "params": "", "seed": [0, 0],
-                          "cycle": [100, 200], "average_idleness": [10, 6]})
+    curve = pd.DataFrame(
+        {
+            "strategy": "gbla",
+            "params": "",
+            "seed": [0, 0],
+            "cycle": [100, 200],
+            "average_idleness": [10, 6],
+        }
+    )
     assert plots.curves(curve).axes[0].get_lines()[0].get_color() == plots.colour("gbla")
     # Every name gets the same colour in every run of the program; variants are shades.
     assert plots.colour("my.plugin:S") == plots.colour("my.plugin:S")
@@ -96,16 +117,24 @@ def test_paper_style_one_bar_group_per_population():
         heights = [p.get_height() for p in bars[name].patches]
         np.testing.assert_allclose(heights, [median] * 3)
     centres = {n: [p.get_x() + p.get_width() / 2 for p in bars[n].patches] for n in bars}
-    np.testing.assert_allclose((np.array(centres["cr"]) + centres["gbla"]) / 2, [0, 1, 2],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        (np.array(centres["cr"]) + centres["gbla"]) / 2, [0, 1, 2], atol=1e-12
+    )
     assert bars["gbla"].patches[0].get_linewidth() > bars["cr"].patches[0].get_linewidth()
     assert ax.get_yscale() == "linear"
 
 
 def test_worst_and_curves_and_fig3():
     assert set(_containers(plots.worst(_df()).axes[0])) == {"cr", "gbla"}
-    curve = pd.DataFrame({"strategy": "gbla", "params": "reward=selfish", "seed": [0, 0, 1, 1],
-                          "cycle": [100, 200, 100, 200], "average_idleness": [10, 6, 12, 8]})
+    curve = pd.DataFrame(
+        {
+            "strategy": "gbla",
+            "params": "reward=selfish",
+            "seed": [0, 0, 1, 1],
+            "cycle": [100, 200, 100, 200],
+            "average_idleness": [10, 6, 12, 8],
+        }
+    )
     fig = plots.curves(curve)
     np.testing.assert_allclose(fig.axes[0].get_lines()[0].get_ydata(), [11, 7])
     res = _df().assign(params="reward=selfish")

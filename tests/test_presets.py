@@ -38,8 +38,15 @@ def test_an_unknown_preset_is_a_one_line_error(with_presets):
     with pytest.raises(PatrolError, match="choose one of: none"):
         strategies.get("random").make_params({"preset": "q"})  # cr has machado2002 now
     with pytest.raises(SpecError, match=r"strategies\.0 \(hc\): preset: unknown preset"):
-        parse_spec({"name": "x", "maps": ["ring:4"], "agents": [1],
-                    "strategies": [{"name": "hc", "preset": "q"}]}, "s.yaml")
+        parse_spec(
+            {
+                "name": "x",
+                "maps": ["ring:4"],
+                "agents": [1],
+                "strategies": [{"name": "hc", "preset": "q"}],
+            },
+            "s.yaml",
+        )
 
 
 def _learner_params(spec: dict):
@@ -54,14 +61,21 @@ def test_preset_over_learning_block_under_explicit_and_sweep(with_presets):
     assert (p.gamma, p.reward) == (0.5, "team")  # the preset beats the learning block
     p = _learner_params({**base, "strategies": [{"name": "gbla", "preset": "p", "gamma": 0.6}]})
     assert (p.gamma, p.reward) == (0.6, "team")  # an explicit value beats the preset
-    p = _learner_params({**base, "sweep": {"gamma": [0.3]},
-                         "strategies": [{"name": "gbla", "preset": "p"}]})
+    p = _learner_params(
+        {**base, "sweep": {"gamma": [0.3]}, "strategies": [{"name": "gbla", "preset": "p"}]}
+    )
     assert p.gamma == 0.3  # a sweep value beats the preset
 
 
 def test_the_preset_is_part_of_the_run_identity(with_presets):
-    spec = parse_spec({"name": "x", "maps": ["ring:4"], "agents": [1],
-                       "strategies": ["hc", {"name": "hc", "preset": "p"}]})
+    spec = parse_spec(
+        {
+            "name": "x",
+            "maps": ["ring:4"],
+            "agents": [1],
+            "strategies": ["hc", {"name": "hc", "preset": "p"}],
+        }
+    )
     ids = [t.run_id for t in tasks.expand(spec)]
     assert ids == ["ring-4__real__hc__a1__s0", "ring-4__real__hc__a1__s0__preset=p"]
 

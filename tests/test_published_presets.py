@@ -22,8 +22,15 @@ def _first_goal(graph, name, params, backend):
     Shared idleness: a 0, b 50, c 0; I_max = 50, so I/I_max is 0 for a and 1 for b.
     """
     s = strategies.get(name)
-    sim = Simulation(graph, s, 1, np.random.default_rng(0), params=s.make_params(params),
-                     start=["c"], backend=backend)
+    sim = Simulation(
+        graph,
+        s,
+        1,
+        np.random.default_rng(0),
+        params=s.make_params(params),
+        start=["c"],
+        backend=backend,
+    )
     t = 50
     idx = {v: graph.index_of(v) for v in "abc"}
     sim.state.last_visit[:] = t
@@ -69,8 +76,15 @@ def test_published_hcr_weighs_nearness_as_much_as_idleness(write_map, backend):
     s = strategies.get("hcr")
     out = {}
     for label, params in (("published", {"preset": "almeida2004"}), ("tuned", {})):
-        sim = Simulation(g, s, 1, np.random.default_rng(0), params=s.make_params(params),
-                         start=["c"], backend=backend)
+        sim = Simulation(
+            g,
+            s,
+            1,
+            np.random.default_rng(0),
+            params=s.make_params(params),
+            start=["c"],
+            backend=backend,
+        )
         sim.ss.my_last_visit[0, :] = 0
         sim.ss.my_last_visit[0, idx["a"]] = 20
         decide = s.decide if backend == "kernel" else s.decide_py

@@ -11,10 +11,21 @@ POPS = [2, 5, 10, 15, 25]
 
 
 def _rows(strategy, agents, values, params="", weights="real", unvisited=0):
-    return [{"map": "map_b", "weights": weights, "strategy": strategy, "params": params,
-             "agents": agents, "seed": i, "normalized_average_idleness": v,
-             "average_idleness": v * 50 / agents, "normalized_worst_idleness": 100.0,
-             "unvisited_nodes": unvisited if i == 0 else 0} for i, v in enumerate(values)]
+    return [
+        {
+            "map": "map_b",
+            "weights": weights,
+            "strategy": strategy,
+            "params": params,
+            "agents": agents,
+            "seed": i,
+            "normalized_average_idleness": v,
+            "average_idleness": v * 50 / agents,
+            "normalized_worst_idleness": 100.0,
+            "unvisited_nodes": unvisited if i == 0 else 0,
+        }
+        for i, v in enumerate(values)
+    ]
 
 
 def _baselines(pops, weights="real"):
@@ -36,8 +47,9 @@ def _learners(params, gbla10, pops=POPS, weights="real", other=4.5, unvisited=0)
 
 
 def _c5(su=5.0, wlu=7.0, gbla_wlu=9.0, wlu_params="reward=wonderful_life"):
-    return (_rows("bbla", 10, [wlu] * 3, wlu_params, "unit")
-            + _rows("gbla", 10, [gbla_wlu] * 3, wlu_params, "unit"))
+    return _rows("bbla", 10, [wlu] * 3, wlu_params, "unit") + _rows(
+        "gbla", 10, [gbla_wlu] * 3, wlu_params, "unit"
+    )
 
 
 def _su(pops=(2, 5, 10), su=5.0):
@@ -53,13 +65,22 @@ def data():
     fig4_unit = pd.DataFrame(_su() + _baselines([2, 5, 10], "unit"))
     # WLU: literal SU 5.0 beats WLU 7.0, GBLA-WLU 9.0 > BBLA-WLU: C5 passes (bbla SU 5 < 7,
     # gbla SU 4.5 < 9); same-cycle: BBLA-WLU 4.0 beats SU: C5 fails; lambda 0.5 passes.
-    fig3 = pd.DataFrame(_c5() + _c5(wlu=4.0, wlu_params="reward=wonderful_life,wlu=same_cycle")
-                        + _c5(wlu_params="reward=wonderful_life,wlu_penalty=0.5"))
+    fig3 = pd.DataFrame(
+        _c5()
+        + _c5(wlu=4.0, wlu_params="reward=wonderful_life,wlu=same_cycle")
+        + _c5(wlu_params="reward=wonderful_life,wlu_penalty=0.5")
+    )
     fresh4 = pd.DataFrame(_learners("reward=selfish", 6.0))  # worse: C1 fails everywhere
     fresh_su = pd.DataFrame(_su(pops=(10,)))
     fresh_wlu = pd.DataFrame(_c5())
-    return {"fig4-real": fig4_real, "fig4-unit": fig4_unit, "fig3-wlu": fig3,
-            "fresh-fig4-real": fresh4, "fresh-fig3-su": fresh_su, "fresh-fig3-wlu": fresh_wlu}
+    return {
+        "fig4-real": fig4_real,
+        "fig4-unit": fig4_unit,
+        "fig3-wlu": fig3,
+        "fresh-fig4-real": fresh4,
+        "fresh-fig3-su": fresh_su,
+        "fresh-fig3-wlu": fresh_wlu,
+    }
 
 
 def _reading(key):
@@ -139,7 +160,8 @@ def test_report_quotes_the_readings_conclusion(tmp_path):
 
     (tmp_path / "readings").mkdir()
     (tmp_path / "readings" / "READINGS.md").write_text(
-        "# x\n\n## Conclusion\n\nLine one.\nLine two.\n\n## Claims\n\nnot this\n")
+        "# x\n\n## Conclusion\n\nLine one.\nLine two.\n\n## Claims\n\nnot this\n"
+    )
     lines = report.readings_summary(tmp_path / "paper", tmp_path / "paper")
     assert "[../readings/READINGS.md](../readings/READINGS.md)" in "\n".join(lines)
     assert [x for x in lines if x.startswith(">")] == ["> Line one.  ", "> Line two.  "]
@@ -147,8 +169,10 @@ def test_report_quotes_the_readings_conclusion(tmp_path):
 
 
 def _with_training(data, cycles):
-    return {k: v.assign(train_cycles=cycles) if k in ("fig4-real", "fig4-unit", "fig3-wlu")
-            else v for k, v in data.items()}
+    return {
+        k: v.assign(train_cycles=cycles) if k in ("fig4-real", "fig4-unit", "fig3-wlu") else v
+        for k, v in data.items()
+    }
 
 
 @pytest.mark.parametrize(("cycles", "dry"), [(1000, True), (6_000_000, False)])
@@ -157,8 +181,12 @@ def test_write_reads_a_dry_run_from_the_results(tmp_path, data, cycles, dry):
     the banner and the left-out notes follow the results' train_cycles, not the command."""
     notes = tmp_path / "notes.md"
     notes.write_text("HAND-WRITTEN NOTE\n")
-    path = readings.write(tmp_path, _with_training(data, cycles), notes=notes,
-                          generated_by="`patrol readings --report-only`")
+    path = readings.write(
+        tmp_path,
+        _with_training(data, cycles),
+        notes=notes,
+        generated_by="`patrol readings --report-only`",
+    )
     text = path.read_text()
     assert ("DRY RUN: train.cycles = 1000" in text) is dry
     assert ("HAND-WRITTEN NOTE" in text) is not dry
@@ -181,8 +209,9 @@ def test_wall_is_only_for_report_only(tmp_path):
 
     from patrol_cli.cli import app
 
-    res = CliRunner().invoke(app, ["study", "readings", "--out", str(tmp_path / "out"),
-                                   "--wall", "5"])
+    res = CliRunner().invoke(
+        app, ["study", "readings", "--out", str(tmp_path / "out"), "--wall", "5"]
+    )
     assert res.exit_code == 2 and "--wall" in res.stderr
     assert not (tmp_path / "out").exists()
 
@@ -196,14 +225,22 @@ def test_run_spec_compares_resume_under_the_lock(tmp_path):
     from patrol_cli.errors import PatrolError
 
     out = tmp_path / "out"
-    spec = {"name": "x", "maps": ["ring:6"], "strategies": ["cr"], "agents": [2],
-            "eval": {"cycles": 50}}
+    spec = {
+        "name": "x",
+        "maps": ["ring:6"],
+        "strategies": ["cr"],
+        "agents": [2],
+        "eval": {"cycles": 50},
+    }
     readings.run_spec(spec, "x.yaml", out, 1, False, None, None)
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
-    code = ("import sys, time\nfrom patrol_cli.experiment import outdirs\n"
-            "with outdirs.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n")
-    holder = subprocess.Popen([sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE,
-                              text=True)
+    code = (
+        "import sys, time\nfrom patrol_cli.experiment import outdirs\n"
+        "with outdirs.lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(60)\n"
+    )
+    holder = subprocess.Popen(
+        [sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE, text=True
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         changed = {**spec, "eval": {"cycles": 60}}  # resume alone would stop on eval.cycles

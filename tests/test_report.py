@@ -9,11 +9,21 @@ from patrol_cli.reporting import report
 
 
 def _rows(strategy, agents, values, worst=None, params="", map_name="map_b"):
-    return [{"map": map_name, "weights": "real", "strategy": strategy, "params": params,
-             "agents": agents, "seed": i, "normalized_average_idleness": v,
-             "average_idleness": v * 50 / agents,
-             "normalized_worst_idleness": (worst if worst is not None else v * 3),
-             "unvisited_nodes": 0} for i, v in enumerate(values)]
+    return [
+        {
+            "map": map_name,
+            "weights": "real",
+            "strategy": strategy,
+            "params": params,
+            "agents": agents,
+            "seed": i,
+            "normalized_average_idleness": v,
+            "average_idleness": v * 50 / agents,
+            "normalized_worst_idleness": (worst if worst is not None else v * 3),
+            "unvisited_nodes": 0,
+        }
+        for i, v in enumerate(values)
+    ]
 
 
 def _fig4(gbla10=3.0, bbla_adv=(0.3, 0.2, 0.1, 0.05, 0.0), learner_worst=40.0):
@@ -59,13 +69,17 @@ def test_missing_runs_give_no_verdict():
     assert claims["C1"].median_pass is None and claims["C2"].median_pass is None
 
 
-@pytest.mark.parametrize(("su", "wlu", "gbla_wlu", "expected"), [
-    (5.0, 7.0, 9.0, True), (5.0, 4.0, 9.0, False), (5.0, 7.0, 6.0, False)])
+@pytest.mark.parametrize(
+    ("su", "wlu", "gbla_wlu", "expected"),
+    [(5.0, 7.0, 9.0, True), (5.0, 4.0, 9.0, False), (5.0, 7.0, 6.0, False)],
+)
 def test_c5(su, wlu, gbla_wlu, expected):
-    rows = (_rows("bbla", 10, [su] * 3, params="reward=selfish")
-            + _rows("bbla", 10, [wlu] * 3, params="reward=wonderful_life")
-            + _rows("gbla", 10, [su * 0.9] * 3, params="reward=selfish")
-            + _rows("gbla", 10, [gbla_wlu] * 3, params="reward=wonderful_life"))
+    rows = (
+        _rows("bbla", 10, [su] * 3, params="reward=selfish")
+        + _rows("bbla", 10, [wlu] * 3, params="reward=wonderful_life")
+        + _rows("gbla", 10, [su * 0.9] * 3, params="reward=selfish")
+        + _rows("gbla", 10, [gbla_wlu] * 3, params="reward=wonderful_life")
+    )
     assert report.fig3_claim(pd.DataFrame(rows)).median_pass is expected
 
 
@@ -85,9 +99,14 @@ def _spread(df, seeds=10, width=0.02):
         for i in range(seeds):
             j = row["seed"] * seeds + i
             k = 1 + width * (j - mid) / mid
-            rows.append({**row, "seed": j,
-                         "normalized_average_idleness": row["normalized_average_idleness"] * k,
-                         "normalized_worst_idleness": row["normalized_worst_idleness"] * k})
+            rows.append(
+                {
+                    **row,
+                    "seed": j,
+                    "normalized_average_idleness": row["normalized_average_idleness"] * k,
+                    "normalized_worst_idleness": row["normalized_worst_idleness"] * k,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -119,8 +138,12 @@ def test_significance_of_the_verdicts():
 
 def test_c5_significance():
     rows = []
-    for s, w, v in (("bbla", "selfish", 5.0), ("bbla", "wonderful_life", 7.0),
-                    ("gbla", "selfish", 4.5), ("gbla", "wonderful_life", 9.0)):
+    for s, w, v in (
+        ("bbla", "selfish", 5.0),
+        ("bbla", "wonderful_life", 7.0),
+        ("gbla", "selfish", 4.5),
+        ("gbla", "wonderful_life", 9.0),
+    ):
         rows += _rows(s, 10, [v * (1 + 0.01 * i) for i in range(8)], params=f"reward={w}")
     claim = report.fig3_claim(pd.DataFrame(rows))
     assert claim.median_pass is True

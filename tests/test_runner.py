@@ -48,7 +48,12 @@ def test_expand_is_the_full_grid_in_order():
     assert tasks == expand(_spec())  # pure
     first = tasks[0]
     assert (first.map, first.weights, first.strategy, first.agents, first.seed) == (
-        "ring:6", "real", "random", 1, 0)
+        "ring:6",
+        "real",
+        "random",
+        1,
+        0,
+    )
     assert {t.seed for t in tasks if t.strategy == "cr"} == {7}
     assert len({t.run_id for t in tasks}) == len(tasks)
     assert expand(_spec(), seeds=[3], agents=[2])[0].run_id == "ring-6__real__random__a2__s3"
@@ -63,11 +68,9 @@ def test_params_and_sweep_enter_the_identity():
 
 
 def test_seed_of_a_run_does_not_depend_on_the_rest_of_the_spec():
-    small = {t.run_id: t.seed_sequence().generate_state(4).tolist()
-             for t in expand(_spec())}
+    small = {t.run_id: t.seed_sequence().generate_state(4).tolist() for t in expand(_spec())}
     grown = _spec(agents=[1, 2, 3], maps=["line:4", "ring:6", "grid:3x3"])
-    bigger = {t.run_id: t.seed_sequence().generate_state(4).tolist()
-              for t in expand(grown)}
+    bigger = {t.run_id: t.seed_sequence().generate_state(4).tolist() for t in expand(grown)}
     assert all(bigger[k] == v for k, v in small.items())
     assert len({tuple(v) for v in small.values()}) == len(small)
     other_base = expand(_spec(base_seed=1))[0].seed_sequence().generate_state(4).tolist()
@@ -88,8 +91,9 @@ def test_serial_loky_and_dask_give_the_same_csv(tmp_path):
     pd.testing.assert_frame_equal(serial, _csv(tmp_path / "loky", workers=2))
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         dask = _csv(tmp_path / "dask", cluster=cluster.scheduler_address)
     pd.testing.assert_frame_equal(serial, dask)
 
@@ -100,8 +104,17 @@ def test_run_directory_provenance(tmp_path):
     run_dir = tmp_path / task.run_id
     info = json.loads((run_dir / "run.json").read_text())
     assert info["status"] == "COMPLETED" and record["status"] == "COMPLETED"
-    for key in ("git_commit", "git_dirty", "versions", "host", "start", "end", "wall_s",
-                "cycles_per_s", "peak_rss_mb"):
+    for key in (
+        "git_commit",
+        "git_dirty",
+        "versions",
+        "host",
+        "start",
+        "end",
+        "wall_s",
+        "cycles_per_s",
+        "peak_rss_mb",
+    ):
         assert key in info
     resolved = yaml.safe_load((run_dir / "spec.yaml").read_text())
     assert resolved["map"] == "ring:6" and resolved["eval_cycles"] == 300
@@ -145,8 +158,9 @@ def test_sigkill_then_resume_gives_the_uninterrupted_csv(tmp_path):
     cmd = [sys.executable, "-m", "patrol_cli.cli", "eval", str(path), "--workers", "1"]
     subprocess.run(cmd + ["--out", str(tmp_path / "full")], check=True, capture_output=True)
     killed = tmp_path / "killed"
-    proc = subprocess.Popen(cmd + ["--out", str(killed)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        cmd + ["--out", str(killed)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.time() + 60
     while len(list(killed.glob("*/metrics.json"))) < 5 and time.time() < deadline:
         time.sleep(0.02)
@@ -155,8 +169,9 @@ def test_sigkill_then_resume_gives_the_uninterrupted_csv(tmp_path):
     done = len(list(killed.glob("*/metrics.json")))
     assert 5 <= done < 24, done
     assert not (killed / "results.csv").exists()
-    resumed = subprocess.run(cmd + ["--out", str(killed), "--resume"], capture_output=True,
-                             text=True)
+    resumed = subprocess.run(
+        cmd + ["--out", str(killed), "--resume"], capture_output=True, text=True
+    )
     assert resumed.returncode == 0, resumed.stderr
     full = _stable(results.read_csv(tmp_path / "full" / "results.csv"))
     again = _stable(results.read_csv(killed / "results.csv"))
@@ -167,11 +182,12 @@ def test_cli_eval_end_to_end(tmp_path):
     path = tmp_path / "spec.yaml"
     path.write_text(yaml.safe_dump({**TINY, "maps": ["ring:6"], "weights": "unit"}))
     out = tmp_path / "out"
-    res = CliRunner().invoke(app, ["eval", str(path), "--out", str(out), "--seeds", "0",
-                                   "--agents", "1"])
+    res = CliRunner().invoke(
+        app, ["eval", str(path), "--out", str(out), "--seeds", "0", "--agents", "1"]
+    )
     assert res.exit_code == 0, res.output
     df = results.read_csv(out / "results.csv")
-    assert list(df.columns[:len(results.COLUMNS) - 1]) == results.COLUMNS[:-1]
+    assert list(df.columns[: len(results.COLUMNS) - 1]) == results.COLUMNS[:-1]
     assert len(df) == 2 and set(df["strategy"]) == {"random", "cr"}
     cr = df[df["strategy"] == "cr"].iloc[0]
     assert cr["average_idleness"] == 2.5 and cr["worst_idleness"] == 5  # ring of 6, one agent
@@ -181,14 +197,17 @@ def test_cli_eval_end_to_end(tmp_path):
     assert (out / "fig4.png").stat().st_size > 1000
 
 
-@pytest.mark.parametrize(("change", "message"), [
-    ({"agents": [0]}, "agents: every population size must be >= 1"),
-    ({"strategies": ["nope"]}, "unknown strategy 'nope'"),
-    ({"eval": {"cycles": 10, "warmpu": 1}}, "eval.warmpu: unknown field"),
-    ({"weights": "heavy"}, "weights.0: Input should be 'real' or 'unit'"),
-    ({"maps": ["no_such_map"]}, "no_such_map: unknown map"),
-    ({"agents": [7], "maps": ["ring:6"]}, "7 agents on ring:6 (6 nodes)"),
-])
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"agents": [0]}, "agents: every population size must be >= 1"),
+        ({"strategies": ["nope"]}, "unknown strategy 'nope'"),
+        ({"eval": {"cycles": 10, "warmpu": 1}}, "eval.warmpu: unknown field"),
+        ({"weights": "heavy"}, "weights.0: Input should be 'real' or 'unit'"),
+        ({"maps": ["no_such_map"]}, "no_such_map: unknown map"),
+        ({"agents": [7], "maps": ["ring:6"]}, "7 agents on ring:6 (6 nodes)"),
+    ],
+)
 def test_cli_bad_spec_exits_2_with_one_line_and_writes_nothing(tmp_path, change, message):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump({**TINY, **change}))
@@ -258,8 +277,9 @@ print(before, freed, rss_mb())
 def test_a_run_starts_with_the_memory_earlier_runs_freed_given_back():
     # 384 MB from the heap, freed under a live allocation: the heap cannot shrink by
     # itself; the reset at the start of a run gives its pages back (malloc_trim).
-    out = subprocess.run([sys.executable, "-c", _HEAP_SCRIPT], capture_output=True, text=True,
-                         check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", _HEAP_SCRIPT], capture_output=True, text=True, check=True
+    ).stdout
     before, freed, after = (float(x) for x in out.split())
     assert freed > before - 100, (before, freed, after)  # still resident after del
     assert after < freed - 300, (before, freed, after)

@@ -91,8 +91,10 @@ def test_kernel_equals_reference(name, seed):
     for g in _graphs():
         for agents in (1, 3, 6):
             for weights in ("real", "unit"):
-                runs = [sim(g, name, agents, seed, weights=weights, backend=b)
-                        for b in ("kernel", "reference")]
+                runs = [
+                    sim(g, name, agents, seed, weights=weights, backend=b)
+                    for b in ("kernel", "reference")
+                ]
                 ms = [r.run(cycles=400, warmup=37) for r in runs]
                 assert ms[0] == ms[1], (g.name, agents, weights)
                 _same_state(*runs)
@@ -166,8 +168,7 @@ def _graph(n, edges):
             nbrs.append(v)
             lens.append(length)
         offsets.append(len(nbrs))
-    return Graph("h", tuple(map(str, range(n))), np.array(offsets), np.array(nbrs),
-                 np.array(lens))
+    return Graph("h", tuple(map(str, range(n))), np.array(offsets), np.array(nbrs), np.array(lens))
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])

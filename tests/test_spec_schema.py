@@ -16,8 +16,11 @@ from patrol_cli.experiment.spec import parse_spec
 
 jsonschema = pytest.importorskip("jsonschema")
 # Every spec in configs/; a study file (configs/dynamic.yaml: scenarios of specs) is not one.
-CONFIGS = sorted(p for p in (Path(__file__).resolve().parents[1] / "configs").glob("*.yaml")
-                 if "scenarios" not in (yaml.safe_load(p.read_text()) or {}))
+CONFIGS = sorted(
+    p
+    for p in (Path(__file__).resolve().parents[1] / "configs").glob("*.yaml")
+    if "scenarios" not in (yaml.safe_load(p.read_text()) or {})
+)
 
 
 def _validator():
@@ -42,23 +45,26 @@ def test_every_shipped_config_validates(path):
 BASE = {"name": "t", "maps": ["map_b"], "agents": [2]}
 
 
-@pytest.mark.parametrize(("change", "valid"), [
-    ({"strategies": ["cr", {"name": "hc", "lambda": 1.0}]}, True),
-    ({"strategies": [{"name": "hc", "lamda": 1.0}]}, False),          # a typo in a parameter
-    ({"strategies": [{"name": "cr", "w_d": 1.0}]}, False),            # cr has no parameters
-    ({"strategies": [{"name": "hcr", "w_d": "far"}]}, False),         # wrong type
-    ({"strategies": [{"name": "gbla", "reward": "team", "seeds": [1]}]}, True),
-    ({"strategies": [{"name": "gbla", "reward": "greedy"}]}, False),  # not a reward model
-    ({"strategies": ["nope"]}, False),
-    ({"strategies": ["my_patrol.greedy:STRATEGY"]}, True),            # known at run time only
-    ({"strategies": [{"name": "my_patrol.greedy:STRATEGY", "g2": 10}]}, True),
-    ({"strategies": ["cr"], "weights": "unit"}, True),
-    ({"strategies": ["cr"], "weights": ["real", "unit"]}, True),
-    ({"strategies": ["cr"], "weights": "heavy"}, False),
-    ({"strategies": ["cr"], "eval": {"cycles": 0}}, False),
-    ({"strategies": ["cr"], "colour": "red"}, False),                 # unknown field
-    ({}, False),                                                       # strategies missing
-])
+@pytest.mark.parametrize(
+    ("change", "valid"),
+    [
+        ({"strategies": ["cr", {"name": "hc", "lambda": 1.0}]}, True),
+        ({"strategies": [{"name": "hc", "lamda": 1.0}]}, False),  # a typo in a parameter
+        ({"strategies": [{"name": "cr", "w_d": 1.0}]}, False),  # cr has no parameters
+        ({"strategies": [{"name": "hcr", "w_d": "far"}]}, False),  # wrong type
+        ({"strategies": [{"name": "gbla", "reward": "team", "seeds": [1]}]}, True),
+        ({"strategies": [{"name": "gbla", "reward": "greedy"}]}, False),  # not a reward model
+        ({"strategies": ["nope"]}, False),
+        ({"strategies": ["my_patrol.greedy:STRATEGY"]}, True),  # known at run time only
+        ({"strategies": [{"name": "my_patrol.greedy:STRATEGY", "g2": 10}]}, True),
+        ({"strategies": ["cr"], "weights": "unit"}, True),
+        ({"strategies": ["cr"], "weights": ["real", "unit"]}, True),
+        ({"strategies": ["cr"], "weights": "heavy"}, False),
+        ({"strategies": ["cr"], "eval": {"cycles": 0}}, False),
+        ({"strategies": ["cr"], "colour": "red"}, False),  # unknown field
+        ({}, False),  # strategies missing
+    ],
+)
 def test_schema_agrees_with_the_spec(change, valid):
     data = {**BASE, **change}
     assert (not list(_validator().iter_errors(data))) is valid

@@ -17,7 +17,8 @@ def test_mann_whitney_exact_p_values():
     # Complete separation: the exact two-sided p is 2 / C(n_a + n_b, n_a).
     assert statistics.mann_whitney([1, 2, 3], [4, 5, 6]) == pytest.approx(2 / 20)
     assert statistics.mann_whitney(np.arange(10), np.arange(10) + 10) == pytest.approx(
-        2 / math.comb(20, 10))
+        2 / math.comb(20, 10)
+    )
     assert statistics.mann_whitney([5, 5, 5], [5, 5, 5]) == 1.0
     assert math.isnan(statistics.mann_whitney([], [1.0]))
 
@@ -40,27 +41,45 @@ def test_difference_and_significance():
 
 
 def _frame(strategy, values, agents=5, params="", map_name="map_b"):
-    return pd.DataFrame([{"map": map_name, "weights": "real", "strategy": strategy,
-                          "params": params, "agents": agents, "seed": i,
-                          "normalized_average_idleness": v} for i, v in enumerate(values)])
+    return pd.DataFrame(
+        [
+            {
+                "map": map_name,
+                "weights": "real",
+                "strategy": strategy,
+                "params": params,
+                "agents": agents,
+                "seed": i,
+                "normalized_average_idleness": v,
+            }
+            for i, v in enumerate(values)
+        ]
+    )
 
 
 def test_compare_same_strategy_and_against():
     a = pd.concat([_frame("cr", [5, 6, 7, 8]), _frame("hc", [3, 3.2, 3.4, 3.6])])
-    b = pd.concat([_frame("cr", [4, 5, 6, 7]), _frame("hc", [3, 3.2, 3.4, 3.6], params="w_d=1"),
-                   _frame("cr", [1, 2], agents=10)])
+    b = pd.concat(
+        [
+            _frame("cr", [4, 5, 6, 7]),
+            _frame("hc", [3, 3.2, 3.4, 3.6], params="w_d=1"),
+            _frame("cr", [1, 2], agents=10),
+        ]
+    )
     same = statistics.compare(a, b)
     assert same[["a", "b", "agents"]].values.tolist() == [["cr", "cr", 5]]  # only shared groups
     assert same["diff"].iloc[0] == -1.0
-    assert same["p_value"].iloc[0] == pytest.approx(statistics.mann_whitney([5, 6, 7, 8],
-                                                                            [4, 5, 6, 7]))
+    assert same["p_value"].iloc[0] == pytest.approx(
+        statistics.mann_whitney([5, 6, 7, 8], [4, 5, 6, 7])
+    )
     vs = statistics.compare(a, b, against="hc")
     assert vs[["a", "b"]].values.tolist() == [["hc", "cr"], ["hc", "hc[w_d=1]"]]
     assert vs["diff"].tolist() == [5.5 - 3.3, 0.0]
     md = statistics.to_markdown(vs).splitlines()
     ci = f"[{vs['ci_low'].iloc[0]:+.3f}, {vs['ci_high'].iloc[0]:+.3f}]"
-    assert md[2] == (f"| map_b | real | 5 | hc | cr | 4/4 | 3.300 | 5.500 | +2.200 | {ci} "
-                     "| 0.0286 | yes |")
+    assert md[2] == (
+        f"| map_b | real | 5 | hc | cr | 4/4 | 3.300 | 5.500 | +2.200 | {ci} | 0.0286 | yes |"
+    )
 
 
 def test_compare_command(tmp_path):
@@ -69,8 +88,10 @@ def test_compare_command(tmp_path):
     b.mkdir()
     rng = np.random.default_rng(0)
     results.write_csv(_frame("cr", rng.normal(7, 0.3, 10)), a / "results.csv")
-    results.write_csv(pd.concat([_frame("cr", rng.normal(5, 0.3, 10)),
-                                 _frame("hc", rng.normal(7, 0.3, 10))]), b / "results.csv")
+    results.write_csv(
+        pd.concat([_frame("cr", rng.normal(5, 0.3, 10)), _frame("hc", rng.normal(7, 0.3, 10))]),
+        b / "results.csv",
+    )
     res = CliRunner().invoke(app, ["compare", str(a), str(b), "-o", str(tmp_path / "c.md")])
     assert res.exit_code == 0, res.output
     row = [line for line in res.output.splitlines() if line.startswith("map_b")]
@@ -78,8 +99,9 @@ def test_compare_command(tmp_path):
     assert (tmp_path / "c.md").read_text().count("| map_b |") == 1
     within = CliRunner().invoke(app, ["compare", str(b), str(b), "--against", "cr"])
     assert within.exit_code == 0
-    assert [line.split()[4] for line in within.output.splitlines()
-            if line.startswith("map_b")] == ["hc"]
+    assert [line.split()[4] for line in within.output.splitlines() if line.startswith("map_b")] == [
+        "hc"
+    ]
     bad = CliRunner().invoke(app, ["compare", str(a), str(b), "--metric", "nope"])
     assert bad.exit_code == 2 and "--metric: no column 'nope'" in bad.output
     none = CliRunner().invoke(app, ["compare", str(a), str(b), "--against", "sc"])

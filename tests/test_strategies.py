@@ -26,8 +26,9 @@ SHIPPED = sorted(p.stem for p in MAPS_DIR.glob("*.yaml"))
 
 def sim(graph, name, agents=1, seed=0, params=None, **kw):
     s = strategies.get(name)
-    return Simulation(graph, s, agents, np.random.default_rng(seed),
-                      params=s.make_params(params), **kw)
+    return Simulation(
+        graph, s, agents, np.random.default_rng(seed), params=s.make_params(params), **kw
+    )
 
 
 def mean_normalized(graph, name, agents, seeds=(0, 1), cycles=8000, warmup=2000):
@@ -95,8 +96,9 @@ def test_tour_is_a_closed_walk_covering_every_node(name):
         travel = graph.travel_time(weights)
         nodes, edges = paths.single_cycle_walk(graph.offsets, graph.neighbors, travel)
         # Step i leaves nodes[i] by edges[i] and arrives at nodes[i + 1] (cyclically).
-        assert all(graph.offsets[u] <= k < graph.offsets[u + 1]
-                   for u, k in zip(nodes, edges, strict=True))
+        assert all(
+            graph.offsets[u] <= k < graph.offsets[u + 1] for u, k in zip(nodes, edges, strict=True)
+        )
         np.testing.assert_array_equal(graph.neighbors[edges], np.roll(nodes, -1))
         assert set(nodes.tolist()) == set(range(graph.n_nodes))
         c = int(travel[edges].sum())
@@ -174,12 +176,14 @@ def test_heuristic_pathfinder_kernel_equals_reference(lam):
         t = 45
         i_max = t - int(last.min())
         rows, b = np.zeros((2, n), np.int64), np.zeros(n, np.int64)
-        la = paths.heuristic_path_edges(graph.offsets, graph.neighbors, travel, last, t, i_max,
-                                        lam, src, dst, *work, rows, 1)
+        la = paths.heuristic_path_edges(
+            graph.offsets, graph.neighbors, travel, last, t, i_max, lam, src, dst, *work, rows, 1
+        )
         a = rows[1]
         assert not rows[0].any()
-        lb = paths.heuristic_path_edges_py(graph.offsets, graph.neighbors, travel, last, t,
-                                           i_max, lam, src, dst, b)
+        lb = paths.heuristic_path_edges_py(
+            graph.offsets, graph.neighbors, travel, last, t, i_max, lam, src, dst, b
+        )
         assert la == lb and (a[:la] == b[:lb]).all()
         assert graph.neighbors[a[la - 1]] == dst
         if lam == 0.0:
@@ -203,9 +207,14 @@ class _Walk(NamedTuple):
 
 def _walk_state(first, agents):
     n = first.shape[0]
-    return _Walk(first=first, goal=np.full(agents, -1, np.int64),
-                 path=np.zeros((agents, n), np.int64), path_len=np.zeros(agents, np.int64),
-                 cursor=np.zeros(agents, np.int64), plans=np.zeros(1, np.int64))
+    return _Walk(
+        first=first,
+        goal=np.full(agents, -1, np.int64),
+        path=np.zeros((agents, n), np.int64),
+        path_len=np.zeros(agents, np.int64),
+        cursor=np.zeros(agents, np.int64),
+        plans=np.zeros(1, np.int64),
+    )
 
 
 @njit(inline="always")
@@ -259,17 +268,22 @@ def _follow_random_goal(g, sim, ss, rng, agent, t):
 def _line4():
     # The line 0 - 1 - 2 - 3, both ways: CSR edges 0: 0->1 | 1: 1->0, 2: 1->2 |
     # 3: 2->1, 4: 2->3 | 5: 3->2.
-    g = KGraph(offsets=np.array([0, 1, 3, 5, 6], np.int64),
-               neighbors=np.array([1, 0, 2, 1, 3, 2], np.int64),
-               travel=np.ones(6, np.int64))
+    g = KGraph(
+        offsets=np.array([0, 1, 3, 5, 6], np.int64),
+        neighbors=np.array([1, 0, 2, 1, 3, 2], np.int64),
+        travel=np.ones(6, np.int64),
+    )
     _, first = paths.all_pairs(*g)
     return g, first
 
 
 @pytest.mark.parametrize("backend", ["kernel", "reference"])
 def test_follow_path_known_answer(backend):
-    follow = _follow_far_end if backend == "kernel" else (
-        lambda *a: paths.follow_path_py(_far_end_py, *a))
+    follow = (
+        _follow_far_end
+        if backend == "kernel"
+        else (lambda *a: paths.follow_path_py(_far_end_py, *a))
+    )
     g, first = _line4()
     ss = _walk_state(first, 2)
     where = _Where(position=np.array([0, 2], np.int64))
@@ -316,21 +330,27 @@ def test_follow_path_kernel_equals_reference(map_name):
             for ss in states:
                 ss.path_len[agent] = ss.cursor[agent]
         k = int(_follow_random_goal(g, wheres[0], states[0], rngs[0], agent, step))
-        k_py = paths.follow_path_py(_random_goal_py, g, wheres[1], states[1], rngs[1], agent,
-                                    step)
+        k_py = paths.follow_path_py(_random_goal_py, g, wheres[1], states[1], rngs[1], agent, step)
         assert k == k_py, step
         assert g.offsets[wheres[0].position[agent]] <= k < g.offsets[wheres[0].position[agent] + 1]
         for where in wheres:
             where.position[agent] = g.neighbors[k]
         for field in _Walk._fields:
-            np.testing.assert_array_equal(getattr(states[0], field), getattr(states[1], field),
-                                          err_msg=f"{field} at step {step}")
+            np.testing.assert_array_equal(
+                getattr(states[0], field),
+                getattr(states[1], field),
+                err_msg=f"{field} at step {step}",
+            )
     assert states[0].plans[0] > 60  # many paths planned and walked to their end
     assert rngs[0].random() == rngs[1].random()
 
 
-VARIANTS = [("hcr", {"w_i": 0.5, "w_d": 2.0}), ("hpcc", {"w_d": 0.25, "lambda": 1.0}),
-            ("hc", {"w_d": 0.5, "lambda": 1.0}), ("hc", {"w_i": 0.0, "lambda": 0.5})]
+VARIANTS = [
+    ("hcr", {"w_i": 0.5, "w_d": 2.0}),
+    ("hpcc", {"w_d": 0.25, "lambda": 1.0}),
+    ("hc", {"w_d": 0.5, "lambda": 1.0}),
+    ("hc", {"w_i": 0.0, "lambda": 0.5}),
+]
 
 
 @pytest.mark.parametrize(("name", "params"), VARIANTS, ids=lambda x: str(x))
@@ -343,20 +363,35 @@ def test_variants_kernel_equals_reference(name, params):
             assert ms[0] == ms[1], (g.name, agents)
             for field in runs[0].ss._fields:
                 if not field.startswith("scratch"):  # kernel-only work space
-                    np.testing.assert_array_equal(getattr(runs[0].ss, field),
-                                                  getattr(runs[1].ss, field), err_msg=field)
+                    np.testing.assert_array_equal(
+                        getattr(runs[0].ss, field), getattr(runs[1].ss, field), err_msg=field
+                    )
 
 
 def test_params_from_a_spec():
-    spec = Spec.model_validate({
-        "name": "t", "maps": ["map_b"], "agents": [2],
-        "strategies": ["hc", {"name": "hc", "w_d": 0.5, "lambda": 1.0}, {"name": "hcr", "w_i": 2}],
-    })
+    spec = Spec.model_validate(
+        {
+            "name": "t",
+            "maps": ["map_b"],
+            "agents": [2],
+            "strategies": [
+                "hc",
+                {"name": "hc", "w_d": 0.5, "lambda": 1.0},
+                {"name": "hcr", "w_i": 2},
+            ],
+        }
+    )
     p = strategies.get("hc").make_params(spec.strategies[1].params)
     assert (p.w_d, p.lambda_) == (0.5, 1.0)
     with pytest.raises(ValueError, match="lambda_x"):
-        Spec.model_validate({"name": "t", "maps": ["map_b"], "agents": [2],
-                             "strategies": [{"name": "hc", "lambda_x": 1.0}]})
+        Spec.model_validate(
+            {
+                "name": "t",
+                "maps": ["map_b"],
+                "agents": [2],
+                "strategies": [{"name": "hc", "lambda_x": 1.0}],
+            }
+        )
     with pytest.raises(ValueError):
         strategies.get("hcr").make_params({"lambda": 1.0})  # hcr has no pathfinder
 

@@ -12,14 +12,23 @@ import psutil
 from patrol_cli.experiment import pool, tasks
 from patrol_cli.experiment.spec import parse_spec
 
-SPEC = {"name": "tiny", "maps": ["ring:6"], "strategies": ["random", "cr"],
-        "agents": [1, 2], "seeds": [0], "eval": {"cycles": 300}}
+SPEC = {
+    "name": "tiny",
+    "maps": ["ring:6"],
+    "strategies": ["random", "cr"],
+    "agents": [1, 2],
+    "seeds": [0],
+    "eval": {"cycles": 300},
+}
 
 
 def _workers() -> list[psutil.Process]:
     # Resource trackers (multiprocessing's and loky's) live until exit; workers must not.
-    return [c for c in psutil.Process().children(recursive=True)
-            if "resource_tracker" not in " ".join(c.cmdline())]
+    return [
+        c
+        for c in psutil.Process().children(recursive=True)
+        if "resource_tracker" not in " ".join(c.cmdline())
+    ]
 
 
 def test_loky_workers_are_stopped_when_the_sweep_ends(tmp_path):

@@ -134,9 +134,14 @@ def module_cycles() -> list[list[str]]:
     known = modules()
     graph: dict[str, set[str]] = {}
     for name, path in known.items():
-        graph[name] = {m for t, _, run in imports(name, path) if run
-                       and (m := resolve(t, known)) is not None and m != name
-                       and not name.startswith(m + ".")}  # a package's own __init__
+        graph[name] = {
+            m
+            for t, _, run in imports(name, path)
+            if run
+            and (m := resolve(t, known)) is not None
+            and m != name
+            and not name.startswith(m + ".")
+        }  # a package's own __init__
     cycles, state = [], {}
 
     def visit(node: str, stack: list[str]) -> None:
@@ -144,7 +149,7 @@ def module_cycles() -> list[list[str]]:
         stack.append(node)
         for nxt in sorted(graph[node]):
             if state.get(nxt) == 1:
-                cycles.append(stack[stack.index(nxt):] + [nxt])
+                cycles.append(stack[stack.index(nxt) :] + [nxt])
             elif nxt not in state:
                 visit(nxt, stack)
         stack.pop()
@@ -160,7 +165,7 @@ def mermaid() -> str:
     """The package graph as a Mermaid flowchart, an arrow per importing pair, layers top-down."""
     lines = ["```mermaid", "flowchart BT"]
     for i, layer in enumerate(LAYERS):
-        lines.append(f"  subgraph L{i}[\" \"]")
+        lines.append(f'  subgraph L{i}[" "]')
         lines.extend(f"    {p}" for p in layer)
         lines.append("  end")
     for (a, b), where in sorted(arrows().items()):
@@ -172,8 +177,10 @@ def mermaid() -> str:
 
 def section() -> str:
     """The generated part of ``docs/architecture.md``."""
-    return (f"{BEGIN}\n<!-- made by tools/architecture.py --write; do not edit by hand -->\n"
-            f"{mermaid()}\n{END}")
+    return (
+        f"{BEGIN}\n<!-- made by tools/architecture.py --write; do not edit by hand -->\n"
+        f"{mermaid()}\n{END}"
+    )
 
 
 def main() -> None:

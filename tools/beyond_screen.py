@@ -57,8 +57,9 @@ def score(df: pd.DataFrame) -> pd.DataFrame:
         for m, a in cells.itertuples(index=False):
             x = med[(s, p, m, a)]
             sc, hc = med[("sc", "", m, a)], med[("hc", "", m, a)]
-            starved = int((arm.loc[(arm["map"] == m) & (arm["agents"] == a),
-                                   "unvisited_nodes"] > 0).sum())
+            starved = int(
+                (arm.loc[(arm["map"] == m) & (arm["agents"] == a), "unvisited_nodes"] > 0).sum()
+            )
             row[f"{m}/{a}"] = f"{x / sc:.2f}" + (f" ({starved})" if starved else "")
             row["D"] += max(0.0, x / (SC_MARGIN * sc) - 1.0, x / hc - 1.0)
             row["starved"] += starved
@@ -91,8 +92,10 @@ def select(table: pd.DataFrame) -> tuple[str | None, str]:
     near["n_changes"] = near["changes"].map(len)
     best = near.sort_values(["n_changes", "D"]).iloc[0]
     wins = best["params"] != CONTROL and float(best["D"]) <= WIN * d0
-    verdict = (f"best eligible arm {best['arm']} (D = {best['D']:.3f}; control D = {d0:.3f}, "
-               f"threshold {WIN * d0:.3f}): " + ("WINS" if wins else "does not win"))
+    verdict = (
+        f"best eligible arm {best['arm']} (D = {best['D']:.3f}; control D = {d0:.3f}, "
+        f"threshold {WIN * d0:.3f}): " + ("WINS" if wins else "does not win")
+    )
     return (best["arm"] if wins else None), verdict
 
 
@@ -106,11 +109,16 @@ def main() -> None:
     print("| arm | " + " | ".join(cols) + " | D | eligible |")
     print("|---|" + "---:|" * len(cols) + "---:|---|")
     for _, r in table.iterrows():
-        print(f"| `{r['arm']}` | " + " | ".join(r[c] for c in cols)
-              + f" | {r['D']:.3f} | {'yes' if r['eligible'] else 'no'} |")
+        print(
+            f"| `{r['arm']}` | "
+            + " | ".join(r[c] for c in cols)
+            + f" | {r['D']:.3f} | {'yes' if r['eligible'] else 'no'} |"
+        )
     merged = stage2(table)
-    print(f"\nstage 2 (merged changes of the eligible arms better than the control): "
-          f"{merged if merged else 'none (fewer than two qualify)'}")
+    print(
+        f"\nstage 2 (merged changes of the eligible arms better than the control): "
+        f"{merged if merged else 'none (fewer than two qualify)'}"
+    )
     print(select(table)[1])
 
 

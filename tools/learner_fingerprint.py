@@ -71,8 +71,16 @@ def cases() -> list[tuple[str, str, str, int, dict, int]]:
             for map_name, agents in (("map_b", 10), ("map_a", 3)):
                 out.append((name, map_name, "real", agents, params, 15_000))
     out.append(("gbla", "map_b", "unit", 5, {"intention_bits": False}, 15_000))
-    out.append(("gbla", "map_b", "real", 25, {"coordination": "avoid_announced",
-                                              "broadcast": "adjacent"}, 15_000))
+    out.append(
+        (
+            "gbla",
+            "map_b",
+            "real",
+            25,
+            {"coordination": "avoid_announced", "broadcast": "adjacent"},
+            15_000,
+        )
+    )
     for name in strategies.REGISTRY:
         if not strategies.REGISTRY[name].learner:
             for map_name, agents in (("map_a", 3), ("map_b", 10)):
@@ -122,24 +130,28 @@ def _floats_before_events(ss) -> np.ndarray:
     return ss.floats[: ss.floats.size - ss.events.size]
 
 
-def fingerprint(name: str, map_name: str, weights: str, agents: int, params: dict,
-                cycles: int, seed: int = 7) -> dict:
+def fingerprint(
+    name: str, map_name: str, weights: str, agents: int, params: dict, cycles: int, seed: int = 7
+) -> dict:
     """Train (learners) and evaluate one case; hashes and figures of what it produced."""
     graph = load_map(map_name)
     s = strategies.get(name)
-    sim = Simulation(graph, s, agents, np.random.default_rng(seed), weights=weights,
-                     params=s.make_params(params))
+    sim = Simulation(
+        graph, s, agents, np.random.default_rng(seed), weights=weights, params=s.make_params(params)
+    )
     out: dict = {}
     if s.learner:
-        tr = training.train(sim, {"cycles": cycles, "log_every": 5_000,
-                                  "checkpoint_every": cycles + 1}, None, False)
+        tr = training.train(
+            sim, {"cycles": cycles, "log_every": 5_000, "checkpoint_every": cycles + 1}, None, False
+        )
         out["train"] = {k: v for k, v in tr.items() if k != "train_wall_s"}
         q, visits, prev = _tables(sim.ss)
         out["trained"] = _sha(q, visits, prev)
         training.evaluation_mode(sim)
     m = sim.run(5_000, warmup=500)
-    out["metrics"] = {k: (v if not isinstance(v, float) else repr(v))
-                      for k, v in _unweighted(m.as_dict()).items()}
+    out["metrics"] = {
+        k: (v if not isinstance(v, float) else repr(v)) for k, v in _unweighted(m.as_dict()).items()
+    }
     out["extra"] = json.loads(json.dumps(sim.extra(), default=str))
     sim_arrays = [v for k, v in sorted(sim.state_arrays().items()) if k.startswith("sim.")]
     out["sim"] = _sha(*sim_arrays)

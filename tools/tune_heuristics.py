@@ -37,14 +37,23 @@ VALUE = "normalized_average_idleness"
 
 def cell_means(df: pd.DataFrame) -> pd.DataFrame:
     """Mean over seeds per variant (rows) and ``<map> r=<agents>`` cell (columns), + summaries."""
-    df = df.assign(variant=[s + (f"[{p}]" if p else "") for s, p in
-                            zip(df["strategy"], df["params"].fillna(""), strict=True)])
-    table = df.pivot_table(index=["strategy", "variant"], columns=["map", "agents"],
-                           values=VALUE, aggfunc="mean")
+    df = df.assign(
+        variant=[
+            s + (f"[{p}]" if p else "")
+            for s, p in zip(df["strategy"], df["params"].fillna(""), strict=True)
+        ]
+    )
+    table = df.pivot_table(
+        index=["strategy", "variant"], columns=["map", "agents"], values=VALUE, aggfunc="mean"
+    )
     table.columns = [f"{m} r={a}" for m, a in table.columns]
     cells = table.copy()
-    var = df.pivot_table(index=["strategy", "variant"], columns=["map", "agents"],
-                         values=VALUE, aggfunc=lambda x: x.var(ddof=1) / x.size)
+    var = df.pivot_table(
+        index=["strategy", "variant"],
+        columns=["map", "agents"],
+        values=VALUE,
+        aggfunc=lambda x: x.var(ddof=1) / x.size,
+    )
     table["mean"] = cells.mean(axis=1)
     table["se"] = var.sum(axis=1).map(math.sqrt) / cells.shape[1]
     table["vs best"] = (cells / cells.min(axis=0)).mean(axis=1)
@@ -64,8 +73,13 @@ def starves(name: str, params: dict, seeds: int = 3) -> list[str]:
         graph = load_map(path)
         for agents in (1, 2, 3, 5):
             for seed in range(seeds):
-                sim = Simulation(graph, strategy, agents, np.random.default_rng(seed),
-                                 params=strategy.make_params(params))
+                sim = Simulation(
+                    graph,
+                    strategy,
+                    agents,
+                    np.random.default_rng(seed),
+                    params=strategy.make_params(params),
+                )
                 if sim.run(30_000, warmup=3_000).unvisited_nodes:
                     bad.append(f"{path.stem} r={agents} s={seed}")
     return bad
@@ -74,8 +88,9 @@ def starves(name: str, params: dict, seeds: int = 3) -> list[str]:
 def choose(table: pd.DataFrame, df: pd.DataFrame, name: str) -> tuple[str, list[str]]:
     """The default variant of ``name`` by the rules of the module docstring; and the notes."""
     rows = table.loc[name].sort_values("mean")
-    sweep_unvisited = df[df["strategy"] == name].groupby(df["params"].fillna(""))[
-        "unvisited_nodes"].sum()
+    sweep_unvisited = (
+        df[df["strategy"] == name].groupby(df["params"].fillna(""))["unvisited_nodes"].sum()
+    )
     notes, admissible = [], []
     for variant in rows.index:
         params = variant[len(name) + 1 : -1] if "[" in variant else ""
@@ -86,8 +101,9 @@ def choose(table: pd.DataFrame, df: pd.DataFrame, name: str) -> tuple[str, list[
             bad = starves(name, parse_params(params))
             if bad:
                 maps = sorted({b.split()[0] for b in bad})
-                counts = ", ".join(f"{m} ({sum(b.startswith(m + ' ') for b in bad)}/12 runs)"
-                                   for m in maps)
+                counts = ", ".join(
+                    f"{m} ({sum(b.startswith(m + ' ') for b in bad)}/12 runs)" for m in maps
+                )
                 notes.append(f"`{variant}` starves nodes on {counts}")
                 continue
         admissible.append(variant)
@@ -96,9 +112,11 @@ def choose(table: pd.DataFrame, df: pd.DataFrame, name: str) -> tuple[str, list[
     close = [v for v in admissible if rows.loc[v, "mean"] <= limit]
     lam = {v: parse_params(v[len(name) + 1 : -1]).get("lambda", 0.0) for v in close}
     chosen = min(close, key=lambda v: (lam[v], rows.loc[v, "mean"]))
-    notes.append(f"lowest admissible mean: `{best}` {rows.loc[best, 'mean']:.3f} ± "
-                 f"{rows.loc[best, 'se']:.3f}; within one standard error: "
-                 + ", ".join(f"`{v}`" for v in close))
+    notes.append(
+        f"lowest admissible mean: `{best}` {rows.loc[best, 'mean']:.3f} ± "
+        f"{rows.loc[best, 'se']:.3f}; within one standard error: "
+        + ", ".join(f"`{v}`" for v in close)
+    )
     return chosen, notes
 
 
@@ -127,6 +145,7 @@ def main(path: str = "results/tune-heuristics/results.csv") -> None:
         print(f"- `{name}`: `{chosen}` (mean {table.loc[(name, chosen), 'mean']:.3f})")
         for note in notes:
             print(f"  - {note}")
+
 
 if __name__ == "__main__":
     main(*sys.argv[1:])

@@ -35,12 +35,22 @@ SEEDS = (0, 1, 2)
 CYCLES, WARMUP = 23_000, 2_000
 
 
-def run(graph, name, agents, seed, params=None, strategy=None, backend="kernel",
-        cycles=CYCLES, warmup=WARMUP):
+def run(
+    graph,
+    name,
+    agents,
+    seed,
+    params=None,
+    strategy=None,
+    backend="kernel",
+    cycles=CYCLES,
+    warmup=WARMUP,
+):
     """One run: the simulation and its window's metrics."""
     s = strategy or strategies.get(name)
-    sim = Simulation(graph, s, agents, np.random.default_rng(seed),
-                     params=s.make_params(params), backend=backend)
+    sim = Simulation(
+        graph, s, agents, np.random.default_rng(seed), params=s.make_params(params), backend=backend
+    )
     return sim, sim.run(cycles=cycles, warmup=warmup)
 
 
@@ -78,11 +88,16 @@ def saturated_share(graph, agents):
         tally[1] += sum(1 for x in values if x == 1.0) >= 2
         return bayesian.gbs_decide_py(g, sim, ss, rng, agent, t)
 
-    counting = Strategy(name="gbs", summary=base.summary, params=base.params,
-                        prepare=base.prepare, decide=base.decide, decide_py=counting_decide,
-                        extra=base.extra)
-    run(graph, "gbs", agents, 0, strategy=counting, backend="reference", cycles=5000,
-        warmup=WARMUP)
+    counting = Strategy(
+        name="gbs",
+        summary=base.summary,
+        params=base.params,
+        prepare=base.prepare,
+        decide=base.decide,
+        decide_py=counting_decide,
+        extra=base.extra,
+    )
+    run(graph, "gbs", agents, 0, strategy=counting, backend="reference", cycles=5000, warmup=WARMUP)
     return tally[1] / max(tally[0], 1)
 
 
@@ -93,8 +108,10 @@ def main() -> int:
         table: dict[str, list[float]] = {}
         for agents in AGENTS:
             for label, name, params in arms(graph, agents):
-                vals = [run(graph, name, agents, seed, params)[1].normalized_average_idleness
-                        for seed in SEEDS]
+                vals = [
+                    run(graph, name, agents, seed, params)[1].normalized_average_idleness
+                    for seed in SEEDS
+                ]
                 table.setdefault(label, []).append(float(np.median(vals)))
         share = [saturated_share(graph, a) for a in AGENTS]
         g2s = [default_g2(graph, a) for a in AGENTS]
@@ -104,8 +121,11 @@ def main() -> int:
         for label, row in table.items():
             print(f"| {label} | " + " | ".join(f"{x:.2f}" for x in row) + " |")
         print("| *default G2* | " + " | ".join(f"{x:.2f}" for x in g2s) + " |")
-        print("| *gbs: share of saturated random ties* | "
-              + " | ".join(f"{x:.2f}" for x in share) + " |")
+        print(
+            "| *gbs: share of saturated random ties* | "
+            + " | ".join(f"{x:.2f}" for x in share)
+            + " |"
+        )
         sys.stdout.flush()
     return 0
 

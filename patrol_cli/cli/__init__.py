@@ -68,7 +68,6 @@ def user_errors(fn: Callable) -> Callable:
     return wrapper
 
 
-
 # The order of --help.
 app.command("eval")(user_errors(eval_cmd))
 app.command("run")(user_errors(run_cmd))
@@ -83,8 +82,12 @@ study_app.command("dynamics")(user_errors(dynamics_cmd))
 study_app.command("beyond")(user_errors(beyond_cmd))
 study_app.command("leaderboard")(user_errors(leaderboard_cmd))
 study_app.command("leaderboard-learners")(user_errors(leaderboard_learners_cmd))
-app.add_typer(study_app, name="study", help="The studies: readings, dynamics, beyond, the "
-              "leaderboards; each runs its specs and writes its report.")
+app.add_typer(
+    study_app,
+    name="study",
+    help="The studies: readings, dynamics, beyond, the "
+    "leaderboards; each runs its specs and writes its report.",
+)
 app.command("strategies")(user_errors(strategies_cmd))
 app.command("check-strategy")(user_errors(check_strategy_cmd))
 app.command("compare")(user_errors(compare_cmd))

@@ -20,9 +20,7 @@ def animate_cmd(
     agents: Annotated[int, typer.Option(min=1, help="Population size.")] = 10,
     policy: Annotated[
         Path | None,
-        typer.Option(
-            exists=True, help="A trained learner's run directory (or its policy.npz)."
-        ),
+        typer.Option(exists=True, help="A trained learner's run directory (or its policy.npz)."),
     ] = None,
     cycles: Annotated[int, typer.Option(min=1, help="Frames: one per cycle from cycle 0.")] = 400,
     out: Annotated[

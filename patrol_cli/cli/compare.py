@@ -11,17 +11,28 @@ from patrol_cli.errors import PatrolError
 
 
 def compare_cmd(
-    out_a: Annotated[Path, typer.Argument(help="Output directory A (the reference).",
-                                          show_default=False)],
-    out_b: Annotated[Path, typer.Argument(help="Output directory B (compared with A).",
-                                          show_default=False)],
-    metric: Annotated[str, typer.Option(
-        help="A results.csv column.")] = "normalized_average_idleness",
-    against: Annotated[str | None, typer.Option(
-        help="Compare every strategy of B with this strategy of A (e.g. hc, or "
-        "'hc\\[w_d=0.5]' with parameters). Default: the same strategy on both sides.")] = None,
-    markdown: Annotated[Path | None, typer.Option(
-        "--markdown", "-o", dir_okay=False, help="Also write the table as Markdown here.")] = None,
+    out_a: Annotated[
+        Path, typer.Argument(help="Output directory A (the reference).", show_default=False)
+    ],
+    out_b: Annotated[
+        Path, typer.Argument(help="Output directory B (compared with A).", show_default=False)
+    ],
+    metric: Annotated[
+        str, typer.Option(help="A results.csv column.")
+    ] = "normalized_average_idleness",
+    against: Annotated[
+        str | None,
+        typer.Option(
+            help="Compare every strategy of B with this strategy of A (e.g. hc, or "
+            "'hc\\[w_d=0.5]' with parameters). Default: the same strategy on both sides."
+        ),
+    ] = None,
+    markdown: Annotated[
+        Path | None,
+        typer.Option(
+            "--markdown", "-o", dir_okay=False, help="Also write the table as Markdown here."
+        ),
+    ] = None,
     boot: Annotated[int, typer.Option(min=100, help="Bootstrap resamples.")] = 10_000,
     seed: Annotated[int, typer.Option(help="Seed of the bootstrap's generator.")] = 0,
 ) -> None:
@@ -46,8 +57,10 @@ def compare_cmd(
         if missing:
             raise PatrolError(f"{csv}: no column {missing[0]!r}; is it a patrol results.csv?")
         if metric not in df.columns:
-            raise PatrolError(f"{csv}: --metric: no column {metric!r}; choose one of: "
-                              f"{', '.join(c for c in df.columns if df[c].dtype.kind == 'f')}")
+            raise PatrolError(
+                f"{csv}: --metric: no column {metric!r}; choose one of: "
+                f"{', '.join(c for c in df.columns if df[c].dtype.kind == 'f')}"
+            )
         frames.append(df)
     table = statistics.compare(*frames, value=metric, against=against, n_boot=boot, seed=seed)
     if against is not None and out_a.resolve() == out_b.resolve():
@@ -58,6 +71,10 @@ def compare_cmd(
     typer.echo(f"{metric}: B = {out_b} against A = {out_a}")
     typer.echo(statistics.to_text(table))
     if markdown is not None:
-        atomic.write_text(markdown, f"`{metric}`: B = `{out_b}` against A = `{out_a}`\n\n"
-                          + statistics.to_markdown(table) + "\n")
+        atomic.write_text(
+            markdown,
+            f"`{metric}`: B = `{out_b}` against A = `{out_a}`\n\n"
+            + statistics.to_markdown(table)
+            + "\n",
+        )
         typer.echo(f"markdown -> {markdown}")

@@ -11,23 +11,45 @@ from patrol_cli.errors import PatrolError
 
 
 def plot_cmd(
-    outputs: Annotated[list[Path], typer.Argument(
-        help="An output directory with results.csv; or 'timeline' and one or more of them.",
-        metavar="OUTPUT | timeline OUTPUT...")],
+    outputs: Annotated[
+        list[Path],
+        typer.Argument(
+            help="An output directory with results.csv; or 'timeline' and one or more of them.",
+            metavar="OUTPUT | timeline OUTPUT...",
+        ),
+    ],
     svg: Annotated[bool, typer.Option(help="Also write SVG figures.")] = False,
-    run: Annotated[str | None, typer.Option(
-        help="Run directory name for the territories figure (default: one per map).")] = None,
-    style: Annotated[str, typer.Option(
-        help="fig4/worst: lines (medians with IQR bars per strategy) or paper (the paper's "
-        "Fig. 4: one bar group per population).")] = "lines",
-    mean: Annotated[bool, typer.Option(
-        "--mean", help="fig4/worst: also draw the mean with its 95 % CI.")] = False,
-    value: Annotated[str, typer.Option(
-        help="timeline: the series.csv column to draw (average_idleness, worst_idleness, "
-        "weighted_average_idleness, weighted_worst_idleness, agents).")] = "average_idleness",
-    out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="timeline: the figure's path without suffix (default: "
-        "OUTPUT/timeline of the first directory).", dir_okay=False)] = None,
+    run: Annotated[
+        str | None,
+        typer.Option(help="Run directory name for the territories figure (default: one per map)."),
+    ] = None,
+    style: Annotated[
+        str,
+        typer.Option(
+            help="fig4/worst: lines (medians with IQR bars per strategy) or paper (the paper's "
+            "Fig. 4: one bar group per population)."
+        ),
+    ] = "lines",
+    mean: Annotated[
+        bool, typer.Option("--mean", help="fig4/worst: also draw the mean with its 95 % CI.")
+    ] = False,
+    value: Annotated[
+        str,
+        typer.Option(
+            help="timeline: the series.csv column to draw (average_idleness, worst_idleness, "
+            "weighted_average_idleness, weighted_worst_idleness, agents)."
+        ),
+    ] = "average_idleness",
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            "-o",
+            help="timeline: the figure's path without suffix (default: "
+            "OUTPUT/timeline of the first directory).",
+            dir_okay=False,
+        ),
+    ] = None,
 ) -> None:
     """Draw fig4, worst, fig3, curves and territories from an output directory.
 
@@ -48,8 +70,7 @@ def plot_cmd(
     output = outputs[0]
     if style not in ("lines", "paper"):
         raise PatrolError(f"--style: lines or paper, not {style!r}")
-    for path in figures.write_all(output, svg=svg, territory_run=run, style=style,
-                                  show_mean=mean):
+    for path in figures.write_all(output, svg=svg, territory_run=run, style=style, show_mean=mean):
         typer.echo(f"figure -> {path}")
 
 
@@ -58,8 +79,9 @@ def report_cmd(
     fig4: Annotated[Path, typer.Option(help="Output directory of the Fig. 4 spec.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Where REPORT.md goes.")],
     wall: Annotated[float | None, typer.Option(help="Total wall time (s) to record.")] = None,
-    notes: Annotated[Path | None, typer.Option(
-        help="Markdown file appended as 'What we learned'.")] = None,
+    notes: Annotated[
+        Path | None, typer.Option(help="Markdown file appended as 'What we learned'.")
+    ] = None,
 ) -> None:
     """Write REPORT.md: tables, figures and the paper's claims checked from the numbers."""
     from patrol_cli.reporting import report

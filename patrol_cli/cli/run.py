@@ -45,15 +45,27 @@ PolicyOpt = Annotated[
     typer.Option(help="Evaluate saved learner policies: a run directory or an output directory."),
 ]
 #: ``--rerun-changed``, shared with ``patrol train``.
-RerunChangedOpt = Annotated[bool, typer.Option(
-    help="With --resume (implied): redo from scratch the runs whose saved spec.yaml differs "
-    "from the spec (otherwise such a run stops the sweep before anything runs).")]
+RerunChangedOpt = Annotated[
+    bool,
+    typer.Option(
+        help="With --resume (implied): redo from scratch the runs whose saved spec.yaml differs "
+        "from the spec (otherwise such a run stops the sweep before anything runs)."
+    ),
+]
 
 
-def _sweep(spec_path: Path, out: Path | None, seeds: str | None, agents: str | None,
-           workers: int, resume: bool, cluster: str | None = None,
-           policy: Path | None = None, learners_only: bool = False,
-           rerun_changed: bool = False) -> Path:
+def _sweep(
+    spec_path: Path,
+    out: Path | None,
+    seeds: str | None,
+    agents: str | None,
+    workers: int,
+    resume: bool,
+    cluster: str | None = None,
+    policy: Path | None = None,
+    learners_only: bool = False,
+    rerun_changed: bool = False,
+) -> Path:
     """Expand, check everything, lock the output, run, write results.csv, print the table."""
     from patrol_cli import strategies
     from patrol_cli.experiment.spec import load_spec
@@ -71,12 +83,23 @@ def _sweep(spec_path: Path, out: Path | None, seeds: str | None, agents: str | N
             )
     out_dir = out or spec.output_dir()
     try:
-        done = sweep(tasks, out_dir, source=str(spec_path), workers=workers, resume=resume,
-                     rerun_changed=rerun_changed, cluster=cluster, policy=policy,
-                     desc=spec.name, log=lambda text: typer.echo(text, err=True))
+        done = sweep(
+            tasks,
+            out_dir,
+            source=str(spec_path),
+            workers=workers,
+            resume=resume,
+            rerun_changed=rerun_changed,
+            cluster=cluster,
+            policy=policy,
+            desc=spec.name,
+            log=lambda text: typer.echo(text, err=True),
+        )
     except SweepInterrupted as e:
-        typer.echo(f"interrupted: {e.kept} finished runs kept in {e.out_dir}; "
-                   "continue with --resume", err=True)
+        typer.echo(
+            f"interrupted: {e.kept} finished runs kept in {e.out_dir}; continue with --resume",
+            err=True,
+        )
         raise typer.Exit(130) from None
     df = results.to_frame(done.records)
     typer.echo(results.summary_table(df))
@@ -103,8 +126,7 @@ def eval_cmd(
 
     Learners train first unless --policy gives their saved policies.
     """
-    _sweep(spec, out, seeds, agents, workers, resume, cluster, policy,
-           rerun_changed=rerun_changed)
+    _sweep(spec, out, seeds, agents, workers, resume, cluster, policy, rerun_changed=rerun_changed)
 
 
 def run_cmd(
@@ -119,8 +141,9 @@ def run_cmd(
     rerun_changed: RerunChangedOpt = False,
 ) -> None:
     """Train (learners), evaluate, aggregate and plot every run of SPEC."""
-    out_dir = _sweep(spec, out, seeds, agents, workers, resume, cluster,
-                     rerun_changed=rerun_changed)
+    out_dir = _sweep(
+        spec, out, seeds, agents, workers, resume, cluster, rerun_changed=rerun_changed
+    )
     from patrol_cli.reporting import figures
 
     for path in figures.write_all(out_dir, svg=svg):

@@ -7,11 +7,11 @@ from typing import Annotated
 
 import typer
 
-spec_app = typer.Typer(no_args_is_help=True, add_completion=False,
-                       pretty_exceptions_enable=False)
+spec_app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
 
-OutOpt = Annotated[Path | None, typer.Option(
-    "--out", "-o", dir_okay=False, help="Write here instead of printing.")]
+OutOpt = Annotated[
+    Path | None, typer.Option("--out", "-o", dir_okay=False, help="Write here instead of printing.")
+]
 
 
 def _emit(text: str, out: Path | None) -> None:

@@ -10,9 +10,7 @@ from patrol_cli.errors import PatrolError
 
 
 def _fields(strategy) -> str:
-    return ", ".join(
-        f"{f.alias or k}={f.default}" for k, f in strategy.params.model_fields.items()
-    )
+    return ", ".join(f"{f.alias or k}={f.default}" for k, f in strategy.params.model_fields.items())
 
 
 def strategies_cmd() -> None:
@@ -44,18 +42,31 @@ def strategies_cmd() -> None:
 
 
 def check_strategy_cmd(
-    name: Annotated[str, typer.Argument(
-        help="A built-in name, a plugin name or an import path module:ATTRIBUTE.",
-        show_default=False)],
-    maps: Annotated[str | None, typer.Option(
-        help="Comma-separated maps (default: ring:7, line:6, grid:3x4, map_b, "
-        "move_base_arena).")] = None,
+    name: Annotated[
+        str,
+        typer.Argument(
+            help="A built-in name, a plugin name or an import path module:ATTRIBUTE.",
+            show_default=False,
+        ),
+    ],
+    maps: Annotated[
+        str | None,
+        typer.Option(
+            help="Comma-separated maps (default: ring:7, line:6, grid:3x4, map_b, move_base_arena)."
+        ),
+    ] = None,
     seeds: Annotated[str, typer.Option(help="Comma-separated seeds.")] = "0,1",
     agents: Annotated[str, typer.Option(help="Comma-separated populations.")] = "1,3,6",
     cycles: Annotated[int, typer.Option(min=1, help="Measured cycles per run.")] = 400,
-    param: Annotated[list[str] | None, typer.Option(
-        "--param", "-p", help="A parameter for the equality runs, KEY=VALUE (repeatable; "
-        "VALUE read as YAML). Default: the strategy's defaults.")] = None,
+    param: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--param",
+            "-p",
+            help="A parameter for the equality runs, KEY=VALUE (repeatable; "
+            "VALUE read as YAML). Default: the strategy's defaults.",
+        ),
+    ] = None,
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="One line per run.")] = False,
 ) -> None:
     """Prove a strategy: compiled kernel == plain-Python twin, and its parameter checks.
@@ -77,7 +88,8 @@ def check_strategy_cmd(
             values = [int(x) for x in text.split(",") if x.strip()]
         except ValueError:
             raise PatrolError(
-                f"{option}: expected comma-separated integers, got {text!r}") from None
+                f"{option}: expected comma-separated integers, got {text!r}"
+            ) from None
         if not values:
             raise PatrolError(f"{option}: no values given")
         return values
@@ -114,14 +126,22 @@ def check_strategy_cmd(
     shown = ", ".join(f"{k}={v}" for k, v in params.items())
     typer.echo(f"{name}: {strategy.summary}" + (f"  [{shown}]" if shown else ""))
     runs = strategy_check.check_equality(
-        strategy, params, maps=map_list or strategy_check.MAPS, agents=ints(agents, "--agents"),
-        seeds=ints(seeds, "--seeds"), cycles=cycles, progress=show)
+        strategy,
+        params,
+        maps=map_list or strategy_check.MAPS,
+        agents=ints(agents, "--agents"),
+        seeds=ints(seeds, "--seeds"),
+        cycles=cycles,
+        progress=show,
+    )
     params = strategy_check.check_params(strategy, name)
     for finding in params:
         show(finding)
     n_runs = sum(f.ok for f in runs)
-    typer.echo(f"kernel == reference: {n_runs}/{len(runs)} runs identical "
-               "(metrics, simulator state, strategy state, generator state)")
+    typer.echo(
+        f"kernel == reference: {n_runs}/{len(runs)} runs identical "
+        "(metrics, simulator state, strategy state, generator state)"
+    )
     typer.echo(f"parameters: {sum(f.ok for f in params)}/{len(params)} checks passed")
     if failed:
         typer.echo(f"{len(failed)} check(s) FAILED", err=True)

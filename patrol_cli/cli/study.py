@@ -15,18 +15,22 @@ import typer
 
 from patrol_cli.errors import PatrolError
 
-study_app = typer.Typer(no_args_is_help=True, add_completion=False,
-                        pretty_exceptions_enable=False)
+study_app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
 
 WorkersOpt = Annotated[
     int, typer.Option(help="Worker processes (1 = serial in-process; 0 = all cores).")
 ]
 ResumeOpt = Annotated[bool, typer.Option(help="Skip runs already COMPLETED in the output.")]
-ReportOnlyOpt = Annotated[bool, typer.Option(
-    help="Only write the report from the results already on disk.")]
-WallOpt = Annotated[float | None, typer.Option(
-    help="Only with --report-only: the study's wall time (s) to record (a full run "
-    "measures its own).")]
+ReportOnlyOpt = Annotated[
+    bool, typer.Option(help="Only write the report from the results already on disk.")
+]
+WallOpt = Annotated[
+    float | None,
+    typer.Option(
+        help="Only with --report-only: the study's wall time (s) to record (a full run "
+        "measures its own)."
+    ),
+]
 
 
 def _check_wall(report_only: bool, wall: float | None) -> None:
@@ -41,24 +45,34 @@ def _wall(report_only: bool, wall: float | None, t0: float) -> float | None:
 
 def readings_cmd(
     out: Annotated[Path, typer.Option("--out", "-o", help="Output directory.")] = Path(
-        "results/readings"),
-    specs: Annotated[Path, typer.Option(help="Directory of the study's committed specs.",
-                                        file_okay=False)] = Path("configs/readings"),
+        "results/readings"
+    ),
+    specs: Annotated[
+        Path, typer.Option(help="Directory of the study's committed specs.", file_okay=False)
+    ] = Path("configs/readings"),
     workers: Annotated[
         int, typer.Option(help="Worker processes (1 = serial in-process; 0 = all cores).")
     ] = 0,
     resume: Annotated[
         bool, typer.Option(help="Skip runs already COMPLETED in the output.")
     ] = False,
-    train_cycles: Annotated[int | None, typer.Option(
-        help="Dry run: override every spec's train.cycles (the report says DRY RUN).")] = None,
-    report_only: Annotated[bool, typer.Option(
-        help="Only write READINGS.md from the results already in OUTPUT.")] = False,
-    wall: Annotated[float | None, typer.Option(
-        help="Only with --report-only: the study's wall time (s) to record (a full run "
-        "measures its own).")] = None,
-    notes: Annotated[Path | None, typer.Option(
-        help="Markdown appended as 'What the claims depend on'.")] = Path("docs/readings-notes.md"),
+    train_cycles: Annotated[
+        int | None,
+        typer.Option(help="Dry run: override every spec's train.cycles (the report says DRY RUN)."),
+    ] = None,
+    report_only: Annotated[
+        bool, typer.Option(help="Only write READINGS.md from the results already in OUTPUT.")
+    ] = False,
+    wall: Annotated[
+        float | None,
+        typer.Option(
+            help="Only with --report-only: the study's wall time (s) to record (a full run "
+            "measures its own)."
+        ),
+    ] = None,
+    notes: Annotated[
+        Path | None, typer.Option(help="Markdown appended as 'What the claims depend on'.")
+    ] = Path("docs/readings-notes.md"),
 ) -> None:
     """Run every reading of the paper (configs/readings) and write OUTPUT/READINGS.md.
 
@@ -70,33 +84,41 @@ def readings_cmd(
     t0 = time.perf_counter()
     if report_only:
         if train_cycles is not None:
-            raise PatrolError("--train-cycles: only for a run; --report-only reads the "
-                              "training cycles from the results")
+            raise PatrolError(
+                "--train-cycles: only for a run; --report-only reads the "
+                "training cycles from the results"
+            )
         data = readings.load_study(out)
         by = f"`patrol study readings --report-only` (results already in {out.as_posix()})"
     else:
         if wall is not None:
-            raise PatrolError("--wall: only with --report-only (a run measures its own wall "
-                              "time)")
+            raise PatrolError("--wall: only with --report-only (a run measures its own wall time)")
         data = readings.run_study(out, specs, workers, resume, train_cycles)
         wall = time.perf_counter() - t0
-        by = ("`patrol study readings` (what `make reproduce-readings` runs)"
-              if train_cycles is None else f"`patrol study readings --train-cycles {train_cycles}`")
+        by = (
+            "`patrol study readings` (what `make reproduce-readings` runs)"
+            if train_cycles is None
+            else f"`patrol study readings --train-cycles {train_cycles}`"
+        )
     path = readings.write(out, data, wall_s=wall, notes=notes, specs=specs, generated_by=by)
     typer.echo(f"readings -> {path}")
 
 
 def dynamics_cmd(
-    config: Annotated[Path, typer.Option(help="The study file: base spec, arms, scenarios.",
-                                         dir_okay=False)] = Path("configs/dynamic.yaml"),
-    out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Output directory (default: the study file's output).")] = None,
+    config: Annotated[
+        Path, typer.Option(help="The study file: base spec, arms, scenarios.", dir_okay=False)
+    ] = Path("configs/dynamic.yaml"),
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output directory (default: the study file's output)."),
+    ] = None,
     workers: WorkersOpt = 0,
     resume: ResumeOpt = False,
     report_only: ReportOnlyOpt = False,
     wall: WallOpt = None,
-    notes: Annotated[Path | None, typer.Option(
-        help="Markdown appended as 'What the numbers say'.")] = Path("docs/dynamic-notes.md"),
+    notes: Annotated[
+        Path | None, typer.Option(help="Markdown appended as 'What the numbers say'.")
+    ] = Path("docs/dynamic-notes.md"),
 ) -> None:
     """Recovery after scripted events on Map B: run every scenario, write OUTPUT/DYNAMIC.md."""
     from patrol_cli.studies import dynamics
@@ -112,16 +134,20 @@ def dynamics_cmd(
 
 
 def beyond_cmd(
-    specs: Annotated[list[Path] | None, typer.Option(
-        "--spec", help="The goal, ablation and maps specs, in this order.")] = None,
+    specs: Annotated[
+        list[Path] | None,
+        typer.Option("--spec", help="The goal, ablation and maps specs, in this order."),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Where BEYOND.md goes.")] = Path(
-        "results/beyond"),
+        "results/beyond"
+    ),
     workers: WorkersOpt = 0,
     resume: ResumeOpt = False,
     report_only: ReportOnlyOpt = False,
     wall: WallOpt = None,
-    notes: Annotated[Path | None, typer.Option(
-        help="Markdown appended to the report.")] = Path("docs/beyond-notes.md"),
+    notes: Annotated[Path | None, typer.Option(help="Markdown appended to the report.")] = Path(
+        "docs/beyond-notes.md"
+    ),
 ) -> None:
     """The learners beyond the paper: the preset, its ablation, other maps -> OUTPUT/BEYOND.md."""
     from patrol_cli.experiment.spec import load_spec
@@ -130,8 +156,9 @@ def beyond_cmd(
 
     paths = specs or [Path(f"configs/{s}.yaml") for s in beyond.SPECS]
     if len(paths) != len(beyond.SPECS):
-        raise PatrolError(f"--spec: give {len(beyond.SPECS)} specs "
-                          f"({', '.join(beyond.SPECS)}), got {len(paths)}")
+        raise PatrolError(
+            f"--spec: give {len(beyond.SPECS)} specs ({', '.join(beyond.SPECS)}), got {len(paths)}"
+        )
     t0 = time.perf_counter()
     _check_wall(report_only, wall)
     if not report_only:
@@ -144,11 +171,17 @@ def beyond_cmd(
 
 def leaderboard_cmd(
     spec: Annotated[Path, typer.Option(help="The leaderboard's spec.", dir_okay=False)] = Path(
-        "configs/leaderboard.yaml"),
-    runs: Annotated[Path | None, typer.Option(
-        help="The spec's output directory (default: the spec's output).", file_okay=False)] = None,
+        "configs/leaderboard.yaml"
+    ),
+    runs: Annotated[
+        Path | None,
+        typer.Option(
+            help="The spec's output directory (default: the spec's output).", file_okay=False
+        ),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Where LEADERBOARD.md goes.")] = Path(
-        "results/leaderboard"),
+        "results/leaderboard"
+    ),
     workers: WorkersOpt = 0,
     resume: ResumeOpt = False,
     report_only: ReportOnlyOpt = False,
@@ -170,14 +203,24 @@ def leaderboard_cmd(
 
 def leaderboard_learners_cmd(
     spec: Annotated[Path, typer.Option(help="The learners' spec.", dir_okay=False)] = Path(
-        "configs/leaderboard-learners.yaml"),
-    runs: Annotated[Path | None, typer.Option(
-        help="The spec's output directory (default: the spec's output).", file_okay=False)] = None,
-    board: Annotated[Path, typer.Option(
-        help="Output directory of the leaderboard's runs (patrol study leaderboard).",
-        file_okay=False)] = Path("results/leaderboard/runs"),
+        "configs/leaderboard-learners.yaml"
+    ),
+    runs: Annotated[
+        Path | None,
+        typer.Option(
+            help="The spec's output directory (default: the spec's output).", file_okay=False
+        ),
+    ] = None,
+    board: Annotated[
+        Path,
+        typer.Option(
+            help="Output directory of the leaderboard's runs (patrol study leaderboard).",
+            file_okay=False,
+        ),
+    ] = Path("results/leaderboard/runs"),
     out: Annotated[Path, typer.Option("--out", "-o", help="Where LEARNERS.md goes.")] = Path(
-        "results/leaderboard"),
+        "results/leaderboard"
+    ),
     workers: WorkersOpt = 0,
     resume: ResumeOpt = False,
     report_only: ReportOnlyOpt = False,

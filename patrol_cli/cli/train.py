@@ -34,5 +34,6 @@ def train_cmd(
     (curve.csv), the last checkpoint and the metrics; OUTPUT/results.csv holds the
     evaluations. Evaluate saved policies again with `patrol eval SPEC --policy OUTPUT`.
     """
-    _sweep(spec, out, seeds, agents, workers, resume, learners_only=True,
-           rerun_changed=rerun_changed)
+    _sweep(
+        spec, out, seeds, agents, workers, resume, learners_only=True, rerun_changed=rerun_changed
+    )

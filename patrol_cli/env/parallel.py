@@ -66,9 +66,7 @@ def env_events(
                 f"events.{i}.phase: the environment has the eval phase only, not {e.phase!r}"
             )
         if e.at >= max_cycles:
-            raise PatrolError(
-                f"events.{i}.at: {e.at} is past the episode ({max_cycles} cycles)"
-            )
+            raise PatrolError(f"events.{i}.at: {e.at} is past the episode ({max_cycles} cycles)")
     out = events_of([e.model_dump(exclude_none=True) for e in parsed])
     check_events(graph, out, agents, allow_disconnect)
     return out
@@ -276,8 +274,9 @@ class PatrolEnv(ParallelEnv):
         self._row_owns_rng = False
         self.sim = new_state(graph.n_nodes, np.zeros(slots, np.int64))
         self.acc = new_acc(graph.n_nodes, slots)
-        self.world = World(graph, self.g, self.sim, agents, allow_disconnect,
-                           edges_in_open_graph=False)
+        self.world = World(
+            graph, self.g, self.sim, agents, allow_disconnect, edges_in_open_graph=False
+        )
         self._due: list[tuple[int, Event]] = []
         self._blocked = self._absent = False
         self._leaving: dict[int, float] = {}
@@ -468,16 +467,23 @@ class PatrolEnv(ParallelEnv):
         self.sim = new_state(n, starts)
         self.sim.arrive_at[r0:] = PARKED
         self.acc = new_acc(n, self.n_agents)
-        self.world = World(self.graph, self.g, self.sim, r0, self.allow_disconnect,
-                           edges_in_open_graph=False)
+        self.world = World(
+            self.graph, self.g, self.sim, r0, self.allow_disconnect, edges_in_open_graph=False
+        )
         self._due = [(e.at, e) for e in sorted(self.events, key=lambda e: e.at)]
         self._blocked = False  # some edge is blocked: masks and actions are checked in Python
         self._absent = r0 < self.n_agents  # some slot is not in the patrol
         self._pending[:] = 0.0
         self._closed = False
         if self._strategy is not None:
-            setup = Setup(self.graph, self.decision_graph, self.sim, self._strategy_params, rng,
-                          active_agents=r0)
+            setup = Setup(
+                self.graph,
+                self.decision_graph,
+                self.sim,
+                self._strategy_params,
+                rng,
+                active_agents=r0,
+            )
             self.strategy_state = self._strategy.prepare(setup)
             self.sim.arrive_at[r0:] = PARKED  # a prepare that placed every slot
         # Events of the cycles before the first arrival (Single Cycle's agents may wait
@@ -536,8 +542,9 @@ class PatrolEnv(ParallelEnv):
                 truncated = self._next_cycle()
                 self._last_observations = self._observations(names)
                 self._last_infos = self._infos(names)
-                self._rewards[:] = self._pending if truncated else np.where(
-                    self._deciding, self._pending, 0.0)
+                self._rewards[:] = (
+                    self._pending if truncated else np.where(self._deciding, self._pending, 0.0)
+                )
         names = list(self._last_observations)
         rewards = dict(zip(names, self._rewards[self._rows(names)].tolist(), strict=True))
         terminations = dict.fromkeys(names, False)
@@ -768,10 +775,12 @@ class PatrolEnv(ParallelEnv):
             idleness = np.minimum(idleness, high[0]).astype(np.float32)
             at = np.where(sim.arrive_at > t, sim.origin, sim.position).astype(np.float32)
             target = sim.position.astype(np.float32)
-            table = np.stack([
-                np.concatenate([idleness, np.roll(at, -a), np.roll(target, -a)])
-                for a in range(self.n_agents)
-            ])
+            table = np.stack(
+                [
+                    np.concatenate([idleness, np.roll(at, -a), np.roll(target, -a)])
+                    for a in range(self.n_agents)
+                ]
+            )
             self._hide_absent(table)
             rows = dict(enumerate(table))
         else:

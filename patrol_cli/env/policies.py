@@ -312,8 +312,9 @@ class VectorStrategyPolicy:
         for b in range(venv.num_envs):
             sim, t = venv.env_state(b), int(st.t[b])
             for a in st.order[b, : st.n_order[b]].tolist():
-                self.strategy.on_visit(venv.g, sim, self.states[b], a, int(st.position[b, a]),
-                                       int(venv.found[b, a]), t)
+                self.strategy.on_visit(
+                    venv.g, sim, self.states[b], a, int(st.position[b, a]), int(venv.found[b, a]), t
+                )
 
     def actions(self) -> np.ndarray:
         """``int64[B, agents]``: every deciding agent's decision, in its cycle's order.

@@ -105,8 +105,13 @@ class SequentialDecisions(BaseParallelWrapper):
             observations, rewards, terminations, truncations, infos = result
             self._begin(observations, infos)
             # The environment's step: its dicts hold the agents events removed in it too.
-            return (self._observations(everyone=True), rewards, terminations, truncations,
-                    self._step_infos(everyone=True))
+            return (
+                self._observations(everyone=True),
+                rewards,
+                terminations,
+                truncations,
+                self._step_infos(everyone=True),
+            )
         self._announce(name, action)
         agents = self.agents
         return (self._observations(), dict.fromkeys(agents, 0.0), dict.fromkeys(agents, False),
@@ -145,12 +150,17 @@ class SequentialDecisions(BaseParallelWrapper):
         live = set(self._obs) if everyone else set(self.agents)
         return {
             name: {"observation": o["observation"], "action_mask": self._wait.copy()}
-            if name in waiting else o
-            for name, o in self._obs.items() if name in live
+            if name in waiting
+            else o
+            for name, o in self._obs.items()
+            if name in live
         }
 
     def _step_infos(self, everyone: bool = False) -> dict[str, dict]:
         asked = self._queue[0] if self._queue else None
         live = set(self._infos) if everyone else set(self.agents)
-        return {name: {**info, "deciding": name == asked}
-                for name, info in self._infos.items() if name in live}
+        return {
+            name: {**info, "deciding": name == asked}
+            for name, info in self._infos.items()
+            if name in live
+        }

@@ -155,8 +155,10 @@ class VectorPatrolEnv(VectorEnv):
         events: object = None,
     ) -> None:
         if events is not None:
-            raise PatrolError("vector_env: events are not supported (parallel_env(events=...) "
-                              "takes a spec's events list)")
+            raise PatrolError(
+                "vector_env: events are not supported (parallel_env(events=...) "
+                "takes a spec's events list)"
+            )
         if num_envs < 1:
             raise PatrolError("num_envs: must be positive")
         # One environment validates the arguments and owns the spaces and the graph.
@@ -230,7 +232,8 @@ class VectorPatrolEnv(VectorEnv):
         self._final_average = np.full(B, np.nan)
         self._final_worst = np.full(B, -1, np.int64)
         self._observations = {
-            "observation": self._full if full else self._features, "action_mask": self._mask,
+            "observation": self._full if full else self._features,
+            "action_mask": self._mask,
         }
         self._infos = {
             "cycle": self.state.t, "average_idleness": self._average,
@@ -363,8 +366,16 @@ class VectorPatrolEnv(VectorEnv):
 
     def _run(self, actions: np.ndarray) -> None:
         if self.on_start is not None and (self.status == RESET).any():
-            _place_batch(self.state, self.acc, self.rng_state, self.status, self._start_mode,
-                         self._start_nodes, self.pending, self.found)
+            _place_batch(
+                self.state,
+                self.acc,
+                self.rng_state,
+                self.status,
+                self._start_mode,
+                self._start_nodes,
+                self.pending,
+                self.found,
+            )
             self.on_start(np.flatnonzero(self.status == STARTED))
         o = self.options
         bad = _step_batch(
@@ -393,8 +404,13 @@ class VectorPatrolEnv(VectorEnv):
             )
 
     def _outputs(self) -> tuple:
-        out = (self._observations, self._rewards, self._terminations, self._truncations,
-               self._infos)
+        out = (
+            self._observations,
+            self._rewards,
+            self._terminations,
+            self._truncations,
+            self._infos,
+        )
         if self.copy:
             return (
                 {k: v.copy() for k, v in out[0].items()}, out[1].copy(), out[2].copy(),
@@ -433,17 +449,33 @@ class VectorPatrolEnv(VectorEnv):
 @njit(cache=True, inline="always")
 def _env(st, b):
     """Environment ``b``'s ``SimState``: views of the batch's rows."""
-    return SimState(st.t[b : b + 1], st.position[b], st.origin[b], st.edge[b], st.depart_at[b],
-                    st.arrive_at[b], st.last_visit[b], st.order[b], st.n_order[b : b + 1])
+    return SimState(
+        st.t[b : b + 1],
+        st.position[b],
+        st.origin[b],
+        st.edge[b],
+        st.depart_at[b],
+        st.arrive_at[b],
+        st.last_visit[b],
+        st.order[b],
+        st.n_order[b : b + 1],
+    )
 
 
 @njit(cache=True, inline="always")
 def _acc(acc, b):
     """Environment ``b``'s ``Acc``: views of the batch's rows."""
-    return Acc(acc.node_integral[b], acc.node_visits[b], acc.agent_node_visits[b],
-               acc.worst[b : b + 1], acc.interval_count[b : b + 1], acc.interval_sum[b : b + 1],
-               acc.interval_sq[b : b + 1], acc.interval_max[b : b + 1],
-               acc.decisions[b : b + 1])
+    return Acc(
+        acc.node_integral[b],
+        acc.node_visits[b],
+        acc.agent_node_visits[b],
+        acc.worst[b : b + 1],
+        acc.interval_count[b : b + 1],
+        acc.interval_sum[b : b + 1],
+        acc.interval_sq[b : b + 1],
+        acc.interval_max[b : b + 1],
+        acc.decisions[b : b + 1],
+    )
 
 
 @njit(cache=True)
@@ -488,15 +520,42 @@ def _place_batch(st, acc, rng, status, start_mode, start_nodes, pending, found):
     """Place the start state of every environment due to reset (they become ``STARTED``)."""
     for b in range(status.size):
         if status[b] == RESET:
-            _place(_env(st, b), _acc(acc, b), rng[b], start_mode, start_nodes, pending[b],
-                   found[b])
+            _place(_env(st, b), _acc(acc, b), rng[b], start_mode, start_nodes, pending[b], found[b])
             status[b] = STARTED
 
 
 @njit(cache=True)
-def _step_batch(g, st, acc, rng, status, actions, start_mode, start_nodes, t_end, reward_model,
-                gamma, wlu_penalty, pending, found, deciding, mode, d, scale, high, features,
-                full, mask, rewards, truncations, duration, average, worst, graph, priority):
+def _step_batch(
+    g,
+    st,
+    acc,
+    rng,
+    status,
+    actions,
+    start_mode,
+    start_nodes,
+    t_end,
+    reward_model,
+    gamma,
+    wlu_penalty,
+    pending,
+    found,
+    deciding,
+    mode,
+    d,
+    scale,
+    high,
+    features,
+    full,
+    mask,
+    rewards,
+    truncations,
+    duration,
+    average,
+    worst,
+    graph,
+    priority,
+):
     """One step of every environment: live ones move, finished ones start a new episode.
 
     Returns:
@@ -517,11 +576,40 @@ def _step_batch(g, st, acc, rng, status, actions, start_mode, start_nodes, t_end
             status[b] = STARTED
         if status[b] == LIVE:
             stepping.depart_all(g, sim, actions[b], pending[b])
-        over = stepping.advance(g, sim, rng[b], acc_b, t_end, reward_model, gamma, wlu_penalty,
-                                pending[b], found[b], deciding[b], priority)
-        stepping.observe(g, sim, acc_b, over, mode, d, scale, high, pending[b], deciding[b],
-                         features[b], full[b], mask[b], rewards[b], duration[b],
-                         average[b : b + 1], worst[b : b + 1], graph[b : b + 1])
+        over = stepping.advance(
+            g,
+            sim,
+            rng[b],
+            acc_b,
+            t_end,
+            reward_model,
+            gamma,
+            wlu_penalty,
+            pending[b],
+            found[b],
+            deciding[b],
+            priority,
+        )
+        stepping.observe(
+            g,
+            sim,
+            acc_b,
+            over,
+            mode,
+            d,
+            scale,
+            high,
+            pending[b],
+            deciding[b],
+            features[b],
+            full[b],
+            mask[b],
+            rewards[b],
+            duration[b],
+            average[b : b + 1],
+            worst[b : b + 1],
+            graph[b : b + 1],
+        )
         if status[b] == STARTED and not over:
             rewards[b, :] = 0.0  # a first step pays nothing (Gymnasium's reset step)
         truncations[b, :] = over

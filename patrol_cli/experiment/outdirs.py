@@ -33,9 +33,12 @@ LOCK = ".patrol.lock"
 
 
 def _record() -> str:
-    info = {"pid": os.getpid(), "host": socket.gethostname(),
-            "start": datetime.now(UTC).isoformat(timespec="seconds"),
-            "command": " ".join(sys.argv)}
+    info = {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "start": datetime.now(UTC).isoformat(timespec="seconds"),
+        "command": " ".join(sys.argv),
+    }
     return json.dumps(info) + "\n"
 
 
@@ -61,8 +64,10 @@ def _in_use(out: Path, path: Path, info: dict) -> PatrolError:
     if info.get("host") and info.get("host") != socket.gethostname():
         who += f" on {info['host']}"
     since = f" since {info['start']}" if info.get("start") else ""
-    return PatrolError(f"{out}: in use by another patrol process ({who}{since}, lock {path}); "
-                       "wait for it to finish or use another --out")
+    return PatrolError(
+        f"{out}: in use by another patrol process ({who}{since}, lock {path}); "
+        "wait for it to finish or use another --out"
+    )
 
 
 def _take(out: Path, path: Path) -> int:
@@ -96,8 +101,9 @@ def lock(out: str | Path) -> Iterator[Path]:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise PatrolError(f"{out}: cannot create the output directory "
-                          f"({e.strerror or type(e).__name__})") from None
+        raise PatrolError(
+            f"{out}: cannot create the output directory ({e.strerror or type(e).__name__})"
+        ) from None
     path = out / LOCK
     try:
         fd = _take(out, path)
@@ -107,7 +113,8 @@ def lock(out: str | Path) -> Iterator[Path]:
             raise PatrolError(
                 f"{out}: a lock of pid {left.get('pid', '?')} on {left['host']} ({path}); "
                 f"wait for it to finish or use another --out (delete {path} if no patrol "
-                "process runs there)")
+                "process runs there)"
+            )
     except (PatrolError, OSError) as e:
         if created:
             with contextlib.suppress(OSError):
@@ -117,8 +124,10 @@ def lock(out: str | Path) -> Iterator[Path]:
         raise PatrolError(f"{path}: cannot create the lock file ({e.strerror})") from None
     try:
         if left.get("pid") is not None:
-            warnings.warn(f"{path}: stale lock of pid {left.get('pid')} (no process holds "
-                          "it) taken over", stacklevel=3)
+            warnings.warn(
+                f"{path}: stale lock of pid {left.get('pid')} (no process holds it) taken over",
+                stacklevel=3,
+            )
         os.ftruncate(fd, 0)
         os.pwrite(fd, _record().encode(), 0)
         yield out

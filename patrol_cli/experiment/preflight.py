@@ -56,7 +56,6 @@ NO_EFFECT = frozenset({"train.checkpoint_every", "train.keep_checkpoints", "trai
 LEARNERS_ONLY = frozenset({"eval.start", "eval.learning", "eval.epsilon"})
 
 
-
 def check_starts(tasks: Iterable[RunTask]) -> None:
     """Every explicit start list names nodes of every map it is used on, one per agent."""
     seen = set()
@@ -85,8 +84,10 @@ def read_npz_identity(path: Path) -> dict:
             for key in npz.files:  # read every member: a CRC error shows here, not later
                 npz[key]
     except training.DAMAGED as e:
-        raise DamagedFileError(f"{path}: damaged ({type(e).__name__}: {e}); "
-                               "train the run again or give another saved file") from None
+        raise DamagedFileError(
+            f"{path}: damaged ({type(e).__name__}: {e}); "
+            "train the run again or give another saved file"
+        ) from None
     if not isinstance(identity, dict):
         raise DamagedFileError(f"{path}: damaged (no identity record)")
     return identity
@@ -105,8 +106,12 @@ def check_policies(tasks: Iterable[RunTask], policy: Path) -> None:
             checked[path] = read_npz_identity(path)
         saved = checked[path]
         graph = cached_map(t.map)
-        wanted = {"strategy": t.strategy, "map": graph.name, "nodes": graph.n_nodes,
-                  "agents": t.agents}
+        wanted = {
+            "strategy": t.strategy,
+            "map": graph.name,
+            "nodes": graph.n_nodes,
+            "agents": t.agents,
+        }
         for key, value in wanted.items():
             if key in saved and saved[key] != value:
                 raise PatrolError(
@@ -183,8 +188,9 @@ def _counts(key: str, learner: bool, training_only: bool) -> bool:
     return not (training_only and name.startswith("eval."))
 
 
-def first_difference(saved: dict, task: RunTask, training_only: bool = False
-                     ) -> tuple[str, Any, Any] | None:
+def first_difference(
+    saved: dict, task: RunTask, training_only: bool = False
+) -> tuple[str, Any, Any] | None:
     """The first field where a saved ``spec.yaml`` and ``task`` differ: (field, saved, now)."""
     learner = strategies.get(task.strategy).learner
     now = _flat(_plain(task.resolved()))
@@ -195,8 +201,11 @@ def first_difference(saved: dict, task: RunTask, training_only: bool = False
         a = old[key] if key in old else _default(key)
         b = now[key] if key in now else _default(key)
         if a != b:
-            return (_field_name(key), "(absent)" if a is _MISSING else a,
-                    "(absent)" if b is _MISSING else b)
+            return (
+                _field_name(key),
+                "(absent)" if a is _MISSING else a,
+                "(absent)" if b is _MISSING else b,
+            )
     return None
 
 
@@ -205,8 +214,9 @@ def _saved_spec(run_dir: Path) -> dict:
     try:
         data = yaml.safe_load(path.read_text())
     except OSError:
-        raise PatrolError(f"{path}: missing, so the run cannot be compared with the spec; "
-                          "use a new --out") from None
+        raise PatrolError(
+            f"{path}: missing, so the run cannot be compared with the spec; use a new --out"
+        ) from None
     except yaml.YAMLError:
         data = None
     if not isinstance(data, dict):
@@ -235,8 +245,13 @@ def changed_runs(tasks: Iterable[RunTask], out_dir: Path) -> list[tuple[RunTask,
             continue  # not finished and nothing carried over: it simply runs again
         if diff is not None:
             field, a, b = diff
-            out.append((t, f"{run_dir / 'spec.yaml'}: {what} {t.run_id} was made with "
-                           f"{field} = {a!r}, the spec now gives {b!r}"))
+            out.append(
+                (
+                    t,
+                    f"{run_dir / 'spec.yaml'}: {what} {t.run_id} was made with "
+                    f"{field} = {a!r}, the spec now gives {b!r}",
+                )
+            )
     return out
 
 
@@ -246,8 +261,10 @@ def check_resume(tasks: list[RunTask], out_dir: Path, rerun_changed: bool) -> li
     if changed and not rerun_changed:
         n = len(changed)
         others = f" (and {n - 1} more)" if n > 1 else ""
-        raise PatrolError(f"{changed[0][1]}{others}; use a new --out, or --rerun-changed to "
-                          "redo just the changed runs")
+        raise PatrolError(
+            f"{changed[0][1]}{others}; use a new --out, or --rerun-changed to "
+            "redo just the changed runs"
+        )
     return [t for t, _ in changed]
 
 
@@ -272,8 +289,14 @@ def check_all(tasks: list[RunTask], source: str, policy: Path | None = None) -> 
 
 
 @contextlib.contextmanager
-def locked(tasks: list[RunTask], source: str, out_dir: Path, policy: Path | None = None,
-           resume: bool = False, rerun_changed: bool = False) -> Iterator[list[RunTask]]:
+def locked(
+    tasks: list[RunTask],
+    source: str,
+    out_dir: Path,
+    policy: Path | None = None,
+    resume: bool = False,
+    rerun_changed: bool = False,
+) -> Iterator[list[RunTask]]:
     """Check everything, then hold ``out_dir``'s lock for the ``with`` block.
 
     The checks without disk come first, then the lock, then, under ``--resume``, the
@@ -294,6 +317,16 @@ def locked(tasks: list[RunTask], source: str, out_dir: Path, policy: Path | None
         yield redo
 
 
-__all__ = ["LEARNERS_ONLY", "NO_EFFECT", "changed_runs", "check_all", "check_policies",
-           "check_resume", "check_starts", "discard", "first_difference", "locked",
-           "read_npz_identity"]
+__all__ = [
+    "LEARNERS_ONLY",
+    "NO_EFFECT",
+    "changed_runs",
+    "check_all",
+    "check_policies",
+    "check_resume",
+    "check_starts",
+    "discard",
+    "first_difference",
+    "locked",
+    "read_npz_identity",
+]

@@ -10,18 +10,38 @@ from patrol_cli import atomic
 
 #: The columns every results.csv starts with, in this order.
 COLUMNS = [
-    "spec", "map", "weights", "strategy", "params", "agents", "seed", "warmup", "cycles",
-    "average_idleness", "worst_idleness", "normalized_average_idleness",
-    "normalized_worst_idleness", "interval_mean", "interval_qmean", "interval_max",
-    "node_idleness_std", "unvisited_nodes", "decisions", "wall_s", "run_id",
+    "spec",
+    "map",
+    "weights",
+    "strategy",
+    "params",
+    "agents",
+    "seed",
+    "warmup",
+    "cycles",
+    "average_idleness",
+    "worst_idleness",
+    "normalized_average_idleness",
+    "normalized_worst_idleness",
+    "interval_mean",
+    "interval_qmean",
+    "interval_max",
+    "node_idleness_std",
+    "unvisited_nodes",
+    "decisions",
+    "wall_s",
+    "run_id",
 ]
 GROUP = ["map", "weights", "strategy", "params", "agents"]
 
 
 def to_frame(records: list[dict]) -> pd.DataFrame:
     """Completed records as a DataFrame, the standard columns first."""
-    rows = [{k: v for k, v in r.items() if k not in ("status", "error")}
-            for r in records if r.get("status", "COMPLETED") == "COMPLETED"]
+    rows = [
+        {k: v for k, v in r.items() if k not in ("status", "error")}
+        for r in records
+        if r.get("status", "COMPLETED") == "COMPLETED"
+    ]
     df = pd.DataFrame(rows)
     if df.empty:
         return pd.DataFrame(columns=COLUMNS)

@@ -33,8 +33,12 @@ from patrol_cli.sim.events import Event
 
 SERIES = "series.csv"
 SERIES_COLUMNS = (
-    "cycle", "average_idleness", "worst_idleness", "weighted_average_idleness",
-    "weighted_worst_idleness", "agents",
+    "cycle",
+    "average_idleness",
+    "worst_idleness",
+    "weighted_average_idleness",
+    "weighted_worst_idleness",
+    "agents",
 )
 #: The band of "recovered": within this fraction of the post-event steady state.
 BAND = 0.1
@@ -43,13 +47,22 @@ BAND = 0.1
 def write_series(path: Path, rows: Sequence[dict]) -> None:
     """Write ``series.csv`` atomically."""
     lines = [",".join(SERIES_COLUMNS)]
-    lines += [",".join(repr(r[c]) if isinstance(r[c], float) else str(r[c])
-                       for c in SERIES_COLUMNS) for r in rows]
+    lines += [
+        ",".join(repr(r[c]) if isinstance(r[c], float) else str(r[c]) for c in SERIES_COLUMNS)
+        for r in rows
+    ]
     atomic.write_text(path, "\n".join(lines) + "\n")
 
 
-def figures(values: Sequence[float], ends: Sequence[int], every: int, at: int, prev: int,
-            nxt: int, steady: int) -> dict[str, float]:
+def figures(
+    values: Sequence[float],
+    ends: Sequence[int],
+    every: int,
+    at: int,
+    prev: int,
+    nxt: int,
+    steady: int,
+) -> dict[str, float]:
     """``steady_before``, ``peak``, ``recovery_cycles``, ``steady_after`` of one event.
 
     ``values[j]`` is block ``j``'s figure and ``ends[j]`` its last cycle (``(j+1)·every``).
@@ -58,9 +71,12 @@ def figures(values: Sequence[float], ends: Sequence[int], every: int, at: int, p
     before = [x for x, e in zip(values, ends, strict=True) if e - every >= prev and e <= at]
     after = [x for x, e in zip(values, ends, strict=True) if e - every >= at and e <= nxt]
     after_ends = [e for e in ends if e - every >= at and e <= nxt]
-    out = {"steady_before": _mean(before[-steady:]) if before else nan,
-           "peak": max(after) if after else nan, "recovery_cycles": nan,
-           "steady_after": _mean(after[-steady:]) if after else nan}
+    out = {
+        "steady_before": _mean(before[-steady:]) if before else nan,
+        "peak": max(after) if after else nan,
+        "recovery_cycles": nan,
+        "steady_after": _mean(after[-steady:]) if after else nan,
+    }
     if after:
         level = out["steady_after"]
         inside = [abs(x - level) <= BAND * level for x in after]
@@ -72,8 +88,9 @@ def figures(values: Sequence[float], ends: Sequence[int], every: int, at: int, p
     return out
 
 
-def columns(rows: Sequence[dict], events: Sequence[Event], every: int,
-            steady: int) -> dict[str, object]:
+def columns(
+    rows: Sequence[dict], events: Sequence[Event], every: int, steady: int
+) -> dict[str, object]:
     """The per-event columns ``event<i>_*`` of one run's ``results.csv`` row (i from 1)."""
     order = sorted(range(len(events)), key=lambda i: events[i].at)  # stable
     ends = [int(r["cycle"]) for r in rows]
@@ -86,8 +103,10 @@ def columns(rows: Sequence[dict], events: Sequence[Event], every: int,
         key = f"event{rank + 1}_"
         out[key + "kind"] = e.kind
         out[key + "at"] = e.at
-        for prefix, column in (("", "average_idleness"),
-                               ("weighted_", "weighted_average_idleness")):
+        for prefix, column in (
+            ("", "average_idleness"),
+            ("weighted_", "weighted_average_idleness"),
+        ):
             values = [float(r[column]) for r in rows]
             for name, x in figures(values, ends, every, e.at, prev, nxt, steady).items():
                 out[key + prefix + name] = x

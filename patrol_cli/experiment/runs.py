@@ -77,8 +77,9 @@ def simulate(
         from patrol_cli.experiment import training
 
         if policy is not None:
-            training.load_policy(sim, training.policy_path(policy, task.run_id),
-                                 learn=task.eval_learning)
+            training.load_policy(
+                sim, training.policy_path(policy, task.run_id), learn=task.eval_learning
+            )
         else:
             extra = training.train(sim, task.train, run_dir, resume, progress)
         if task.eval_start == "fresh":
@@ -90,11 +91,14 @@ def simulate(
         else:
             training.evaluation_mode(sim)
     series_every = task.series_every if (task.series or task.has_events) else None
-    metrics = sim.run(task.eval_cycles, warmup=task.eval_warmup, events=eval_events,
-                      series_every=series_every)
+    metrics = sim.run(
+        task.eval_cycles, warmup=task.eval_warmup, events=eval_events, series_every=series_every
+    )
     if eval_events:
-        extra = {**extra, **recovery.columns(sim.series, eval_events, task.series_every,
-                                             task.steady_windows)}
+        extra = {
+            **extra,
+            **recovery.columns(sim.series, eval_events, task.series_every, task.steady_windows),
+        }
     if strategy.learner and run_dir is not None and policy is None:
         from patrol_cli.experiment import training
 

@@ -21,19 +21,29 @@ IMPORT_PATH = r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$"
 
 
 def _strategy_entry(name: str, strategy: strategies.Strategy, defs: dict) -> dict:
-    params = strategy.params.model_json_schema(by_alias=True,
-                                               ref_template="#/$defs/{model}")
+    params = strategy.params.model_json_schema(by_alias=True, ref_template="#/$defs/{model}")
     defs.update(params.pop("$defs", {}))
     seeds = StrategySpec.model_json_schema()["properties"]["seeds"]
-    presets = {"preset": {"enum": list(strategy.presets),
-                          "description": "A named parameter set (patrol strategies lists them)."}
-               } if strategy.presets else {}
+    presets = (
+        {
+            "preset": {
+                "enum": list(strategy.presets),
+                "description": "A named parameter set (patrol strategies lists them).",
+            }
+        }
+        if strategy.presets
+        else {}
+    )
     return {
         "type": "object",
         "title": name,
         "description": strategy.summary,
-        "properties": {"name": {"const": name}, "seeds": seeds, **presets,
-                       **params.get("properties", {})},
+        "properties": {
+            "name": {"const": name},
+            "seeds": seeds,
+            **presets,
+            **params.get("properties", {}),
+        },
         "required": ["name"],
         "additionalProperties": False,
     }
@@ -51,12 +61,18 @@ def json_schema() -> dict[str, Any]:
             continue  # a broken plugin is reported by `patrol strategies`, not here
     entries: list[dict] = [
         {"type": "string", "enum": list(known), "description": "A strategy with its defaults."},
-        {"type": "string", "pattern": IMPORT_PATH,
-         "description": "A strategy outside the package: module:ATTRIBUTE."},
+        {
+            "type": "string",
+            "pattern": IMPORT_PATH,
+            "description": "A strategy outside the package: module:ATTRIBUTE.",
+        },
         *[_strategy_entry(n, s, defs) for n, s in known.items()],
-        {"type": "object", "description": "A strategy outside the package, with parameters.",
-         "properties": {"name": {"type": "string", "pattern": IMPORT_PATH}},
-         "required": ["name"]},
+        {
+            "type": "object",
+            "description": "A strategy outside the package, with parameters.",
+            "properties": {"name": {"type": "string", "pattern": IMPORT_PATH}},
+            "required": ["name"],
+        },
     ]
     prop = schema["properties"]["strategies"]
     prop["items"] = {"anyOf": entries}
@@ -64,8 +80,10 @@ def json_schema() -> dict[str, Any]:
     # weights: one value or a list (the spec accepts both).
     weights = schema["properties"]["weights"]
     schema["properties"]["weights"] = {
-        "description": weights.get("description", ""), "default": weights.get("default"),
-        "anyOf": [weights["items"], weights]}
+        "description": weights.get("description", ""),
+        "default": weights.get("default"),
+        "anyOf": [weights["items"], weights],
+    }
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     return schema
 

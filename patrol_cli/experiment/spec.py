@@ -37,14 +37,15 @@ class EvalSpec(_Model):
         "trained run and --policy give the same numbers.",
     )
 
-
     learning: bool = Field(
         False,
         description="Learners only: keep learning (Q updates, exploration) during evaluation; "
         "the paper evaluates frozen greedy policies (false).",
     )
     epsilon: float | None = Field(
-        None, ge=0, le=1,
+        None,
+        ge=0,
+        le=1,
         description="Learners only, with learning: true: exploration during evaluation "
         "(default: the learning block's epsilon).",
     )
@@ -55,7 +56,8 @@ class EvalSpec(_Model):
     )
     series_every: int = Field(100, gt=0, description="Cycles per series.csv window.")
     steady_windows: int = Field(
-        10, gt=0,
+        10,
+        gt=0,
         description="Series windows whose mean is a steady state (before / after an event).",
     )
 

@@ -100,8 +100,15 @@ def check_equality(
                 for seed in seeds:
                     label = f"{graph.name} {w} agents={a} seed={seed}"
                     runs = [
-                        Simulation(graph, strategy, a, np.random.default_rng(seed),
-                                   params=chosen, weights=w, backend=b)  # type: ignore[arg-type]
+                        Simulation(
+                            graph,
+                            strategy,
+                            a,
+                            np.random.default_rng(seed),
+                            params=chosen,
+                            weights=w,
+                            backend=b,
+                        )  # type: ignore[arg-type]
                         for b in ("kernel", "reference")
                     ]
                     try:
@@ -135,11 +142,13 @@ def check_params(strategy: Strategy, name: str | None = None) -> list[Finding]:
         findings.append(Finding("defaults validate", f"the defaults are rejected: {e}"))
     try:
         strategy.make_params({"no_such_parameter": 1})
-        findings.append(Finding(
-            "unknown field rejected",
-            "an unknown field is accepted: give the model ConfigDict(extra='forbid'), "
-            "or a typo in a spec silently runs the defaults",
-        ))
+        findings.append(
+            Finding(
+                "unknown field rejected",
+                "an unknown field is accepted: give the model ConfigDict(extra='forbid'), "
+                "or a typo in a spec silently runs the defaults",
+            )
+        )
     except ValidationError:
         findings.append(Finding("unknown field rejected"))
     for field_name, info in strategy.params.model_fields.items():
@@ -151,17 +160,24 @@ def check_params(strategy: Strategy, name: str | None = None) -> list[Finding]:
         except ValidationError:
             findings.append(Finding(check))
         if info.description is None:
-            findings.append(Finding(f"documented: {key}",
-                                    f"{key} has no description (Field(description=...))"))
-    data = {"name": "check", "maps": ["ring:4"], "agents": [1],
-            "strategies": [{"name": name, "no_such_parameter": 1}]}
+            findings.append(
+                Finding(f"documented: {key}", f"{key} has no description (Field(description=...))")
+            )
+    data = {
+        "name": "check",
+        "maps": ["ring:4"],
+        "agents": [1],
+        "strategies": [{"name": name, "no_such_parameter": 1}],
+    }
     try:
         parse_spec(data, "check.yaml")
-        findings.append(Finding("spec with a bad field fails",
-                                "a spec with an unknown field validates"))
+        findings.append(
+            Finding("spec with a bad field fails", "a spec with an unknown field validates")
+        )
     except PatrolError as e:
         msg = str(e)
         ok = "\n" not in msg and msg.startswith("check.yaml: strategies.0")
-        findings.append(Finding("spec with a bad field fails",
-                                "" if ok else f"unexpected message: {msg!r}"))
+        findings.append(
+            Finding("spec with a bad field fails", "" if ok else f"unexpected message: {msg!r}")
+        )
     return findings

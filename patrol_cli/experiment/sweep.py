@@ -81,10 +81,11 @@ def sweep(
     done: list[dict] = []
     with preflight.locked(tasks, source, out_dir, policy, resume, rerun_changed) as redo:
         if redo:
-            say(f"--rerun-changed: {len(redo)} changed run{'s' * (len(redo) != 1)} "
-                f"redone from scratch: {', '.join(t.run_id for t in redo)}")
-        with tqdm(total=len(tasks), desc=desc, unit="run", file=sys.stderr,
-                  disable=None) as bar:
+            say(
+                f"--rerun-changed: {len(redo)} changed run{'s' * (len(redo) != 1)} "
+                f"redone from scratch: {', '.join(t.run_id for t in redo)}"
+            )
+        with tqdm(total=len(tasks), desc=desc, unit="run", file=sys.stderr, disable=None) as bar:
             cycle_bar: tqdm | None = None
 
             def tick(record: dict) -> None:
@@ -98,15 +99,28 @@ def sweep(
                     return None
                 if cycle_bar is not None:
                     cycle_bar.close()
-                cycle_bar = tqdm(total=int(task.train["cycles"]), desc=task.run_id,
-                                 unit="cycle", unit_scale=True, leave=False, file=sys.stderr,
-                                 disable=None)
+                cycle_bar = tqdm(
+                    total=int(task.train["cycles"]),
+                    desc=task.run_id,
+                    unit="cycle",
+                    unit_scale=True,
+                    leave=False,
+                    file=sys.stderr,
+                    disable=None,
+                )
                 return cycle_bar.update
 
             try:
-                run_tasks(tasks, out_dir, workers=n_workers, cluster=cluster, resume=resume,
-                          policy=policy, progress=tick,
-                          run_progress=run_progress if n_workers == 1 else None)
+                run_tasks(
+                    tasks,
+                    out_dir,
+                    workers=n_workers,
+                    cluster=cluster,
+                    resume=resume,
+                    policy=policy,
+                    progress=tick,
+                    run_progress=run_progress if n_workers == 1 else None,
+                )
             except KeyboardInterrupt:
                 if cycle_bar is not None:
                     cycle_bar.close()

@@ -129,8 +129,13 @@ class RunTask:
 
 
 _DYNAMIC_DEFAULTS = {
-    "events": [], "allow_disconnect": False, "eval_learning": False, "eval_epsilon": None,
-    "series": False, "series_every": 100, "steady_windows": 10,
+    "events": [],
+    "allow_disconnect": False,
+    "eval_learning": False,
+    "eval_epsilon": None,
+    "series": False,
+    "series_every": 100,
+    "steady_windows": 10,
 }
 
 
@@ -156,8 +161,11 @@ def expand(
                 for combo in combos if learner else [{}]:
                     params = {**combo, **s.params}
                     for a in agents or spec.agents:
-                        if (spec.skip_crowded and start == "random"
-                                and a > cached_map(map_name).n_nodes):
+                        if (
+                            spec.skip_crowded
+                            and start == "random"
+                            and a > cached_map(map_name).n_nodes
+                        ):
                             continue
                         for seed in seeds or s.seeds or spec.seeds:
                             tasks.append(

@@ -65,8 +65,13 @@ def _identity(sim: Simulation) -> dict:
     }
 
 
-def train(sim: Simulation, train: dict, run_dir: Path | None = None,
-          resume: bool = False, progress: Callable[[int], None] | None = None) -> dict:
+def train(
+    sim: Simulation,
+    train: dict,
+    run_dir: Path | None = None,
+    resume: bool = False,
+    progress: Callable[[int], None] | None = None,
+) -> dict:
     """Train every agent of ``sim`` for ``train["cycles"]`` cycles.
 
     Args:
@@ -161,8 +166,9 @@ def write_curve(path: Path, curve: list[tuple[int, float, float]]) -> None:
     atomic.write_text(path, "\n".join(lines) + "\n")
 
 
-def save_checkpoint(sim: Simulation, path: Path, cycle: int,
-                    curve: list[tuple[int, float, float]]) -> None:
+def save_checkpoint(
+    sim: Simulation, path: Path, cycle: int, curve: list[tuple[int, float, float]]
+) -> None:
     """Write the whole run state at ``cycle`` to ``path`` atomically, a table row at a time."""
     arrays: dict[str, sparse_npz.Member] = dict(sim.state_arrays())
     arrays["cycle"] = np.array(cycle, np.int64)
@@ -209,8 +215,11 @@ def resume_from(sim: Simulation, checkpoint: Path) -> tuple[int, list[tuple[int,
     With no readable checkpoint the run trains from a fresh start (cycle 0); either
     way a warning says so. A checkpoint of another run (identity) is an error.
     """
-    others = sorted((p for p in checkpoint.parent.glob("checkpoint*.npz") if p != checkpoint),
-                    key=lambda p: p.stat().st_mtime, reverse=True)
+    others = sorted(
+        (p for p in checkpoint.parent.glob("checkpoint*.npz") if p != checkpoint),
+        key=lambda p: p.stat().st_mtime,
+        reverse=True,
+    )
     damaged = []
     for path in [checkpoint, *others]:
         try:
@@ -221,8 +230,7 @@ def resume_from(sim: Simulation, checkpoint: Path) -> tuple[int, list[tuple[int,
         if damaged:
             warnings.warn(f"{damaged[0]}; resuming from {path} instead", stacklevel=2)
         return found
-    warnings.warn(f"{damaged[0]}; no earlier checkpoint, training from a fresh start",
-                  stacklevel=2)
+    warnings.warn(f"{damaged[0]}; no earlier checkpoint, training from a fresh start", stacklevel=2)
     return 0, []
 
 

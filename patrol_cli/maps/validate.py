@@ -174,8 +174,11 @@ def check_priorities(
     for node, value in items:
         if node not in index:
             raise MapError(f"{origin}: {where}.{node}: unknown node {node!r}")
-        if (isinstance(value, bool) or not isinstance(value, (int, float))
-                or not (math.isfinite(value) and value > 0)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not (math.isfinite(value) and value > 0)
+        ):
             raise MapError(
                 f"{origin}: {where}.{node}: priority must be a positive finite number, "
                 f"got {value!r}"

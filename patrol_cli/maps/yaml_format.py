@@ -137,8 +137,9 @@ def _priority(path: Path, loader: Any, node: Any) -> dict[str, Any] | None:
         raise MapError(f"{path}: {_line(node)}: priority: expected a mapping node id -> value")
     out: dict[str, Any] = {}
     for key_node, value_node in node.value:
-        node_id = _node_id(path, f"priority at {_line(key_node)}",
-                           loader.construct_object(key_node, deep=True))
+        node_id = _node_id(
+            path, f"priority at {_line(key_node)}", loader.construct_object(key_node, deep=True)
+        )
         out[node_id] = loader.construct_object(value_node, deep=True)
     return out
 

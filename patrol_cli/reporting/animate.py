@@ -188,8 +188,9 @@ def _write_mp4(frames: Frames, sim: Simulation, path: Path, cycles: int, fps: in
     try:
         import imageio_ffmpeg
     except ImportError:  # pragma: no cover - imageio-ffmpeg is a dependency
-        raise PatrolError(f"{path}: writing .mp4 needs the imageio-ffmpeg package; "
-                          "write a .gif instead") from None
+        raise PatrolError(
+            f"{path}: writing .mp4 needs the imageio-ffmpeg package; write a .gif instead"
+        ) from None
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(suffix=".mp4", prefix=f".{path.name}.", dir=path.parent)
     os.close(fd)
@@ -202,8 +203,13 @@ def _write_mp4(frames: Frames, sim: Simulation, path: Path, cycles: int, fps: in
             rgb = np.pad(rgb, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
             if writer is None:
                 writer = imageio_ffmpeg.write_frames(
-                    tmp, (rgb.shape[1], rgb.shape[0]), fps=fps, codec="libx264",
-                    macro_block_size=2, ffmpeg_log_level="error")
+                    tmp,
+                    (rgb.shape[1], rgb.shape[0]),
+                    fps=fps,
+                    codec="libx264",
+                    macro_block_size=2,
+                    ffmpeg_log_level="error",
+                )
                 writer.send(None)
             writer.send(np.ascontiguousarray(rgb))
             count += 1

@@ -40,14 +40,23 @@ def territory_runs(df: pd.DataFrame) -> list[str]:
         learners = part[part["strategy"].map(_is_learner)]
         pool = learners if not learners.empty else part
         target = pool.iloc[(pool["agents"] - 10).abs().argsort(kind="stable")].iloc[0]
-        same = pool[(pool["agents"] == target["agents"]) & (pool["strategy"] == target["strategy"])
-                    & (pool["params"] == target["params"])]
+        same = pool[
+            (pool["agents"] == target["agents"])
+            & (pool["strategy"] == target["strategy"])
+            & (pool["params"] == target["params"])
+        ]
         chosen.append(str(same.sort_values("seed").iloc[0]["run_id"]))
     return chosen
 
 
-def write_all(out_dir: str | Path, svg: bool = False, territory_run: str | None = None,
-              prefix: str = "", style: str = "lines", show_mean: bool = False) -> list[Path]:
+def write_all(
+    out_dir: str | Path,
+    svg: bool = False,
+    territory_run: str | None = None,
+    prefix: str = "",
+    style: str = "lines",
+    show_mean: bool = False,
+) -> list[Path]:
     """fig4, worst, fig3 / curves (when there are learners) and territories into ``out_dir``.
 
     ``style`` and ``show_mean`` are those of :func:`plots.fig4`.

@@ -22,19 +22,39 @@ def label(strategy: str, params: str) -> str:
 
 def _labels(df: pd.DataFrame) -> pd.Series:
     params = df["params"] if "params" in df else pd.Series([""] * len(df), index=df.index)
-    return pd.Series([label(s, p) for s, p in zip(df["strategy"], params, strict=True)],
-                     index=df.index)
+    return pd.Series(
+        [label(s, p) for s, p in zip(df["strategy"], params, strict=True)], index=df.index
+    )
 
 
 #: One colour per built-in strategy, the same in every figure of the project
 #: (matplotlib's tab10, colour-blind-safe ordering; learners the two strongest hues).
 COLOURS = {
-    "random": "#7f7f7f", "cr": "#1f77b4", "hcr": "#17becf", "hpcc": "#9467bd",
-    "cc": "#8c564b", "hc": "#2ca02c", "sc": "#000000", "bbla": "#ff7f0e", "gbla": "#d62728",
+    "random": "#7f7f7f",
+    "cr": "#1f77b4",
+    "hcr": "#17becf",
+    "hpcc": "#9467bd",
+    "cc": "#8c564b",
+    "hc": "#2ca02c",
+    "sc": "#000000",
+    "bbla": "#ff7f0e",
+    "gbla": "#d62728",
 }
 #: Colours for strategies without a fixed one (plugins), chosen by a stable hash of the name.
-_OTHERS = ["#bcbd22", "#e377c2", "#393b79", "#637939", "#8c6d31", "#7b4173", "#e7ba52",
-           "#6b6ecf", "#b5cf6b", "#ce6dbd", "#8ca252", "#bd9e39"]
+_OTHERS = [
+    "#bcbd22",
+    "#e377c2",
+    "#393b79",
+    "#637939",
+    "#8c6d31",
+    "#7b4173",
+    "#e7ba52",
+    "#6b6ecf",
+    "#b5cf6b",
+    "#ce6dbd",
+    "#8ca252",
+    "#bd9e39",
+]
 
 
 def _stable_index(text: str, n: int) -> int:
@@ -84,20 +104,26 @@ def _style(strategy: str) -> dict:
 def _panels(df: pd.DataFrame) -> list[tuple[str, str]]:
     maps = list(dict.fromkeys(df["map"]))
     weights = list(dict.fromkeys(df["weights"]))
-    return [(m, w) for m in maps for w in weights
-            if ((df["map"] == m) & (df["weights"] == w)).any()]
+    return [
+        (m, w) for m in maps for w in weights if ((df["map"] == m) & (df["weights"] == w)).any()
+    ]
 
 
 def _stats(part: pd.DataFrame, value: str) -> pd.DataFrame:
     stats = summarize(part, value)
-    stats["label"] = [label(s, p) for s, p in zip(stats["strategy"], stats["params"],
-                                                   strict=True)]
+    stats["label"] = [label(s, p) for s, p in zip(stats["strategy"], stats["params"], strict=True)]
     return stats
 
 
-def _population_figure(df: pd.DataFrame, value: str, ylabel: str, title: str,
-                       references: list[tuple[str, str]], style: str = "lines",
-                       show_mean: bool = False) -> Figure:
+def _population_figure(
+    df: pd.DataFrame,
+    value: str,
+    ylabel: str,
+    title: str,
+    references: list[tuple[str, str]],
+    style: str = "lines",
+    show_mean: bool = False,
+) -> Figure:
     if style not in ("lines", "paper"):
         raise ValueError(f"style: lines or paper, not {style!r}")
     panels = _panels(df)
@@ -119,11 +145,19 @@ def _population_figure(df: pd.DataFrame, value: str, ylabel: str, title: str,
                 grey = "black" if "lower" not in column else "grey"
                 if style == "paper":  # a level across each population's group of bars
                     x = np.arange(len(pops))
-                    line = ax.hlines(ref, x - 0.42, x + 0.42, colors=grey, linestyles="--",
-                                     label=ref_label, zorder=5)
+                    line = ax.hlines(
+                        ref,
+                        x - 0.42,
+                        x + 0.42,
+                        colors=grey,
+                        linestyles="--",
+                        label=ref_label,
+                        zorder=5,
+                    )
                 else:
-                    line, = ax.plot(pops, ref, linestyle="--", color=grey, label=ref_label,
-                                    zorder=2)
+                    (line,) = ax.plot(
+                        pops, ref, linestyle="--", color=grey, label=ref_label, zorder=2
+                    )
                 handles.setdefault(ref_label, line)
         what = "median, bar: IQR" + ("; dotted: mean ± 95 % CI" if show_mean else "")
         ax.set_title(f"{m} ({w} weights); {what}", fontsize=9)
@@ -142,7 +176,7 @@ def _population_figure(df: pd.DataFrame, value: str, ylabel: str, title: str,
         else:
             ax.set_xticks(pops)
         ax.grid(alpha=0.3, axis="y" if style == "paper" else "both")
-    for ax in axes[len(panels):]:
+    for ax in axes[len(panels) :]:
         ax.set_visible(False)
     # One legend for every panel, outside the axes: it never hides a line.
     fig.legend(list(handles.values()), list(handles), loc="outside right upper", fontsize=8)
@@ -164,17 +198,35 @@ def _lines(ax, stats: pd.DataFrame, show_mean: bool) -> dict[str, object]:
         x = group["agents"].to_numpy() + dx
         med = group["median"].to_numpy()
         kw = _style(strategy)
-        bars = ax.errorbar(x, med, yerr=[med - group["q1"].to_numpy(),
-                                         group["q3"].to_numpy() - med],
-                           color=colour(name), marker="o", capsize=2.5, label=name,
-                           linewidth=kw["linewidth"], markersize=kw["markersize"],
-                           elinewidth=kw["linewidth"] * 0.8, zorder=kw["zorder"])
+        bars = ax.errorbar(
+            x,
+            med,
+            yerr=[med - group["q1"].to_numpy(), group["q3"].to_numpy() - med],
+            color=colour(name),
+            marker="o",
+            capsize=2.5,
+            label=name,
+            linewidth=kw["linewidth"],
+            markersize=kw["markersize"],
+            elinewidth=kw["linewidth"] * 0.8,
+            zorder=kw["zorder"],
+        )
         out[name] = bars
         if show_mean:
             mean = group["mean"].to_numpy()
             half = group["ci95"].fillna(0).to_numpy()
-            ax.errorbar(x, mean, yerr=half, color=colour(name), marker="x", linestyle=":",
-                        linewidth=1.0, capsize=2, alpha=0.7, label=f"_mean {name}")
+            ax.errorbar(
+                x,
+                mean,
+                yerr=half,
+                color=colour(name),
+                marker="x",
+                linestyle=":",
+                linewidth=1.0,
+                capsize=2,
+                alpha=0.7,
+                label=f"_mean {name}",
+            )
     return out
 
 
@@ -189,14 +241,36 @@ def _bars(ax, stats: pd.DataFrame, show_mean: bool) -> dict[str, object]:
         x = np.arange(pops.size) + (i - (len(names) - 1) / 2) * width
         med = group["median"].to_numpy()
         learner = is_learner(name.partition("[")[0])
-        bars = ax.bar(x, med, width * 0.92, color=colour(name), label=name,
-                      edgecolor="black", linewidth=1.4 if learner else 0.4,
-                      hatch="//" if learner else None)
-        ax.errorbar(x, med, yerr=[med - group["q1"].to_numpy(), group["q3"].to_numpy() - med],
-                    fmt="none", ecolor="black", capsize=2, linewidth=0.8)
+        bars = ax.bar(
+            x,
+            med,
+            width * 0.92,
+            color=colour(name),
+            label=name,
+            edgecolor="black",
+            linewidth=1.4 if learner else 0.4,
+            hatch="//" if learner else None,
+        )
+        ax.errorbar(
+            x,
+            med,
+            yerr=[med - group["q1"].to_numpy(), group["q3"].to_numpy() - med],
+            fmt="none",
+            ecolor="black",
+            capsize=2,
+            linewidth=0.8,
+        )
         if show_mean:
-            ax.errorbar(x, group["mean"].to_numpy(), yerr=group["ci95"].fillna(0).to_numpy(),
-                        fmt="x", color="0.3", capsize=1.5, linewidth=0.7, label=f"_mean {name}")
+            ax.errorbar(
+                x,
+                group["mean"].to_numpy(),
+                yerr=group["ci95"].fillna(0).to_numpy(),
+                fmt="x",
+                color="0.3",
+                capsize=1.5,
+                linewidth=0.7,
+                label=f"_mean {name}",
+            )
         out[name] = bars
     return out
 
@@ -214,19 +288,29 @@ def fig4(df: pd.DataFrame, style: str = "lines", show_mean: bool = False) -> Fig
     of 5. The legend sits outside the axes.
     """
     return _population_figure(
-        df, "normalized_average_idleness", "normalized average idleness (eq. 1)",
+        df,
+        "normalized_average_idleness",
+        "normalized average idleness (eq. 1)",
         "Average idleness, normalized (Fig. 4)",
-        [("sc_predicted_normalized_average", "Single Cycle prediction"),
-         ("lower_bound_normalized_average", "lower bound")], style, show_mean,
+        [
+            ("sc_predicted_normalized_average", "Single Cycle prediction"),
+            ("lower_bound_normalized_average", "lower bound"),
+        ],
+        style,
+        show_mean,
     )
 
 
 def worst(df: pd.DataFrame, style: str = "lines", show_mean: bool = False) -> Figure:
     """Normalized worst idleness vs population (§5.3), drawn as :func:`fig4`."""
     return _population_figure(
-        df, "normalized_worst_idleness", "normalized worst idleness (eq. 1)",
+        df,
+        "normalized_worst_idleness",
+        "normalized worst idleness (eq. 1)",
         "Worst idleness, normalized",
-        [("sc_predicted_normalized_worst", "Single Cycle prediction")], style, show_mean,
+        [("sc_predicted_normalized_worst", "Single Cycle prediction")],
+        style,
+        show_mean,
     )
 
 
@@ -242,10 +326,21 @@ def curves(curve_df: pd.DataFrame, value: str = "average_idleness", ax=None) -> 
     for name, group in d.groupby("label", sort=False):
         by = group.groupby("cycle")[value]
         mean, lo, hi = by.mean(), by.min(), by.max()
-        line, = ax.plot(mean.index / 1e6, mean.to_numpy(), label=name, color=colour(name),
-                        linewidth=_style(name.partition("[")[0])["linewidth"])
-        ax.fill_between(mean.index / 1e6, lo.to_numpy(), hi.to_numpy(),
-                        color=line.get_color(), alpha=0.15, linewidth=0)
+        (line,) = ax.plot(
+            mean.index / 1e6,
+            mean.to_numpy(),
+            label=name,
+            color=colour(name),
+            linewidth=_style(name.partition("[")[0])["linewidth"],
+        )
+        ax.fill_between(
+            mean.index / 1e6,
+            lo.to_numpy(),
+            hi.to_numpy(),
+            color=line.get_color(),
+            alpha=0.15,
+            linewidth=0,
+        )
     ax.set_xlabel("training cycles (millions)")
     ax.set_ylabel(value.replace("_", " "))
     ax.set_yscale("log")
@@ -279,14 +374,20 @@ def fig3(results_df: pd.DataFrame, curve_df: pd.DataFrame) -> Figure:
     names = [label(s, p) for s, p in zip(stats["strategy"], stats["params"], strict=True)]
     x = np.arange(len(names))
     right.bar(x, stats["median"], color=[colour(n) for n in names], edgecolor="black")
-    right.errorbar(x, stats["median"], yerr=[stats["median"] - stats["q1"],
-                                             stats["q3"] - stats["median"]],
-                   fmt="none", ecolor="black", capsize=4)
+    right.errorbar(
+        x,
+        stats["median"],
+        yerr=[stats["median"] - stats["q1"], stats["q3"] - stats["median"]],
+        fmt="none",
+        ecolor="black",
+        capsize=4,
+    )
     labels = _labels(results_df)
     for i, name in enumerate(names):
         y = results_df.loc[labels == name, "average_idleness"].to_numpy()
-        right.scatter(np.full(y.size, i) + np.linspace(-0.2, 0.2, y.size), y, s=10,
-                      color="darkred", zorder=3)
+        right.scatter(
+            np.full(y.size, i) + np.linspace(-0.2, 0.2, y.size), y, s=10, color="darkred", zorder=3
+        )
     right.set_xticks(x, [_short(n) for n in names], fontsize=8, rotation=20)
     right.set_ylabel("evaluated average idleness")
     right.set_yscale("log")

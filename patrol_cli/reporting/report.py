@@ -49,20 +49,21 @@ class Claim:
 DEFAULT_PARAMS = ("", "reward=selfish")
 
 
-def _stat(df: pd.DataFrame, strategy: str, agents: int, value: str, how: str,
-          params: str | None = None) -> float | None:
+def _stat(
+    df: pd.DataFrame, strategy: str, agents: int, value: str, how: str, params: str | None = None
+) -> float | None:
     x = _samples(df, strategy, agents, value, params)
     if x.size == 0:
         return None
     return float(np.median(x) if how == "median" else np.mean(x))
 
 
-def _samples(df: pd.DataFrame, strategy: str, agents: int, value: str,
-             params: str | None = None) -> np.ndarray:
+def _samples(
+    df: pd.DataFrame, strategy: str, agents: int, value: str, params: str | None = None
+) -> np.ndarray:
     """One value per seed of a strategy (its default parameters unless ``params``)."""
     wanted = DEFAULT_PARAMS if params is None else (params,)
-    rows = df[(df["strategy"] == strategy) & (df["agents"] == agents)
-              & df["params"].isin(wanted)]
+    rows = df[(df["strategy"] == strategy) & (df["agents"] == agents) & df["params"].isin(wanted)]
     return rows[value].to_numpy(dtype=float)
 
 
@@ -97,22 +98,25 @@ def significance(verdict: bool | None, parts: list[Component]) -> str:
             ps = [c.p_value for c in parts if c.p_value is not None]
             return "yes" + (f" (every p ≤ {max(ps):.2g})" if ps else "")
         c = weakest[0]
-        return "no" + (f" (p = {c.p_value:.2g} at {c.where})" if c.p_value is not None
-                       else f" ({c.where})")
+        return "no" + (
+            f" (p = {c.p_value:.2g} at {c.where})" if c.p_value is not None else f" ({c.where})"
+        )
     failing = [c for c in parts if not c.holds]
     strong = [c for c in failing if c.significant]
     if strong:
         c = min(strong, key=lambda c: c.p_value if c.p_value is not None else 0.0)
-        return "yes" + (f" (p = {c.p_value:.2g} at {c.where})" if c.p_value is not None
-                        else f" ({c.where})")
+        return "yes" + (
+            f" (p = {c.p_value:.2g} at {c.where})" if c.p_value is not None else f" ({c.where})"
+        )
     if not failing:
         return "n/a"
     ps = [c.p_value for c in failing if c.p_value is not None]
     return "no" + (f" (every failing p ≥ {min(ps):.2g})" if ps else "")
 
 
-def _best(df: pd.DataFrame, agents: int, value: str, how: str,
-          names: tuple[str, ...] | None = None) -> tuple[str | None, float | None]:
+def _best(
+    df: pd.DataFrame, agents: int, value: str, how: str, names: tuple[str, ...] | None = None
+) -> tuple[str | None, float | None]:
     pool = names or tuple(s for s in df["strategy"].unique() if not _learner(s))
     vals = {s: _stat(df, s, agents, value, how) for s in pool}
     vals = {s: v for s, v in vals.items() if v is not None}
@@ -197,18 +201,21 @@ def fig4_claims(df: pd.DataFrame) -> list[Claim]:
                 if v is None or b is None:
                     return None, f"missing runs at {r} agents"
                 ok &= v > b
-                record(how, _versus(samples(b_name, r, WORST), samples(s, r, WORST),
-                                    f"{s} {r} agents"))
-            rows.append(f"{r}: BBLA {_fmt(_stat(df, 'bbla', r, WORST, how))}, GBLA "
-                        f"{_fmt(_stat(df, 'gbla', r, WORST, how))} vs {b_name} {_fmt(b)}")
+                record(
+                    how, _versus(samples(b_name, r, WORST), samples(s, r, WORST), f"{s} {r} agents")
+                )
+            rows.append(
+                f"{r}: BBLA {_fmt(_stat(df, 'bbla', r, WORST, how))}, GBLA "
+                f"{_fmt(_stat(df, 'gbla', r, WORST, how))} vs {b_name} {_fmt(b)}"
+            )
         return ok, "; ".join(rows)
 
     texts = {
         "C1": "GBLA's normalized average idleness is more than 35 % better than the best of "
-              "CR and HC at 10 agents",
+        "CR and HC at 10 agents",
         "C2": "GBLA is better than the best non-adaptive for every population above 2",
         "C3": "BBLA is better than or equal to the best non-adaptive at every population, and "
-              "its relative advantage shrinks as the population grows",
+        "its relative advantage shrinks as the population grows",
         "C4": "both learners are worse than the non-adaptive strategies on worst idleness",
     }
     for key, fn in (("C1", c1), ("C2", c2), ("C3", c3), ("C4", c4)):
@@ -237,8 +244,9 @@ def _shrinking(df: pd.DataFrame, small: int, large: int, shrinks: bool) -> Compo
         adv.append((b - bb) / b)
     lo, hi = np.percentile(adv[1] - adv[0], [2.5, 97.5])
     significant = bool(hi < 0) if shrinks else bool(lo > 0)
-    return Component(shrinks, significant, None,
-                     f"shrink {small}→{large} agents, 95% CI [{lo:+.3f}, {hi:+.3f}]")
+    return Component(
+        shrinks, significant, None, f"shrink {small}→{large} agents, 95% CI [{lo:+.3f}, {hi:+.3f}]"
+    )
 
 
 def fig3_claim(df: pd.DataFrame) -> Claim:
@@ -251,45 +259,75 @@ def fig3_claim(df: pd.DataFrame) -> Claim:
     verdicts, evidence = [], ""
     parts: list[Component] = []
     for how in ("median", "mean"):
-        v = {(s, w): get(s, w, how) for s in ("bbla", "gbla")
-             for w in ("selfish", "wonderful_life")}
+        v = {
+            (s, w): get(s, w, how) for s in ("bbla", "gbla") for w in ("selfish", "wonderful_life")
+        }
         if any(x is None for x in v.values()):
             verdicts.append(None)
             evidence = "missing BBLA/GBLA x SU/WLU runs"
             continue
         if how == "median":
+
             def x(s: str, w: str) -> np.ndarray:
                 return _samples(df, s, r, "average_idleness", params=f"reward={w}")
 
-            parts = [_versus(x("bbla", "selfish"), x("bbla", "wonderful_life"), "BBLA SU<WLU"),
-                     _versus(x("gbla", "selfish"), x("gbla", "wonderful_life"), "GBLA SU<WLU"),
-                     _versus(x("bbla", "wonderful_life"), x("gbla", "wonderful_life"),
-                             "BBLA-WLU<GBLA-WLU")]
-        ok = (v["bbla", "selfish"] < v["bbla", "wonderful_life"]
-              and v["gbla", "selfish"] < v["gbla", "wonderful_life"]
-              and v["gbla", "wonderful_life"] > v["bbla", "wonderful_life"])
+            parts = [
+                _versus(x("bbla", "selfish"), x("bbla", "wonderful_life"), "BBLA SU<WLU"),
+                _versus(x("gbla", "selfish"), x("gbla", "wonderful_life"), "GBLA SU<WLU"),
+                _versus(
+                    x("bbla", "wonderful_life"), x("gbla", "wonderful_life"), "BBLA-WLU<GBLA-WLU"
+                ),
+            ]
+        ok = (
+            v["bbla", "selfish"] < v["bbla", "wonderful_life"]
+            and v["gbla", "selfish"] < v["gbla", "wonderful_life"]
+            and v["gbla", "wonderful_life"] > v["bbla", "wonderful_life"]
+        )
         verdicts.append(ok)
         if how == "median":
-            evidence = (f"{r} agents, average idleness: BBLA SU {_fmt(v['bbla', 'selfish'])}, "
-                        f"BBLA WLU {_fmt(v['bbla', 'wonderful_life'])}, GBLA SU "
-                        f"{_fmt(v['gbla', 'selfish'])}, GBLA WLU "
-                        f"{_fmt(v['gbla', 'wonderful_life'])}")
-    return Claim("C5", "SU beats WLU for both learners, and GBLA-WLU is worse than BBLA-WLU",
-                 verdicts[0], verdicts[1], evidence, significance(verdicts[0], parts))
+            evidence = (
+                f"{r} agents, average idleness: BBLA SU {_fmt(v['bbla', 'selfish'])}, "
+                f"BBLA WLU {_fmt(v['bbla', 'wonderful_life'])}, GBLA SU "
+                f"{_fmt(v['gbla', 'selfish'])}, GBLA WLU "
+                f"{_fmt(v['gbla', 'wonderful_life'])}"
+            )
+    return Claim(
+        "C5",
+        "SU beats WLU for both learners, and GBLA-WLU is worse than BBLA-WLU",
+        verdicts[0],
+        verdicts[1],
+        evidence,
+        significance(verdicts[0], parts),
+    )
 
 
 def strategy_table(df: pd.DataFrame) -> str:
     """Markdown: per strategy x agents, median [IQR], mean ± 95 % CI, unvisited runs, references."""
     avg = results.summarize(df, AVG)
     wst = results.summarize(df, WORST)
-    unvisited = df.assign(bad=df["unvisited_nodes"] > 0).groupby(
-        results.GROUP, sort=False)["bad"].sum().reset_index()
-    lines = ["| strategy | agents | seeds | norm. avg median [IQR] | norm. avg mean ± 95% CI | "
-             "norm. worst median | runs with unvisited nodes | / SC prediction | "
-             "/ lower bound |", "|---|---:|---:|---|---|---:|---:|---:|---:|"]
-    refs = df.groupby(results.GROUP, sort=False)[[
-        c for c in ("sc_predicted_normalized_average", "lower_bound_normalized_average")
-        if c in df]].first().reset_index()
+    unvisited = (
+        df.assign(bad=df["unvisited_nodes"] > 0)
+        .groupby(results.GROUP, sort=False)["bad"]
+        .sum()
+        .reset_index()
+    )
+    lines = [
+        "| strategy | agents | seeds | norm. avg median [IQR] | norm. avg mean ± 95% CI | "
+        "norm. worst median | runs with unvisited nodes | / SC prediction | "
+        "/ lower bound |",
+        "|---|---:|---:|---|---|---:|---:|---:|---:|",
+    ]
+    refs = (
+        df.groupby(results.GROUP, sort=False)[
+            [
+                c
+                for c in ("sc_predicted_normalized_average", "lower_bound_normalized_average")
+                if c in df
+            ]
+        ]
+        .first()
+        .reset_index()
+    )
     for i, row in avg.iterrows():
         w = wst.iloc[i]
         bad = int(unvisited.iloc[i]["bad"])
@@ -302,18 +340,27 @@ def strategy_table(df: pd.DataFrame) -> str:
             f"[{row['q1']:.3f}, {row['q3']:.3f}] | {row['mean']:.3f} ± {row['ci95']:.3f} | "
             f"{w['median']:.2f} | {bad} | "
             f"{row['median'] / sc if sc else float('nan'):.2f} | "
-            f"{row['median'] / lb if lb else float('nan'):.2f} |")
+            f"{row['median'] / lb if lb else float('nan'):.2f} |"
+        )
     return "\n".join(lines)
 
 
-def write_report(fig3_dir: Path, fig4_dir: Path, out: Path, wall_s: float | None = None,
-                 notes: Path | None = None) -> Path:
+def write_report(
+    fig3_dir: Path,
+    fig4_dir: Path,
+    out: Path,
+    wall_s: float | None = None,
+    notes: Path | None = None,
+) -> Path:
     """Draw the figures of both experiments and write ``out/REPORT.md``."""
     out = Path(out)
     f3 = _load(fig3_dir)
     f4 = _load(fig4_dir)
-    images = [p for p in figures.write_all(fig4_dir)
-              if p.stem in ("fig4", "worst") or p.stem.startswith("territories")]
+    images = [
+        p
+        for p in figures.write_all(fig4_dir)
+        if p.stem in ("fig4", "worst") or p.stem.startswith("territories")
+    ]
     images += [p for p in figures.write_all(fig3_dir) if p.stem in ("fig3", "curves")]
     copied = {}
     for img in images:
@@ -338,19 +385,28 @@ def write_report(fig3_dir: Path, fig4_dir: Path, out: Path, wall_s: float | None
         f"- machine: {machine.describe()}",
     ]
     if wall_s is not None:
-        lines.append(f"- total wall time of `make reproduce-paper`: {wall_s:.0f} s "
-                     f"({wall_s / 60:.1f} min)")
-    lines += ["", f"## Claims (judged on medians over seeds; map {maps[0]} for C1–C4)", "",
-              "| claim | statement | median verdict | mean verdict | significant at 5 % | "
-              "measured |",
-              "|---|---|---|---|---|---|"]
+        lines.append(
+            f"- total wall time of `make reproduce-paper`: {wall_s:.0f} s ({wall_s / 60:.1f} min)"
+        )
+    lines += [
+        "",
+        f"## Claims (judged on medians over seeds; map {maps[0]} for C1–C4)",
+        "",
+        "| claim | statement | median verdict | mean verdict | significant at 5 % | measured |",
+        "|---|---|---|---|---|---|",
+    ]
     for c in claims:
-        lines.append(f"| {c.key} | {c.text} | **{Claim.verdict(c.median_pass)}** | "
-                     f"{Claim.verdict(c.mean_pass)} | {c.significance} | {c.evidence} |")
-    lines += ["", "Significance: two-sided Mann–Whitney U tests over seeds of every comparison "
-              "a verdict rests on (C3's shrinking advantage: a bootstrap 95 % interval); a PASS "
-              "is significant when all its comparisons are, a FAIL when one failing comparison "
-              "is (`patrol_cli/reporting/statistics.py`)."]
+        lines.append(
+            f"| {c.key} | {c.text} | **{Claim.verdict(c.median_pass)}** | "
+            f"{Claim.verdict(c.mean_pass)} | {c.significance} | {c.evidence} |"
+        )
+    lines += [
+        "",
+        "Significance: two-sided Mann–Whitney U tests over seeds of every comparison "
+        "a verdict rests on (C3's shrinking advantage: a bootstrap 95 % interval); a PASS "
+        "is significant when all its comparisons are, a FAIL when one failing comparison "
+        "is (`patrol_cli/reporting/statistics.py`).",
+    ]
     lines += readings_summary(out, path_from=out)
     for m in maps:
         part = f4[f4["map"] == m]
@@ -393,11 +449,17 @@ def readings_summary(out: Path, path_from: Path) -> list[str]:
         if line.strip():
             found.append(line.strip())
     link = os.path.relpath(path, Path(path_from))
-    return ["", "## Which reading of the paper reproduces it", "",
-            f"The readings study ([{link}]({link}), `make reproduce-readings`) judges C1–C5 "
-            "under each reading of the paper's open choices, against the baselines as first "
-            "published and as tuned. Its conclusion:", "",
-            *(f"> {x}  " for x in found[:2]), ""]
+    return [
+        "",
+        "## Which reading of the paper reproduces it",
+        "",
+        f"The readings study ([{link}]({link}), `make reproduce-readings`) judges C1–C5 "
+        "under each reading of the paper's open choices, against the baselines as first "
+        "published and as tuned. Its conclusion:",
+        "",
+        *(f"> {x}  " for x in found[:2]),
+        "",
+    ]
 
 
 def _load(out_dir: Path) -> pd.DataFrame:

@@ -18,10 +18,33 @@ from patrol_cli.experiment.records import COLUMNS, GROUP, read_csv, to_frame, wr
 
 def t_critical(dof: int, level: float = 0.95) -> float:
     """Two-sided Student-t critical value (exact table for small dof, normal beyond)."""
-    table = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365,
-             8: 2.306, 9: 2.262, 10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145,
-             15: 2.131, 16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086, 25: 2.060,
-             30: 2.042, 40: 2.021, 60: 2.000, 120: 1.980}
+    table = {
+        1: 12.706,
+        2: 4.303,
+        3: 3.182,
+        4: 2.776,
+        5: 2.571,
+        6: 2.447,
+        7: 2.365,
+        8: 2.306,
+        9: 2.262,
+        10: 2.228,
+        11: 2.201,
+        12: 2.179,
+        13: 2.160,
+        14: 2.145,
+        15: 2.131,
+        16: 2.120,
+        17: 2.110,
+        18: 2.101,
+        19: 2.093,
+        20: 2.086,
+        25: 2.060,
+        30: 2.042,
+        40: 2.021,
+        60: 2.000,
+        120: 1.980,
+    }
     if level != 0.95:
         raise ValueError("only 95 % intervals are tabulated")
     if dof < 1:
@@ -42,9 +65,18 @@ def summarize(df: pd.DataFrame, value: str) -> pd.DataFrame:
         mean = float(np.mean(x)) if n else math.nan
         std = float(np.std(x, ddof=1)) if n > 1 else 0.0
         half = t_critical(n - 1) * std / math.sqrt(n) if n > 1 else math.nan
-        q1, med, q3 = (np.percentile(x, [25, 50, 75]) if n else (math.nan,) * 3)
-        return pd.Series({"n": n, "mean": mean, "std": std, "ci95": half,
-                          "median": float(med), "q1": float(q1), "q3": float(q3)})
+        q1, med, q3 = np.percentile(x, [25, 50, 75]) if n else (math.nan,) * 3
+        return pd.Series(
+            {
+                "n": n,
+                "mean": mean,
+                "std": std,
+                "ci95": half,
+                "median": float(med),
+                "q1": float(q1),
+                "q3": float(q3),
+            }
+        )
 
     keys = [c for c in GROUP if c in df.columns]
     return df.groupby(keys, sort=False)[value].apply(stats).unstack().reset_index()
@@ -58,16 +90,22 @@ def summary_table(df: pd.DataFrame) -> str:
     worst = summarize(df, "normalized_worst_idleness")
     keys = [c for c in GROUP if c in df.columns]
     table = avg[keys].copy()
-    table["strategy"] = [s + (f"[{p}]" if p else "") for s, p in zip(
-        avg["strategy"], avg["params"], strict=True)]
+    table["strategy"] = [
+        s + (f"[{p}]" if p else "") for s, p in zip(avg["strategy"], avg["params"], strict=True)
+    ]
     table = table.drop(columns=["params"])
     table["seeds"] = avg["n"].astype(int)
-    table["norm. average"] = [f"{m:.3f} ± {s:.3f}" for m, s in zip(avg["mean"], avg["std"],
-                                                                   strict=True)]
-    table["norm. worst"] = [f"{m:.3f} ± {s:.3f}" for m, s in zip(worst["mean"], worst["std"],
-                                                                 strict=True)]
-    extra = [c for c in ("sc_predicted_normalized_average", "lower_bound_normalized_average")
-             if c in df.columns]
+    table["norm. average"] = [
+        f"{m:.3f} ± {s:.3f}" for m, s in zip(avg["mean"], avg["std"], strict=True)
+    ]
+    table["norm. worst"] = [
+        f"{m:.3f} ± {s:.3f}" for m, s in zip(worst["mean"], worst["std"], strict=True)
+    ]
+    extra = [
+        c
+        for c in ("sc_predicted_normalized_average", "lower_bound_normalized_average")
+        if c in df.columns
+    ]
     for c in extra:
         ref = df.groupby(keys, sort=False)[c].first().to_numpy()
         table[c.replace("_normalized_average", "").replace("_", " ")] = [f"{x:.3f}" for x in ref]

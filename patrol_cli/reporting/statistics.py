@@ -75,8 +75,9 @@ def mann_whitney(a: np.ndarray, b: np.ndarray) -> float:
     return float(mannwhitneyu(a, b, alternative="two-sided", method=method).pvalue)
 
 
-def bootstrap_median_diff(a: np.ndarray, b: np.ndarray, n_boot: int = N_BOOT,
-                          seed: int = BOOT_SEED, level: float = 0.95) -> tuple[float, float]:
+def bootstrap_median_diff(
+    a: np.ndarray, b: np.ndarray, n_boot: int = N_BOOT, seed: int = BOOT_SEED, level: float = 0.95
+) -> tuple[float, float]:
     """Percentile bootstrap interval of ``median(b) - median(a)``, samples resampled apart."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     if a.size == 0 or b.size == 0:
@@ -96,8 +97,9 @@ def difference(a, b, n_boot: int = N_BOOT, seed: int = BOOT_SEED) -> Difference:
     med_a = float(np.median(a)) if a.size else math.nan
     med_b = float(np.median(b)) if b.size else math.nan
     lo, hi = bootstrap_median_diff(a, b, n_boot, seed)
-    return Difference(int(a.size), int(b.size), med_a, med_b, med_b - med_a, lo, hi,
-                      mann_whitney(a, b))
+    return Difference(
+        int(a.size), int(b.size), med_a, med_b, med_b - med_a, lo, hi, mann_whitney(a, b)
+    )
 
 
 KEYS = ["map", "weights", "agents"]
@@ -108,9 +110,14 @@ def _label(df: pd.DataFrame) -> pd.Series:
     return df["strategy"].astype(str) + np.where(params != "", "[" + params + "]", "")
 
 
-def compare(a: pd.DataFrame, b: pd.DataFrame, value: str = "normalized_average_idleness",
-            against: str | None = None, n_boot: int = N_BOOT,
-            seed: int = BOOT_SEED) -> pd.DataFrame:
+def compare(
+    a: pd.DataFrame,
+    b: pd.DataFrame,
+    value: str = "normalized_average_idleness",
+    against: str | None = None,
+    n_boot: int = N_BOOT,
+    seed: int = BOOT_SEED,
+) -> pd.DataFrame:
     """Per map x weights x agents x strategy: B's runs against A's.
 
     Without ``against`` a strategy of B is compared with the same strategy (and
@@ -131,11 +138,28 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, value: str = "normalized_average_i
         if key_a not in groups_a:
             continue
         d = difference(groups_a[key_a], g[value].to_numpy(float), n_boot, seed)
-        rows.append({"map": m, "weights": w, "agents": int(r), "a": key_a[3], "b": label,
-                     **d.as_dict()})
-    return pd.DataFrame(rows, columns=["map", "weights", "agents", "a", "b", "n_a", "n_b",
-                                       "median_a", "median_b", "diff", "ci_low", "ci_high",
-                                       "p_value", "significant"])
+        rows.append(
+            {"map": m, "weights": w, "agents": int(r), "a": key_a[3], "b": label, **d.as_dict()}
+        )
+    return pd.DataFrame(
+        rows,
+        columns=[
+            "map",
+            "weights",
+            "agents",
+            "a",
+            "b",
+            "n_a",
+            "n_b",
+            "median_a",
+            "median_b",
+            "diff",
+            "ci_low",
+            "ci_high",
+            "p_value",
+            "significant",
+        ],
+    )
 
 
 def _p(p: float) -> str:
@@ -145,21 +169,41 @@ def _p(p: float) -> str:
 
 
 def _cells(row: pd.Series) -> list[str]:
-    return [str(row["map"]), str(row["weights"]), str(row["agents"]), str(row["a"]),
-            str(row["b"]), f"{row['n_a']}/{row['n_b']}", f"{row['median_a']:.3f}",
-            f"{row['median_b']:.3f}", f"{row['diff']:+.3f}",
-            f"[{row['ci_low']:+.3f}, {row['ci_high']:+.3f}]", _p(row["p_value"]),
-            "yes" if row["significant"] else "no"]
+    return [
+        str(row["map"]),
+        str(row["weights"]),
+        str(row["agents"]),
+        str(row["a"]),
+        str(row["b"]),
+        f"{row['n_a']}/{row['n_b']}",
+        f"{row['median_a']:.3f}",
+        f"{row['median_b']:.3f}",
+        f"{row['diff']:+.3f}",
+        f"[{row['ci_low']:+.3f}, {row['ci_high']:+.3f}]",
+        _p(row["p_value"]),
+        "yes" if row["significant"] else "no",
+    ]
 
 
-HEADER = ["map", "weights", "agents", "A", "B", "runs A/B", "median A", "median B",
-          "B − A", "95% CI (bootstrap)", "p (Mann–Whitney)", "significant at 5%"]
+HEADER = [
+    "map",
+    "weights",
+    "agents",
+    "A",
+    "B",
+    "runs A/B",
+    "median A",
+    "median B",
+    "B − A",
+    "95% CI (bootstrap)",
+    "p (Mann–Whitney)",
+    "significant at 5%",
+]
 
 
 def to_markdown(table: pd.DataFrame) -> str:
     """The comparison as a Markdown table."""
-    lines = ["| " + " | ".join(HEADER) + " |",
-             "|" + "|".join(["---"] * 5 + ["---:"] * 7) + "|"]
+    lines = ["| " + " | ".join(HEADER) + " |", "|" + "|".join(["---"] * 5 + ["---:"] * 7) + "|"]
     lines += ["| " + " | ".join(_cells(row)) + " |" for _, row in table.iterrows()]
     return "\n".join(lines)
 
@@ -168,6 +212,10 @@ def to_text(table: pd.DataFrame) -> str:
     """The comparison as an aligned terminal table."""
     rows = [HEADER] + [_cells(row) for _, row in table.iterrows()]
     widths = [max(len(r[i]) for r in rows) for i in range(len(HEADER))]
-    return "\n".join("  ".join(c.rjust(w) if i >= 5 else c.ljust(w)
-                               for i, (c, w) in enumerate(zip(r, widths, strict=True))).rstrip()
-                     for r in rows)
+    return "\n".join(
+        "  ".join(
+            c.rjust(w) if i >= 5 else c.ljust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ).rstrip()
+        for r in rows
+    )

@@ -17,13 +17,22 @@ import pandas as pd
 from patrol_cli.errors import PatrolError
 
 #: The ``series.csv`` columns a timeline can draw.
-VALUES = ("average_idleness", "worst_idleness", "weighted_average_idleness",
-          "weighted_worst_idleness", "agents")
+VALUES = (
+    "average_idleness",
+    "worst_idleness",
+    "weighted_average_idleness",
+    "weighted_worst_idleness",
+    "agents",
+)
 
 
-def timeline(df: pd.DataFrame, value: str = "average_idleness",
-             events: Sequence[tuple[int, str]] = (), title: str = "",
-             arms: Sequence[str] | None = None):
+def timeline(
+    df: pd.DataFrame,
+    value: str = "average_idleness",
+    events: Sequence[tuple[int, str]] = (),
+    title: str = "",
+    arms: Sequence[str] | None = None,
+):
     """Median over seeds of ``value`` per window, IQR band, events as dashed lines.
 
     Args:
@@ -49,12 +58,19 @@ def timeline(df: pd.DataFrame, value: str = "average_idleness",
             continue
         q = part.groupby("cycle")[value].quantile([0.25, 0.5, 0.75]).unstack()
         (line,) = ax.plot(q.index, q[0.5], label=arm, linewidth=1.2)
-        ax.fill_between(q.index, q[0.25], q[0.75], color=line.get_color(), alpha=0.2,
-                        linewidth=0)
+        ax.fill_between(q.index, q[0.25], q[0.75], color=line.get_color(), alpha=0.2, linewidth=0)
     for cycle, label in events:
         ax.axvline(cycle, color="0.3", linestyle="--", linewidth=0.9)
-        ax.annotate(label, (cycle, 1.0), xycoords=("data", "axes fraction"), rotation=90,
-                    va="top", ha="right", fontsize=7, color="0.3")
+        ax.annotate(
+            label,
+            (cycle, 1.0),
+            xycoords=("data", "axes fraction"),
+            rotation=90,
+            va="top",
+            ha="right",
+            fontsize=7,
+            color="0.3",
+        )
     ax.set_xlabel("cycle of the evaluation (window end)")
     ax.set_ylabel(value.replace("_", " "))
     ax.set_title(title)
@@ -110,8 +126,12 @@ def load_runs(dirs: Sequence[Path]) -> tuple[pd.DataFrame, list[tuple[int, str]]
         tables.append(df)
     runs = pd.concat(tables, ignore_index=True)
     label = runs["strategy"] + runs["params"].map(lambda p: f"[{p}]" if p else "")
-    for column, fmt in (("map", "{}"), ("weights", "{}"), ("agents", "{} agents"),
-                        ("directory", "({})")):
+    for column, fmt in (
+        ("map", "{}"),
+        ("weights", "{}"),
+        ("agents", "{} agents"),
+        ("directory", "({})"),
+    ):
         if runs[column].nunique() > 1:
             label = label + " " + runs[column].map(fmt.format)
     runs["arm"] = label
@@ -128,8 +148,11 @@ def load_runs(dirs: Sequence[Path]) -> tuple[pd.DataFrame, list[tuple[int, str]]
             except yaml.YAMLError as e:
                 raise PatrolError(f"{spec}: not a spec ({str(e).splitlines()[0]})") from None
             for i, e in enumerate(written.get("events", []) if isinstance(written, dict) else []):
-                kind = next((k for k in e if k not in ("at", "phase")), None) \
-                    if isinstance(e, dict) else None
+                kind = (
+                    next((k for k in e if k not in ("at", "phase")), None)
+                    if isinstance(e, dict)
+                    else None
+                )
                 if kind is None or "at" not in e:
                     raise PatrolError(f"{spec}: events.{i}: expected {{at: CYCLE, <kind>: ...}}")
                 if e.get("phase", "eval") == "eval":

@@ -26,7 +26,6 @@ Phase = Literal["train", "eval"]
 KINDS = ("block_edge", "open_edge", "priority", "remove_agents", "add_agents")
 
 
-
 @dataclass(frozen=True)
 class Event:
     """One scheduled change.
@@ -202,8 +201,9 @@ def event_from_dict(d: dict, where: str = "events") -> Event:
         count = int(value["count"])
         if nodes is not None and len(nodes) != count:
             raise PatrolError(f"{where}.add_agents: {len(nodes)} nodes for {count} agents")
-        return Event(**common, count=count,
-                     nodes=tuple(str(x) for x in nodes) if nodes is not None else None)
+        return Event(
+            **common, count=count, nodes=tuple(str(x) for x in nodes) if nodes is not None else None
+        )
     return Event(**common, count=int(value))
 
 

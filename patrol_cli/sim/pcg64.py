@@ -46,8 +46,14 @@ def to_row(rng: np.random.Generator, row: np.ndarray) -> None:
     if state["bit_generator"] != "PCG64":
         raise TypeError(f"a PCG64 generator is needed, not {state['bit_generator']}")
     s, inc = state["state"]["state"], state["state"]["inc"]
-    row[:] = [s >> 64, s & _MASK64, inc >> 64, inc & _MASK64, state["has_uint32"],
-              state["uinteger"]]
+    row[:] = [
+        s >> 64,
+        s & _MASK64,
+        inc >> 64,
+        inc & _MASK64,
+        state["has_uint32"],
+        state["uinteger"],
+    ]
 
 
 def to_generator(row: np.ndarray) -> np.random.Generator:

@@ -101,8 +101,14 @@ class Simulation:
             starts = np.concatenate([starts, np.zeros(extra, np.int64)])
         self.state = new_state(graph.n_nodes, starts)
         # sim.edge indexes the open graph, unless the strategy decides on the map's CSR.
-        self.world = World(graph, self.g_full, self.state, agents, allow_disconnect,
-                           edges_in_open_graph=not strategy.masks_edges)
+        self.world = World(
+            graph,
+            self.g_full,
+            self.state,
+            agents,
+            allow_disconnect,
+            edges_in_open_graph=not strategy.masks_edges,
+        )
         self.start_agents = agents
         if extra:
             self.state.arrive_at[agents:] = PARKED
@@ -209,18 +215,40 @@ class Simulation:
         s = self.strategy
         if self.backend == "kernel" and s.run_segment is not None:
             s.run_segment(
-                self._decision_graph(), self.state, self.ss, self.rng, acc, t_end, measure_from,
+                self._decision_graph(),
+                self.state,
+                self.ss,
+                self.rng,
+                acc,
+                t_end,
+                measure_from,
                 nacc,
             )
         elif self.backend == "kernel":
             kernel.run_segment(
-                s.on_visit, s.decide, self._decision_graph(), self.state, self.ss, self.rng,
-                acc, t_end, measure_from, nacc,
+                s.on_visit,
+                s.decide,
+                self._decision_graph(),
+                self.state,
+                self.ss,
+                self.rng,
+                acc,
+                t_end,
+                measure_from,
+                nacc,
             )
         else:
             reference.run_segment(
-                s.on_visit_py, s.decide_py, self._decision_graph(), self.state, self.ss,
-                self.rng, acc, t_end, measure_from, nacc,
+                s.on_visit_py,
+                s.decide_py,
+                self._decision_graph(),
+                self.state,
+                self.ss,
+                self.rng,
+                acc,
+                t_end,
+                measure_from,
+                nacc,
             )
         return acc, nacc
 
@@ -229,7 +257,10 @@ class Simulation:
         return self.g_full if self.strategy.masks_edges else self.g
 
     def run(
-        self, cycles: int, warmup: int = 0, events: Sequence[Event] = (),
+        self,
+        cycles: int,
+        warmup: int = 0,
+        events: Sequence[Event] = (),
         series_every: int | None = None,
     ) -> Metrics:
         """Run ``warmup`` unmeasured cycles, then measure ``cycles`` cycles.
@@ -405,13 +436,23 @@ class World:
             raise PatrolError(f"{e.where}: unknown event kind {e.kind!r}")
         if strategy is not None and strategy.on_change is not None:
             try:
-                ss = strategy.on_change(Change(
-                    graph=self.graph, g=self.g, g_full=self.g_full, sim=self.state,
-                    ss=cast(tuple, ss), params=cast(BaseModel, params), rng=rng, kind=e.kind,
-                    agents=tuple(changed),
-                    active=self.active, edge_open=self.edge_open, priority=self.priority,
-                    csr_index=self.csr_index,
-                ))
+                ss = strategy.on_change(
+                    Change(
+                        graph=self.graph,
+                        g=self.g,
+                        g_full=self.g_full,
+                        sim=self.state,
+                        ss=cast(tuple, ss),
+                        params=cast(BaseModel, params),
+                        rng=rng,
+                        kind=e.kind,
+                        agents=tuple(changed),
+                        active=self.active,
+                        edge_open=self.edge_open,
+                        priority=self.priority,
+                        csr_index=self.csr_index,
+                    )
+                )
             except PatrolError as err:  # a plan the changed world does not allow
                 raise PatrolError(f"{e.where}: {strategy.name}: {err}") from None
         return ss, changed

@@ -81,8 +81,20 @@ def arrivals(arrive_at, order, rng, t_end):
 
 @njit(inline="always")  # takes a compiled hook: not cacheable (see patrol_cli.sim.kernel)
 def next_cycle(
-    on_visit, g, sim, ss, rng, acc, measure_from, t_end, reward_model, gamma, wlu_penalty, pending,
-    found, priority,
+    on_visit,
+    g,
+    sim,
+    ss,
+    rng,
+    acc,
+    measure_from,
+    t_end,
+    reward_model,
+    gamma,
+    wlu_penalty,
+    pending,
+    found,
+    priority,
 ):
     """Process the next arrival cycle at or before ``t_end``: its order and visits.
 
@@ -175,8 +187,18 @@ def next_cycle(
 @njit(cache=True)
 def depart(g, sim, agent, k):
     """Send ``agent`` along CSR edge ``k`` at the current cycle (``run_segment``'s departure)."""
-    depart_agent(g.neighbors, g.travel, sim.position, sim.origin, sim.edge, sim.depart_at,
-                 sim.arrive_at, agent, k, sim.t[0])
+    depart_agent(
+        g.neighbors,
+        g.travel,
+        sim.position,
+        sim.origin,
+        sim.edge,
+        sim.depart_at,
+        sim.arrive_at,
+        agent,
+        k,
+        sim.t[0],
+    )
 
 
 @njit(cache=True)
@@ -224,21 +246,46 @@ def depart_all(g, sim, actions, pending):
     order, position, offsets, t = sim.order, sim.position, g.offsets, sim.t[0]
     for i in range(sim.n_order[0]):
         a = order[i]
-        depart_agent(g.neighbors, g.travel, position, sim.origin, sim.edge, sim.depart_at,
-                     sim.arrive_at, a, offsets[position[a]] + actions[a], t)
+        depart_agent(
+            g.neighbors,
+            g.travel,
+            position,
+            sim.origin,
+            sim.edge,
+            sim.depart_at,
+            sim.arrive_at,
+            a,
+            offsets[position[a]] + actions[a],
+            t,
+        )
         pending[a] = 0.0
 
 
 @njit(cache=True, inline="always")
-def advance(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found, deciding,
-            priority):
+def advance(
+    g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found, deciding, priority
+):
     """:func:`next_cycle` without a strategy, then the episode's end: True once it is over.
 
     On return ``deciding`` marks the agents that must decide now; at the end the
     clock stands at ``t_end`` and the window is closed.
     """
-    m = next_cycle(None, g, sim, None, rng, acc, 0, t_end, reward_model, gamma, wlu_penalty,
-                   pending, found, priority)
+    m = next_cycle(
+        None,
+        g,
+        sim,
+        None,
+        rng,
+        acc,
+        0,
+        t_end,
+        reward_model,
+        gamma,
+        wlu_penalty,
+        pending,
+        found,
+        priority,
+    )
     for a in range(deciding.size):
         deciding[a] = False
     if m == 0:
@@ -321,8 +368,26 @@ def full_observation(sim, t, scale, high, out):
 
 
 @njit(cache=True, inline="always")
-def observe(g, sim, acc, closed, mode, d, scale, high, pending, deciding, features, full, mask,
-            rewards, duration, average, worst_out, graph):
+def observe(
+    g,
+    sim,
+    acc,
+    closed,
+    mode,
+    d,
+    scale,
+    high,
+    pending,
+    deciding,
+    features,
+    full,
+    mask,
+    rewards,
+    duration,
+    average,
+    worst_out,
+    graph,
+):
     """Fill one environment's step outputs in place (the arrays of the caller).
 
     Args:
@@ -349,8 +414,18 @@ def observe(g, sim, acc, closed, mode, d, scale, high, pending, deciding, featur
     if mode == FULL:
         full_observation(sim, t, scale, high, full)
     else:
-        paper_features(g.offsets, g.neighbors, sim.position, sim.origin, sim.edge,
-                       sim.arrive_at, sim.last_visit, t, d, features)
+        paper_features(
+            g.offsets,
+            g.neighbors,
+            sim.position,
+            sim.origin,
+            sim.edge,
+            sim.arrive_at,
+            sim.last_visit,
+            t,
+            d,
+            features,
+        )
     # Arrays out of their records once: a field read in a loop costs a reference count.
     position, depart_at, last_visit = sim.position, sim.depart_at, sim.last_visit
     offsets, node_integral = g.offsets, acc.node_integral
@@ -387,9 +462,33 @@ def observe(g, sim, acc, closed, mode, d, scale, high, pending, deciding, featur
 
 
 @njit(cache=True)
-def env_step(g, sim, rng, acc, actions, t_end, reward_model, gamma, wlu_penalty, pending, found,
-             deciding, mode, d, scale, high, features, full, mask, rewards, duration, average,
-             worst, graph, priority):
+def env_step(
+    g,
+    sim,
+    rng,
+    acc,
+    actions,
+    t_end,
+    reward_model,
+    gamma,
+    wlu_penalty,
+    pending,
+    found,
+    deciding,
+    mode,
+    d,
+    scale,
+    high,
+    features,
+    full,
+    mask,
+    rewards,
+    duration,
+    average,
+    worst,
+    graph,
+    priority,
+):
     """One semi-Markov step of one environment: departures, the next arrival cycle, outputs.
 
     Returns:
@@ -399,17 +498,70 @@ def env_step(g, sim, rng, acc, actions, t_end, reward_model, gamma, wlu_penalty,
     if illegal_action(g, sim, actions) >= 0:
         return -1
     depart_all(g, sim, actions, pending)
-    over = advance(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found,
-                   deciding, priority)
-    observe(g, sim, acc, over, mode, d, scale, high, pending, deciding, features, full, mask,
-            rewards, duration, average, worst, graph)
+    over = advance(
+        g,
+        sim,
+        rng,
+        acc,
+        t_end,
+        reward_model,
+        gamma,
+        wlu_penalty,
+        pending,
+        found,
+        deciding,
+        priority,
+    )
+    observe(
+        g,
+        sim,
+        acc,
+        over,
+        mode,
+        d,
+        scale,
+        high,
+        pending,
+        deciding,
+        features,
+        full,
+        mask,
+        rewards,
+        duration,
+        average,
+        worst,
+        graph,
+    )
     return 1 if over else 0
 
 
 @njit(cache=True)
-def env_start(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found,
-              deciding, mode, d, scale, high, features, full, mask, rewards, duration, average,
-              worst, graph, priority):
+def env_start(
+    g,
+    sim,
+    rng,
+    acc,
+    t_end,
+    reward_model,
+    gamma,
+    wlu_penalty,
+    pending,
+    found,
+    deciding,
+    mode,
+    d,
+    scale,
+    high,
+    features,
+    full,
+    mask,
+    rewards,
+    duration,
+    average,
+    worst,
+    graph,
+    priority,
+):
     """The next arrival cycle, then the outputs.
 
     Cycle 0 of an episode whose start is set, or the rest of a step whose departures
@@ -417,8 +569,38 @@ def env_start(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending
 
     Returns 1 when the episode is over (nobody arrives by ``t_end``), else 0.
     """
-    over = advance(g, sim, rng, acc, t_end, reward_model, gamma, wlu_penalty, pending, found,
-                   deciding, priority)
-    observe(g, sim, acc, over, mode, d, scale, high, pending, deciding, features, full, mask,
-            rewards, duration, average, worst, graph)
+    over = advance(
+        g,
+        sim,
+        rng,
+        acc,
+        t_end,
+        reward_model,
+        gamma,
+        wlu_penalty,
+        pending,
+        found,
+        deciding,
+        priority,
+    )
+    observe(
+        g,
+        sim,
+        acc,
+        over,
+        mode,
+        d,
+        scale,
+        high,
+        pending,
+        deciding,
+        features,
+        full,
+        mask,
+        rewards,
+        duration,
+        average,
+        worst,
+        graph,
+    )
     return 1 if over else 0

@@ -58,7 +58,8 @@ class BayesParams(BaseModel):
 
     g1: float = Field(0.1, gt=0, lt=1, description="G1: the likelihood at zero gain.")
     g2: float | None = Field(
-        None, gt=0,
+        None,
+        gt=0,
         description="G2: gain where the likelihood reaches 1; default (C/r)/max(c_min, edge_min).",
     )
     edge_min: float = Field(1.0, gt=0, description="Edge costs below this (cycles) count as this.")
@@ -83,8 +84,7 @@ def prepare(setup: Setup) -> BayesState:
     g2 = p.g2
     if g2 is None:
         _, edges = paths.single_cycle_walk(g.offsets, g.neighbors, g.travel)
-        g2 = default_g2(int(g.travel[edges].sum()), int(g.travel.min()), setup.n_agents,
-                        p.edge_min)
+        g2 = default_g2(int(g.travel[edges].sum()), int(g.travel.min()), setup.n_agents, p.edge_min)
     return BayesState(
         consts=np.array([p.g1, g2, p.edge_min], np.float64),
         scratch=np.zeros(setup.graph.max_degree, np.float64),
@@ -135,7 +135,7 @@ def _decide(state_exchange, g, sim, ss, rng, agent, t):
             for b in range(r):
                 if b != agent and arrive_at[b] > t and position[b] == w:
                     k += 1
-            p = p * (2.0 ** (r - k) / (2.0 ** r - 1.0))
+            p = p * (2.0 ** (r - k) / (2.0**r - 1.0))
         values[i] = p
     return lo + argmax_random_tie(values, n, rng)
 
@@ -162,9 +162,10 @@ def values_py(state_exchange: bool, g, sim, ss, agent: int, t: int) -> list[floa
         w = int(g.neighbors[k])
         p = likelihood_py(t - int(sim.last_visit[w]), int(g.travel[k]), g1, g2, edge_min)
         if state_exchange:
-            n_int = sum(1 for b in range(r)
-                        if b != agent and sim.arrive_at[b] > t and sim.position[b] == w)
-            p = p * (2.0 ** (r - n_int) / (2.0 ** r - 1.0))
+            n_int = sum(
+                1 for b in range(r) if b != agent and sim.arrive_at[b] > t and sim.position[b] == w
+            )
+            p = p * (2.0 ** (r - n_int) / (2.0**r - 1.0))
         out.append(p)
     return out
 

@@ -69,7 +69,8 @@ class CblsParams(BaseModel):
         "counts",
         description="counts: the least / most visited candidates (per degree) are rewarded / "
         "punished; source: patrolling_sim as compiled (every candidate in both sets, so the "
-        "idlest are rewarded and the least idle punished).")
+        "idlest are rewarded and the least idle punished).",
+    )
 
 
 class CblsState(NamedTuple):
@@ -94,8 +95,9 @@ def prepare(setup: Setup) -> CblsState:
     g = setup.g
     n, r, d = setup.graph.n_nodes, setup.n_agents, setup.graph.max_degree
     return CblsState(
-        consts=np.array([p.w_first, p.h_min, p.h_max, float(p.reward_rule == "source")],
-                        np.float64),
+        consts=np.array(
+            [p.w_first, p.h_min, p.h_max, float(p.reward_rule == "source")], np.float64
+        ),
         degree=np.diff(g.offsets).astype(np.int64),
         node_count=np.zeros(n, np.int64),
         avg_idle=np.zeros(n, np.float64),
@@ -287,8 +289,10 @@ def _cur_avg_py(ss, last_visit, t: int, x: int) -> float:
 
 
 def _targeted_py(sim, agent: int, t: int, w: int) -> bool:
-    return any(b != agent and sim.arrive_at[b] > t and sim.position[b] == w
-               for b in range(sim.position.size))
+    return any(
+        b != agent and sim.arrive_at[b] > t and sim.position[b] == w
+        for b in range(sim.position.size)
+    )
 
 
 def _learn_py(g, sim, ss, agent: int, t: int) -> None:
@@ -343,8 +347,10 @@ def posterior_py(g, sim, ss, agent: int, t: int) -> tuple[list[int], list[float]
     for value in priors:
         total += value
     k = len(cands)
-    post = [(x / total if total > 0.001 else 1.0 / k) * float(ss.hist[agent, e])
-            for x, e in zip(priors, cands, strict=True)]
+    post = [
+        (x / total if total > 0.001 else 1.0 / k) * float(ss.hist[agent, e])
+        for x, e in zip(priors, cands, strict=True)
+    ]
     return cands, post
 
 

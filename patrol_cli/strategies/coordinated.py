@@ -51,7 +51,9 @@ class HcParams(BaseModel):
     w_i: float = Field(1.0, ge=0, description="Weight of the normalized shared idleness I / I_max.")
     w_d: float = Field(2.0, ge=0, description="Weight of the nearness (d_max - d) / d_max.")
     lambda_: float = Field(
-        0.5, ge=0, alias="lambda",
+        0.5,
+        ge=0,
+        alias="lambda",
         description="Pathfinder: entering w costs d (1 + lambda (1 - I_w / I_max)); 0: shortest.",
     )
 
@@ -99,11 +101,37 @@ def _new_path(heuristic, g, sim, ss, rng, agent, t):
     v = sim.position[agent]
     last_visit = sim.last_visit
     i_max = paths.largest_idleness(last_visit, t)
-    goal = best_goal(heuristic, v, agent, t, last_visit, i_max, ss.goal, ss.near, ss.weights[0],
-                     ss.weights[1], ss.scratch, rng)
+    goal = best_goal(
+        heuristic,
+        v,
+        agent,
+        t,
+        last_visit,
+        i_max,
+        ss.goal,
+        ss.near,
+        ss.weights[0],
+        ss.weights[1],
+        ss.scratch,
+        rng,
+    )
     ss.goal[agent] = goal
-    return paths.plan_path(g.offsets, g.neighbors, ss.first, g.travel, last_visit, t, i_max,
-                           lam, v, goal, ss.scratch_f, ss.scratch_i, ss.path, agent)
+    return paths.plan_path(
+        g.offsets,
+        g.neighbors,
+        ss.first,
+        g.travel,
+        last_visit,
+        t,
+        i_max,
+        lam,
+        v,
+        goal,
+        ss.scratch_f,
+        ss.scratch_i,
+        ss.path,
+        agent,
+    )
 
 
 @njit(cache=True, inline="always")
@@ -157,16 +185,12 @@ def run_hc(g, sim, ss, rng, acc, t_end, measure_from, nacc):
 
 @njit(cache=True, _nrt=False)
 def _run_cc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal):
-    event_loop(
-        noop_visit, _cc_decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal
-    )
+    event_loop(noop_visit, _cc_decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 @njit(cache=True, _nrt=False)
 def _run_hc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal):
-    event_loop(
-        noop_visit, _hc_decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal
-    )
+    event_loop(noop_visit, _hc_decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 def _new_path_py(heuristic: bool, g, sim, ss, rng, agent: int, t: int) -> int:
@@ -175,8 +199,9 @@ def _new_path_py(heuristic: bool, g, sim, ss, rng, agent: int, t: int) -> int:
     w_i, w_d, lam = (float(x) for x in ss.weights)
     goal = best_goal_py(heuristic, v, agent, t, sim.last_visit, ss.goal, ss.near, w_i, w_d, rng)
     ss.goal[agent] = goal
-    return paths.plan_path_py(g.offsets, g.neighbors, ss.first, g.travel, sim.last_visit, t, lam,
-                              v, goal, ss.path[agent])
+    return paths.plan_path_py(
+        g.offsets, g.neighbors, ss.first, g.travel, sim.last_visit, t, lam, v, goal, ss.path[agent]
+    )
 
 
 def _cc_new_path_py(g, sim, ss, rng, agent: int, t: int) -> int:

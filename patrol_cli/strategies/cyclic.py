@@ -46,7 +46,9 @@ def prepare(setup: Setup) -> single_cycle.SingleCycleState:
         first_pass[nodes[j]] = j
     cursor = first_pass[sim.position].astype(np.int64)
     return single_cycle.SingleCycleState(
-        walk_nodes=np.array(nodes), walk_edges=np.array(edges), cursor=cursor,
+        walk_nodes=np.array(nodes),
+        walk_edges=np.array(edges),
+        cursor=cursor,
         wait=np.zeros(setup.n_agents, np.int64),
         tour_cycles=np.array([int(g.travel[edges].sum())], np.int64),
     )

@@ -55,7 +55,8 @@ class DtagParams(BaseModel):
     theta_idl: float = Field(1.0, description="Weight of the estimated idleness (cycles).")
     theta_nav: float = Field(-0.75, description="Weight of the path's travel time (cycles).")
     theta_odist: float = Field(
-        -5.0, description="Weight of the distance from the agent's start (map coordinates).")
+        -5.0, description="Weight of the distance from the agent's start (map coordinates)."
+    )
 
 
 class DtagState(NamedTuple):
@@ -88,7 +89,8 @@ def prepare(setup: Setup) -> DtagState:
     dist, first = paths.all_pairs(setup.g.offsets, setup.g.neighbors, setup.g.travel)
     return DtagState(
         weights=np.array([p.theta_idl, p.theta_nav, p.theta_odist], np.float64),
-        dist=dist, first=first,
+        dist=dist,
+        first=first,
         odist=origin_distances(setup.graph, dist, setup.sim.position),
         claimed_at=np.zeros(n, np.int64),
         goal=np.full(r, -1, np.int64),

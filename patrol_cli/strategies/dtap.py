@@ -77,9 +77,11 @@ class DtapParams(BaseModel):
 
     theta_idl: float = Field(1.0, description="Weight of the estimated idleness (cycles).")
     theta_hop: float = Field(
-        -2.0, description="Weight of the hop count times the number of vertices.")
+        -2.0, description="Weight of the hop count times the number of vertices."
+    )
     greedy: bool = Field(
-        True, description="Take a lost adjacent task whose idleness is 2 std above the mean.")
+        True, description="Take a lost adjacent task whose idleness is 2 std above the mean."
+    )
 
 
 class DtapState(NamedTuple):
@@ -125,7 +127,9 @@ def prepare(setup: Setup) -> DtapState:
     starts = setup.sim.position.astype(np.int64)
     return DtapState(
         weights=np.array([p.theta_idl, p.theta_hop, 1.0 if p.greedy else 0.0], np.float64),
-        dist=dist, first=first, hops=hop_table(dist, first, g.neighbors),
+        dist=dist,
+        first=first,
+        hops=hop_table(dist, first, g.neighbors),
         claimed_at=np.zeros(n, np.int64),
         owner=np.full(n, -1, np.int64),
         bid=np.full(n, np.inf, np.float64),
@@ -270,8 +274,7 @@ def _recentre_py(ss, b: int) -> None:
 
 def bid_py(sim, ss, b: int, v: int, t: int) -> float:
     """Agent b's bid for node v now (reference form; tests read it)."""
-    heading = (int(ss.goal[b]) == v
-               and (int(sim.arrive_at[b]) > t or int(sim.position[b]) != v))
+    heading = int(ss.goal[b]) == v and (int(sim.arrive_at[b]) > t or int(sim.position[b]) != v)
     if heading:
         return 0.0
     return float(ss.dist[v, int(ss.centre[b])]) * (int(ss.n_tasks[b]) + 1)
@@ -356,8 +359,11 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 def extra(ss: DtapState) -> dict:
     """How the goals were found: auctions held, greedy moves, fallbacks."""
-    return {"dtap_auctions": int(ss.counts[0]), "dtap_greedy": int(ss.counts[1]),
-            "dtap_fallbacks": int(ss.counts[2])}
+    return {
+        "dtap_auctions": int(ss.counts[0]),
+        "dtap_greedy": int(ss.counts[1]),
+        "dtap_fallbacks": int(ss.counts[2]),
+    }
 
 
 STRATEGY = Strategy(

@@ -143,16 +143,25 @@ class FbaParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     idleness_rate_path: float = Field(
-        0.75, ge=0, le=1,
-        description="p: weight of the idleness (vs the distance) in choosing the next own node.")
+        0.75,
+        ge=0,
+        le=1,
+        description="p: weight of the idleness (vs the distance) in choosing the next own node.",
+    )
     idleness_rate_auction: float = Field(
-        0.5, ge=0, le=1,
-        description="a: weight of the idleness (vs the tour gain) in choosing nodes to auction.")
+        0.5,
+        ge=0,
+        le=1,
+        description="a: weight of the idleness (vs the tour gain) in choosing nodes to auction.",
+    )
     max_visits_without_exchange: int = Field(
-        10, ge=1,
-        description="Auctions without an exchange before a random one (priority-queue nodes).")
+        10,
+        ge=1,
+        description="Auctions without an exchange before a random one (priority-queue nodes).",
+    )
     idleness_window: int = Field(
-        10, ge=1, description="Idleness readings of a node averaged (IDLENESS_PAST_SIZE).")
+        10, ge=1, description="Idleness readings of a node averaged (IDLENESS_PAST_SIZE)."
+    )
 
 
 class FbaState(NamedTuple):
@@ -213,8 +222,9 @@ def tour_cost_py(tour: list[int], dist: np.ndarray) -> int:
     return sum(int(dist[tour[i], tour[(i + 1) % m]]) for i in range(m))
 
 
-def edit_tour_py(tour: list[int], dist: np.ndarray, remove: tuple[int, ...],
-                 add: tuple[int, ...]) -> tuple[list[int], int]:
+def edit_tour_py(
+    tour: list[int], dist: np.ndarray, remove: tuple[int, ...], add: tuple[int, ...]
+) -> tuple[list[int], int]:
     """The tour without ``remove``, with each of ``add`` inserted where it costs least; its cost."""
     out = [x for x in tour if x not in remove]
     c = tour_cost_py(out, dist)
@@ -223,8 +233,12 @@ def edit_tour_py(tour: list[int], dist: np.ndarray, remove: tuple[int, ...],
             out, c = [y], 0
             continue
         m = len(out)
-        deltas = [int(dist[out[i], y]) + int(dist[y, out[(i + 1) % m]])
-                  - int(dist[out[i], out[(i + 1) % m]]) for i in range(m)]
+        deltas = [
+            int(dist[out[i], y])
+            + int(dist[y, out[(i + 1) % m]])
+            - int(dist[out[i], out[(i + 1) % m]])
+            for i in range(m)
+        ]
         i = deltas.index(min(deltas))
         out.insert(i + 1, y)
         c += deltas[i]
@@ -239,7 +253,7 @@ def priority_queue_py(tour: list[int], dist: np.ndarray) -> list[int]:
     """
     aux, queue = list(tour), []
     while len(aux) > 2:
-        costs = [tour_cost_py(aux[:i] + aux[i + 1:], dist) for i in range(len(aux))]
+        costs = [tour_cost_py(aux[:i] + aux[i + 1 :], dist) for i in range(len(aux))]
         best = min(costs)
         i = len(costs) - 1 - costs[::-1].index(best)
         queue.append(aux.pop(i))
@@ -264,7 +278,7 @@ def prepare(setup: Setup) -> FbaState:
     at = 0
     for b in range(active):
         k = base + (1 if b < extra else 0)
-        mine = perm[at:at + k]
+        mine = perm[at : at + k]
         at += k
         tour = order_nodes(mine, dist)
         owner[tour] = b
@@ -277,8 +291,14 @@ def prepare(setup: Setup) -> FbaState:
     return FbaState(
         weights=np.array([p.idleness_rate_path, p.idleness_rate_auction], np.float64),
         limits=np.array([p.max_visits_without_exchange, w], np.int64),
-        dist=dist, first=first, owner=owner, order=order, size=size, cost=cost,
-        nb_min=nb_min, queue=queue,
+        dist=dist,
+        first=first,
+        owner=owner,
+        order=order,
+        size=size,
+        cost=cost,
+        nb_min=nb_min,
+        queue=queue,
         qidx=np.zeros(r, np.int64),
         no_exchange=np.zeros(r, np.int64),
         hist=np.zeros((n, w), np.int64),
@@ -505,8 +525,7 @@ def _cannot_gain(dist, order, b, k, i, j, o1, o2, m1, m2):
         nx = order[b, (i + 1) % k]
         py = order[b, (j - 1 + k) % k]
         ny = order[b, (j + 1) % k]
-        save = (dist[px, x] + dist[x, nx] - dist[px, nx]
-                + dist[py, y] + dist[y, ny] - dist[py, ny])
+        save = dist[px, x] + dist[x, nx] - dist[px, nx] + dist[py, y] + dist[y, ny] - dist[py, ny]
         l1 = min(m1, _ins(dist, px, o1, nx), _ins(dist, py, o1, ny))
         l2 = min(m2, _ins(dist, px, o2, nx), _ins(dist, py, o2, ny)) if o2 >= 0 else 0
     return max(l1, l2) >= save
@@ -795,8 +814,12 @@ def bids_py(ss, agent: int, b: int, o1: int, o2: int) -> list[tuple[int, int, in
             out += [(SECOND, x, -1) for x in tour if cheaper((x,), (o2,))]
             out += [(BOTH, x, -1) for x in tour if cheaper((x,), (o1, o2))]
     if kb > nb + 1:
-        doubles = [(DOUBLE, tour[i], tour[j]) for i in range(kb) for j in range(i + 1, kb)
-                   if cheaper((tour[i], tour[j]), offered)]
+        doubles = [
+            (DOUBLE, tour[i], tour[j])
+            for i in range(kb)
+            for j in range(i + 1, kb)
+            if cheaper((tour[i], tour[j]), offered)
+        ]
         out += doubles[:3]
     return out
 
@@ -935,8 +958,12 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 def extra(ss: FbaState) -> dict:
     """How the partition moved: auctions held (random ones among them), exchanges, nodes moved."""
-    return {"fba_auctions": int(ss.counts[0]), "fba_random_auctions": int(ss.counts[1]),
-            "fba_exchanges": int(ss.counts[2]), "fba_nodes_moved": int(ss.counts[3])}
+    return {
+        "fba_auctions": int(ss.counts[0]),
+        "fba_random_auctions": int(ss.counts[1]),
+        "fba_exchanges": int(ss.counts[2]),
+        "fba_nodes_moved": int(ss.counts[3]),
+    }
 
 
 STRATEGY = Strategy(

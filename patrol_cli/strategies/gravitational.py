@@ -69,12 +69,15 @@ class GravParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     propagation: Literal["edge", "node"] = Field(
-        "edge", description="edge: forces act along the first edge of the path; node: on nodes.")
+        "edge", description="edge: forces act along the first edge of the path; node: on nodes."
+    )
     mass: Literal["arithmetic", "geometric", "none"] = Field(
-        "arithmetic", description="Mass of an unclaimed node: I, 1.05^(I-1) or 1.")
+        "arithmetic", description="Mass of an unclaimed node: I, 1.05^(I-1) or 1."
+    )
     exponent: float = Field(2.0, ge=0, description="Force = mass / distance^exponent.")
     combine: Literal["sum", "max"] = Field(
-        "sum", description="How the forces pulling one way are combined.")
+        "sum", description="How the forces pulling one way are combined."
+    )
 
 
 class GravState(NamedTuple):
@@ -92,11 +95,22 @@ def prepare(setup: Setup) -> GravState:
     p = setup.params
     g = setup.g
     dist, first = paths.all_pairs(g.offsets, g.neighbors, g.travel)
-    consts = np.array([float(p.propagation == "node"), float(MASSES.index(p.mass)),
-                       p.exponent, float(p.combine == "max")], np.float64)
-    return GravState(consts=consts, dist=dist, first=first,
-                     scratch_m=np.zeros(setup.graph.n_nodes, np.float64),
-                     scratch_p=np.zeros(setup.graph.max_degree, np.float64))
+    consts = np.array(
+        [
+            float(p.propagation == "node"),
+            float(MASSES.index(p.mass)),
+            p.exponent,
+            float(p.combine == "max"),
+        ],
+        np.float64,
+    )
+    return GravState(
+        consts=consts,
+        dist=dist,
+        first=first,
+        scratch_m=np.zeros(setup.graph.n_nodes, np.float64),
+        scratch_p=np.zeros(setup.graph.max_degree, np.float64),
+    )
 
 
 @njit(cache=True)
@@ -188,8 +202,9 @@ def masses_py(sim, ss, t: int) -> list[float]:
     if code == 1:
         free = [idle[o] for o in range(n) if o not in claimed]
         i_max = max(free) if free else -1
-        return [0.0 if o in claimed else (1.0 + GROWTH_RATE) ** float(idle[o] - i_max)
-                for o in range(n)]
+        return [
+            0.0 if o in claimed else (1.0 + GROWTH_RATE) ** float(idle[o] - i_max) for o in range(n)
+        ]
     if code == 0:
         return [0.0 if o in claimed else float(idle[o]) for o in range(n)]
     return [0.0 if o in claimed else 1.0 for o in range(n)]

@@ -71,7 +71,9 @@ class HpccParams(BaseModel):
     w_i: float = Field(1.0, ge=0, description="Weight of the normalized idleness I / I_max.")
     w_d: float = Field(0.25, ge=0, description="Weight of the nearness (d_max - d) / d_max.")
     lambda_: float = Field(
-        0.5, ge=0, alias="lambda",
+        0.5,
+        ge=0,
+        alias="lambda",
         description="Pathfinder: entering w costs d (1 + lambda (1 - I_w / I_max)); 0: shortest.",
     )
 
@@ -226,8 +228,9 @@ def best_goal(heuristic, v, agent, t, last, i_max, goals, near, w_i, w_d, values
     return argmax_random_tie(values, n, rng)
 
 
-def best_goal_py(heuristic: bool, v: int, agent: int, t: int, last, goals, near,
-                 w_i: float, w_d: float, rng) -> int:
+def best_goal_py(
+    heuristic: bool, v: int, agent: int, t: int, last, goals, near, w_i: float, w_d: float, rng
+) -> int:
     """Reference twin of :func:`best_goal`."""
     n = len(last)
     i_max = t - min(int(x) for x in last)
@@ -292,11 +295,37 @@ def _new_path(g, sim, ss, rng, agent, t):
     v = sim.position[agent]
     mine = ss.my_last_visit[agent]
     i_max = paths.largest_idleness(mine, t)
-    goal = best_goal(True, v, agent, t, mine, i_max, ss.no_goals, ss.near, weights[0],
-                     weights[1], ss.scratch, rng)
+    goal = best_goal(
+        True,
+        v,
+        agent,
+        t,
+        mine,
+        i_max,
+        ss.no_goals,
+        ss.near,
+        weights[0],
+        weights[1],
+        ss.scratch,
+        rng,
+    )
     ss.goal[agent] = goal
-    return paths.plan_path(g.offsets, g.neighbors, ss.first, g.travel, mine, t, i_max,
-                           weights[2], v, goal, ss.scratch_f, ss.scratch_i, ss.path, agent)
+    return paths.plan_path(
+        g.offsets,
+        g.neighbors,
+        ss.first,
+        g.travel,
+        mine,
+        t,
+        i_max,
+        weights[2],
+        v,
+        goal,
+        ss.scratch_f,
+        ss.scratch_i,
+        ss.path,
+        agent,
+    )
 
 
 @njit(cache=True, _nrt=False)
@@ -312,8 +341,9 @@ def _new_path_py(g, sim, ss, rng, agent: int, t: int) -> int:
     mine = ss.my_last_visit[agent]
     goal = best_goal_py(True, v, agent, t, mine, [], ss.near, w_i, w_d, rng)
     ss.goal[agent] = goal
-    return paths.plan_path_py(g.offsets, g.neighbors, ss.first, g.travel, mine, t, lam, v, goal,
-                              ss.path[agent])
+    return paths.plan_path_py(
+        g.offsets, g.neighbors, ss.first, g.travel, mine, t, lam, v, goal, ss.path[agent]
+    )
 
 
 def hpcc_decide_py(g, sim, ss, rng, agent, t) -> int:

@@ -75,8 +75,9 @@ def partition(offsets: np.ndarray, neighbors: np.ndarray, parts: int) -> np.ndar
                 adj[u].add(v)
                 adj[v].add(u)
     opts = pymetis.Options(contig=1, seed=METIS_SEED)
-    _, part = pymetis.part_graph(parts, adjacency=[sorted(a) for a in adj], options=opts,
-                                 recursive=False)  # contig is a k-way option
+    _, part = pymetis.part_graph(
+        parts, adjacency=[sorted(a) for a in adj], options=opts, recursive=False
+    )  # contig is a k-way option
     return np.asarray(part, np.int64)
 
 
@@ -132,13 +133,17 @@ _PLANS: dict[bytes, tuple] = {}
 
 def regions_and_routes(offsets, neighbors, travel, parts: int):
     """The partition and every region's route (cached per CSR, travel times and team size)."""
-    key = b"|".join(np.ascontiguousarray(a, np.int64).tobytes()
-                    for a in (offsets, neighbors, travel)) + b"|%d" % parts
+    key = (
+        b"|".join(np.ascontiguousarray(a, np.int64).tobytes() for a in (offsets, neighbors, travel))
+        + b"|%d" % parts
+    )
     if key not in _PLANS:
         dist, first = paths.all_pairs(offsets, neighbors, travel)
         if (dist >= paths.UNREACHABLE).any():  # e.g. an open graph cut by allow_disconnect
-            raise PatrolError("the graph is not strongly connected: msp's approaches and "
-                              "routes need every node reachable from every other")
+            raise PatrolError(
+                "the graph is not strongly connected: msp's approaches and "
+                "routes need every node reachable from every other"
+            )
         region = partition(offsets, neighbors, parts)
         routes = []
         for p in range(parts):
@@ -146,8 +151,11 @@ def regions_and_routes(offsets, neighbors, travel, parts: int):
             if nodes.size == region.size:  # one region: Single Cycle's walk (cached, shared)
                 routes.append(paths.single_cycle_walk(offsets, neighbors, travel)[1].tolist())
             else:
-                routes.append(region_route(offsets, neighbors, travel, dist, first, nodes)
-                              if nodes.size else [])
+                routes.append(
+                    region_route(offsets, neighbors, travel, dist, first, nodes)
+                    if nodes.size
+                    else []
+                )
         _PLANS[key] = (region, routes, dist, first)
     return _PLANS[key]
 
@@ -165,8 +173,12 @@ def plan(g, position: np.ndarray, active: np.ndarray) -> MspState:
     route_nodes = [[int(g.offsets.searchsorted(k, side="right") - 1) for k in e] for e in routes]
     starts = position.copy()
     # Greedy matching: closest (agent, region) pair first, ties to the lower indices.
-    pairs = sorted((int(dist[starts[a]][route_nodes[p]].min()), int(a), p)
-                   for a in ids for p in range(r) if routes[p])
+    pairs = sorted(
+        (int(dist[starts[a]][route_nodes[p]].min()), int(a), p)
+        for a in ids
+        for p in range(r)
+        if routes[p]
+    )
     agent_region = np.full(slots, -1, np.int64)
     taken = set()
     for _, a, p in pairs:
@@ -198,8 +210,12 @@ def plan(g, position: np.ndarray, active: np.ndarray) -> MspState:
     for a, x in enumerate(plans):
         table[a, : len(x)] = x
     return MspState(
-        plan=table, prefix_len=prefix, plan_len=np.array([len(x) for x in plans], np.int64),
-        cursor=np.zeros(slots, np.int64), region=region.copy(), agent_region=agent_region,
+        plan=table,
+        prefix_len=prefix,
+        plan_len=np.array([len(x) for x in plans], np.int64),
+        cursor=np.zeros(slots, np.int64),
+        region=region.copy(),
+        agent_region=agent_region,
     )
 
 

@@ -136,8 +136,9 @@ def pathfinder_work(n_nodes: int, n_edges: int) -> tuple[np.ndarray, np.ndarray]
 
 
 @njit(cache=True, inline="always")
-def heuristic_path_edges(offsets, neighbors, travel, last, t, i_max, lam, src, dst, work_f,
-                         work_i, out, row):
+def heuristic_path_edges(
+    offsets, neighbors, travel, last, t, i_max, lam, src, dst, work_f, work_i, out, row
+):
     """The heuristic pathfinder: Dijkstra on idleness-discounted edge costs; its length.
 
     Entering node w over an edge of travel time d costs
@@ -237,8 +238,9 @@ def largest_idleness(last, t):
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def plan_path(offsets, neighbors, first, travel, last, t, i_max, lam, src, dst, work_f, work_i,
-              out, row):
+def plan_path(
+    offsets, neighbors, first, travel, last, t, i_max, lam, src, dst, work_f, work_i, out, row
+):
     """The path to a new goal: shortest when ``lam == 0``, else the heuristic pathfinder's.
 
     ``last`` is the last-visit array the idleness comes from (shared or the agent's
@@ -249,12 +251,14 @@ def plan_path(offsets, neighbors, first, travel, last, t, i_max, lam, src, dst, 
     """
     if lam == 0.0:
         return shortest_path_edges(neighbors, first, src, dst, out, row)
-    return heuristic_path_edges(offsets, neighbors, travel, last, t, i_max, lam, src, dst,
-                                work_f, work_i, out, row)
+    return heuristic_path_edges(
+        offsets, neighbors, travel, last, t, i_max, lam, src, dst, work_f, work_i, out, row
+    )
 
 
-def plan_path_py(offsets, neighbors, first, travel, last, t: int, lam: float, src: int,
-                 dst: int, out) -> int:
+def plan_path_py(
+    offsets, neighbors, first, travel, last, t: int, lam: float, src: int, dst: int, out
+) -> int:
     """Reference twin of :func:`plan_path`."""
     if lam == 0.0:
         return shortest_path_edges_py(neighbors, first, src, dst, out)

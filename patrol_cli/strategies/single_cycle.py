@@ -101,7 +101,10 @@ def prepare(setup: Setup) -> SingleCycleState:
         sim.position[a] = sim.origin[a] = nodes[j]
         sim.arrive_at[a] = q - p
     return SingleCycleState(
-        walk_nodes=np.array(nodes), walk_edges=np.array(edges), cursor=cursor, wait=wait,
+        walk_nodes=np.array(nodes),
+        walk_edges=np.array(edges),
+        cursor=cursor,
+        wait=wait,
         tour_cycles=np.array([c], np.int64),
     )
 
@@ -207,7 +210,8 @@ def rejoin(change: Change) -> SingleCycleState:
         g = change.g
         nodes, edges = paths.single_cycle_walk(g.offsets, g.neighbors, g.travel)
         ss = ss._replace(
-            walk_nodes=np.array(nodes), walk_edges=np.array(edges),
+            walk_nodes=np.array(nodes),
+            walk_edges=np.array(edges),
             tour_cycles=np.array([int(np.sum(g.travel[edges]))], np.int64),
         )
         join(ss, change.sim, np.flatnonzero(change.active))

@@ -74,10 +74,13 @@ def goal_table(df: pd.DataFrame) -> tuple[list[str], dict[str, bool]]:
     """Per map and population: the preset against SC and HC, and the goal's verdicts."""
     preset = _preset_rows(df)
     name = _label(preset["strategy"].iloc[0], preset["params"].iloc[0])
-    lines = [f"Preset: `{name}`. Medians over seeds of the normalized average idleness.", "",
-             "| map | agents | seeds | preset median [IQR] | SC | HC | CR | preset / SC | "
-             "preset / HC | runs with unvisited nodes | ≤ 1.10 SC | < HC | none starved |",
-             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---|---|---|"]
+    lines = [
+        f"Preset: `{name}`. Medians over seeds of the normalized average idleness.",
+        "",
+        "| map | agents | seeds | preset median [IQR] | SC | HC | CR | preset / SC | "
+        "preset / HC | runs with unvisited nodes | ≤ 1.10 SC | < HC | none starved |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---|---|---|",
+    ]
     verdict = {"sc": True, "hc": True, "starved": True}
     for m in dict.fromkeys(df["map"]):
         part = df[df["map"] == m]
@@ -92,17 +95,22 @@ def goal_table(df: pd.DataFrame) -> tuple[list[str], dict[str, bool]]:
                 verdict[key] &= flag
             q1, q3 = x.quantile(0.25), x.quantile(0.75)
             marks = ["PASS" if f else "**FAIL**" for f in ok]
-            lines.append(f"| {m} | {a} | {len(x)} | {med:.3f} [{q1:.3f}, {q3:.3f}] | {sc:.3f} | "
-                         f"{hc:.3f} | {cr:.3f} | {med / sc:.3f} | {med / hc:.3f} | {starved} | "
-                         + " | ".join(marks) + " |")
+            lines.append(
+                f"| {m} | {a} | {len(x)} | {med:.3f} [{q1:.3f}, {q3:.3f}] | {sc:.3f} | "
+                f"{hc:.3f} | {cr:.3f} | {med / sc:.3f} | {med / hc:.3f} | {starved} | "
+                + " | ".join(marks)
+                + " |"
+            )
     return lines, verdict
 
 
 def ratio_table(df: pd.DataFrame, reference: str = "sc") -> list[str]:
     """Every arm's median divided by the reference's, per population (unvisited runs)."""
     pops = sorted(df["agents"].unique())
-    lines = ["| arm | " + " | ".join(f"{a} agents" for a in pops) + " |",
-             "|---|" + "---:|" * len(pops)]
+    lines = [
+        "| arm | " + " | ".join(f"{a} agents" for a in pops) + " |",
+        "|---|" + "---:|" * len(pops),
+    ]
     ref = _arm(df, reference)
     arms = df[["strategy", "params"]].drop_duplicates()
     for s, p in arms.itertuples(index=False):
@@ -121,8 +129,11 @@ def ratio_table(df: pd.DataFrame, reference: str = "sc") -> list[str]:
 def maps_table(df: pd.DataFrame) -> tuple[list[str], list[str]]:
     """The preset against CR, HC and SC per map and population; where it loses."""
     preset = _preset_rows(df)
-    lines = ["| map | agents | preset | CR | HC | SC | preset / SC | runs with unvisited "
-             "nodes | loses to |", "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    lines = [
+        "| map | agents | preset | CR | HC | SC | preset / SC | runs with unvisited "
+        "nodes | loses to |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|",
+    ]
     losses = []
     for m in dict.fromkeys(df["map"]):
         part = df[df["map"] == m]
@@ -133,11 +144,16 @@ def maps_table(df: pd.DataFrame) -> tuple[list[str], list[str]]:
             lose = [s for s in ("cr", "hc") if ref[s] < med]
             starved = _starved(p, a)
             if lose or starved:
-                losses.append(f"{m} at {a} agents" + (f" (to {', '.join(lose)})" if lose else "")
-                              + (f" ({starved} runs starve a node)" if starved else ""))
-            lines.append(f"| {m} | {a} | {med:.3f} | {ref['cr']:.3f} | {ref['hc']:.3f} | "
-                         f"{ref['sc']:.3f} | {med / ref['sc']:.2f} | {starved} | "
-                         f"{', '.join(lose) or '—'} |")
+                losses.append(
+                    f"{m} at {a} agents"
+                    + (f" (to {', '.join(lose)})" if lose else "")
+                    + (f" ({starved} runs starve a node)" if starved else "")
+                )
+            lines.append(
+                f"| {m} | {a} | {med:.3f} | {ref['cr']:.3f} | {ref['hc']:.3f} | "
+                f"{ref['sc']:.3f} | {med / ref['sc']:.2f} | {starved} | "
+                f"{', '.join(lose) or '—'} |"
+            )
     return lines, losses
 
 
@@ -152,32 +168,53 @@ def _figures(out_dir: Path, target: Path, keep: tuple[str, ...]) -> dict[str, st
     return copied
 
 
-def write(goal: Path, ablation: Path | None, maps: Path | None, out: Path,
-          wall_s: float | None = None, notes: Path | None = None) -> Path:
+def write(
+    goal: Path,
+    ablation: Path | None,
+    maps: Path | None,
+    out: Path,
+    wall_s: float | None = None,
+    notes: Path | None = None,
+) -> Path:
     """Draw the figures and write ``out/BEYOND.md``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     g = _load(goal)
-    sources = [str(d) for d in (goal, ablation, maps)
-               if d is not None and (Path(d) / "results.csv").is_file()]
-    lines = ["# Beyond the paper: average reward, idleness levels, coordination", "",
-             f"Generated {datetime.now(UTC).isoformat(timespec='seconds')} by "
-             "`patrol_cli.studies.beyond` (the last step of `make reproduce-beyond`). "
-             "Every "
-             "number and verdict below is computed from the `results.csv` of: "
-             + ", ".join(f"`{d}`" for d in sources) + ".", "",
-             f"- machine: {machine.describe()}"]
+    sources = [
+        str(d)
+        for d in (goal, ablation, maps)
+        if d is not None and (Path(d) / "results.csv").is_file()
+    ]
+    lines = [
+        "# Beyond the paper: average reward, idleness levels, coordination",
+        "",
+        f"Generated {datetime.now(UTC).isoformat(timespec='seconds')} by "
+        "`patrol_cli.studies.beyond` (the last step of `make reproduce-beyond`). "
+        "Every "
+        "number and verdict below is computed from the `results.csv` of: "
+        + ", ".join(f"`{d}`" for d in sources)
+        + ".",
+        "",
+        f"- machine: {machine.describe()}",
+    ]
     if wall_s is not None:
-        lines.append(f"- wall time of the runs behind this report: {wall_s:.0f} s "
-                     f"({wall_s / 60:.1f} min)")
+        lines.append(
+            f"- wall time of the runs behind this report: {wall_s:.0f} s ({wall_s / 60:.1f} min)"
+        )
     table, verdict = goal_table(g)
     word = {k: "PASS" if v else "FAIL" for k, v in verdict.items()}
-    lines += ["", "## The goal: Maps A and B, real weights", "",
-              "Within 10 % of the Single-Cycle tour at every population: "
-              f"**{word['sc']}**; better than the tuned Heuristic Coordinator at every "
-              f"population: **{word['hc']}**; zero runs leaving a node unvisited: "
-              f"**{word['starved']}**.",
-              "", *table, ""]
+    lines += [
+        "",
+        "## The goal: Maps A and B, real weights",
+        "",
+        "Within 10 % of the Single-Cycle tour at every population: "
+        f"**{word['sc']}**; better than the tuned Heuristic Coordinator at every "
+        f"population: **{word['hc']}**; zero runs leaving a node unvisited: "
+        f"**{word['starved']}**.",
+        "",
+        *table,
+        "",
+    ]
     copied = _figures(goal, out, ("fig4", "curves"))
     for key in ("goal_fig4", "goal_curves"):
         if key in copied:
@@ -189,10 +226,15 @@ def write(goal: Path, ablation: Path | None, maps: Path | None, out: Path,
     preset = _preset_rows(g)
     if "states" in preset:
         sizes = preset.groupby("map", sort=False)[["states", "state_actions"]].first()
-        lines += ["### The preset's table sizes (per agent)", "",
-                  "| map | states | (state, action) entries |", "|---|---:|---:|"]
-        lines += [f"| {m} | {int(r.states):,} | {int(r.state_actions):,} |"
-                  for m, r in sizes.iterrows()]
+        lines += [
+            "### The preset's table sizes (per agent)",
+            "",
+            "| map | states | (state, action) entries |",
+            "|---|---:|---:|",
+        ]
+        lines += [
+            f"| {m} | {int(r.states):,} | {int(r.state_actions):,} |" for m, r in sizes.iterrows()
+        ]
         lines.append("")
     lines += ["### All arms of the goal run", "", strategy_table(g), ""]
     if ablation is not None and (Path(ablation) / "results.csv").is_file():
@@ -200,12 +242,18 @@ def write(goal: Path, ablation: Path | None, maps: Path | None, out: Path,
         title = "Ablation, real weights (median / Single Cycle)"
         if Path(ablation).name != "ablation":
             # The exploratory sweep that chose the preset stands in for the ablation.
-            title = (f"Ablation from the exploratory sweep `{Path(ablation).name}` (3 M "
-                     "training cycles, seeds 0-2; it chose the preset, so it is not an "
-                     "independent test), real weights, median / Single Cycle")
-        lines += [f"## {title}", "",
-                  "Each option alone on the paper's learners, then combined. "
-                  "`(k starved)`: runs that left a node unvisited during evaluation.", ""]
+            title = (
+                f"Ablation from the exploratory sweep `{Path(ablation).name}` (3 M "
+                "training cycles, seeds 0-2; it chose the preset, so it is not an "
+                "independent test), real weights, median / Single Cycle"
+            )
+        lines += [
+            f"## {title}",
+            "",
+            "Each option alone on the paper's learners, then combined. "
+            "`(k starved)`: runs that left a node unvisited during evaluation.",
+            "",
+        ]
         for m in dict.fromkeys(ab["map"]):
             lines += [f"### {m}", "", *ratio_table(ab[ab["map"] == m]), ""]
         copied = _figures(Path(ablation), out, ("fig4",))
@@ -213,15 +261,27 @@ def write(goal: Path, ablation: Path | None, maps: Path | None, out: Path,
         if key in copied:
             lines += [f"![{key}]({copied[key]})", ""]
     if maps is None or not (Path(maps) / "results.csv").is_file():
-        lines += ["## The preset on the other shipped maps", "",
-                  "Not run in this report: `configs/beyond-maps.yaml` has no results yet.", ""]
+        lines += [
+            "## The preset on the other shipped maps",
+            "",
+            "Not run in this report: `configs/beyond-maps.yaml` has no results yet.",
+            "",
+        ]
     else:
         mp = _load(maps)
         table, losses = maps_table(mp)
-        lines += ["## The preset, unchanged, on every other shipped map", "",
-                  "Real weights, 2, 5 and 10 agents; medians over seeds.", "", *table, "",
-                  "Where it loses (median above CR or HC, or a starved node): "
-                  + ("; ".join(losses) if losses else "nowhere") + ".", ""]
+        lines += [
+            "## The preset, unchanged, on every other shipped map",
+            "",
+            "Real weights, 2, 5 and 10 agents; medians over seeds.",
+            "",
+            *table,
+            "",
+            "Where it loses (median above CR or HC, or a starved node): "
+            + ("; ".join(losses) if losses else "nowhere")
+            + ".",
+            "",
+        ]
     if notes is not None and Path(notes).is_file():
         lines += ["## Notes", "", Path(notes).read_text().strip(), ""]
     path = out / "BEYOND.md"

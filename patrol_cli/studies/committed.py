@@ -10,8 +10,9 @@ from patrol_cli.experiment.sweep import sweep
 from patrol_cli.experiment.tasks import expand
 
 
-def run_committed(path: str | Path, workers: int = 0, resume: bool = False,
-                  figures: bool = True) -> Path:
+def run_committed(
+    path: str | Path, workers: int = 0, resume: bool = False, figures: bool = True
+) -> Path:
     """Run the spec at ``path`` into its output directory; that directory.
 
     With ``figures`` the figures ``patrol run`` draws are drawn too. A failed run is
@@ -19,12 +20,15 @@ def run_committed(path: str | Path, workers: int = 0, resume: bool = False,
     """
     spec = load_spec(path)
     out_dir = spec.output_dir()
-    done = sweep(expand(spec), out_dir, source=str(path), workers=workers, resume=resume,
-                 desc=spec.name)
+    done = sweep(
+        expand(spec), out_dir, source=str(path), workers=workers, resume=resume, desc=spec.name
+    )
     if done.failed:
         first = done.failed[0]
-        raise PatrolError(f"{path}: {len(done.failed)} runs failed, e.g. "
-                          f"{first.get('run_id')}: {first.get('error')}")
+        raise PatrolError(
+            f"{path}: {len(done.failed)} runs failed, e.g. "
+            f"{first.get('run_id')}: {first.get('error')}"
+        )
     if figures:
         from patrol_cli.reporting import figures as drawing
 

@@ -81,8 +81,15 @@ def run(study: dict[str, Any], config: str, out: Path, workers: int, resume: boo
     from patrol_cli.studies.readings import run_spec
 
     for name, mode, spec in specs(study):
-        run_spec(spec, f"{config} (scenario {name}, learning {mode})", out / name / mode,
-                 workers, resume, None, None)
+        run_spec(
+            spec,
+            f"{config} (scenario {name}, learning {mode})",
+            out / name / mode,
+            workers,
+            resume,
+            None,
+            None,
+        )
 
 
 def _frame(out: Path, name: str) -> pd.DataFrame:
@@ -123,10 +130,18 @@ def _q(x: pd.Series) -> str:
 def recovery_table(df: pd.DataFrame, weighted: bool) -> list[str]:
     """Markdown rows: per event and arm, the medians [IQR] of the recovery figures."""
     prefix = "weighted_" if weighted else ""
-    events = sorted({int(c[5:].split("_")[0]) for c in df.columns
-                     if c.startswith("event") and c.endswith("_kind")})
-    lines = ["| event | arm | steady before | peak | recovery (cycles) | not recovered | "
-             "steady after | whole-window average |", "|---|---|---|---|---|---|---|---|"]
+    events = sorted(
+        {
+            int(c[5:].split("_")[0])
+            for c in df.columns
+            if c.startswith("event") and c.endswith("_kind")
+        }
+    )
+    lines = [
+        "| event | arm | steady before | peak | recovery (cycles) | not recovered | "
+        "steady after | whole-window average |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     whole = "weighted_average_idleness" if weighted else "average_idleness"
     for i in events:
         key = f"event{i}_"
@@ -143,8 +158,13 @@ def recovery_table(df: pd.DataFrame, weighted: bool) -> list[str]:
     return lines
 
 
-def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | None,
-          config: str = "configs/dynamic.yaml") -> Path:
+def write(
+    study: dict[str, Any],
+    out: Path,
+    wall_s: float | None,
+    notes: Path | None,
+    config: str = "configs/dynamic.yaml",
+) -> Path:
     """DYNAMIC.md and the timelines (``timeline_<scenario>.png``) into ``out``."""
     from patrol_cli.reporting.timeline import timeline
 
@@ -163,7 +183,8 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
         "warm-up. Arms: every strategy with the paper's frozen evaluation, and the learners "
         "again with learning kept on (`+learning`, epsilon "
         f"{study.get('learning_on', {}).get('epsilon', 'of the learning block')}). "
-        "Figures per event (definitions in `patrol_cli/experiment/recovery.py`): the steady state before "
+        "Figures per event (definitions in `patrol_cli/experiment/recovery.py`): the steady "
+        "state before "
         f"and after (mean of the last {base['eval'].get('steady_windows', 10)} windows of "
         f"{base['eval'].get('series_every', 100)} cycles before the event / before the next "
         "one), the peak window, and the recovery time: cycles from the event to the end of the "
@@ -181,8 +202,13 @@ def write(study: dict[str, Any], out: Path, wall_s: float | None, notes: Path | 
         lines += recovery_table(df, weighted)
         series = _series(out, name, df)
         events = [(e.at, e.kind) for e in events_of(scenario["events"])]
-        fig = timeline(series, value, events, title=scenario.get("title", name),
-                       arms=[a for a in ARM_ORDER if a in set(series["arm"])])
+        fig = timeline(
+            series,
+            value,
+            events,
+            title=scenario.get("title", name),
+            arms=[a for a in ARM_ORDER if a in set(series["arm"])],
+        )
         png = out / f"timeline_{name}.png"
         fig.savefig(png, dpi=110)
         lines += ["", f"![timeline: {name}](timeline_{name}.png)", ""]

@@ -33,8 +33,12 @@ AVG = "normalized_average_idleness"
 WORST = "normalized_worst_idleness"
 QMEAN = "interval_qmean"
 METRICS = (
-    (AVG, "median normalized average idleness", "sc_predicted_normalized_average",
-     "lower_bound_normalized_average"),
+    (
+        AVG,
+        "median normalized average idleness",
+        "sc_predicted_normalized_average",
+        "lower_bound_normalized_average",
+    ),
     (WORST, "median normalized worst idleness", "sc_predicted_normalized_worst", None),
     (QMEAN, "median visit-interval quadratic mean (cycles)", "sc_period", None),
 )
@@ -56,8 +60,9 @@ def prepare(df: pd.DataFrame) -> pd.DataFrame:
 
 def medians(df: pd.DataFrame, value: str) -> pd.DataFrame:
     """Median over seeds, entries × team sizes, for one map."""
-    return df.pivot_table(index="entry", columns="agents", values=value, aggfunc="median",
-                          sort=False)
+    return df.pivot_table(
+        index="entry", columns="agents", values=value, aggfunc="median", sort=False
+    )
 
 
 def ranks(df: pd.DataFrame) -> pd.DataFrame:
@@ -70,10 +75,16 @@ def ranks(df: pd.DataFrame) -> pd.DataFrame:
 def rank_table(rk: pd.DataFrame) -> pd.DataFrame:
     """Mean rank with its spread per entry, best first."""
     g = rk.groupby("entry")["rank"]
-    table = pd.DataFrame({
-        "mean rank": g.mean(), "std": g.std(ddof=1).fillna(0.0), "median": g.median(),
-        "best": g.min(), "worst": g.max(), "cells": g.size(),
-    })
+    table = pd.DataFrame(
+        {
+            "mean rank": g.mean(),
+            "std": g.std(ddof=1).fillna(0.0),
+            "median": g.median(),
+            "best": g.min(),
+            "worst": g.max(),
+            "cells": g.size(),
+        }
+    )
     return table.sort_values(["mean rank", "median"], kind="stable")
 
 
@@ -81,12 +92,14 @@ def _fmt(x: float, digits: int) -> str:
     return "—" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{digits}f}"
 
 
-def map_table(df: pd.DataFrame, value: str, sc_col: str, lb_col: str | None,
-              order: list[str]) -> str:
+def map_table(
+    df: pd.DataFrame, value: str, sc_col: str, lb_col: str | None, order: list[str]
+) -> str:
     """One map's Markdown table: entries × team sizes, best per column bold, reference rows."""
     med = medians(df, value).reindex(order)
-    unvisited = df.pivot_table(index="entry", columns="agents", values="unvisited_nodes",
-                               aggfunc="max", sort=False).reindex(order)
+    unvisited = df.pivot_table(
+        index="entry", columns="agents", values="unvisited_nodes", aggfunc="max", sort=False
+    ).reindex(order)
     cols = sorted(med.columns)
     digits = 1 if value == QMEAN else 3
     head = "| strategy | " + " | ".join(f"{a}" for a in cols) + " |"
@@ -106,11 +119,17 @@ def map_table(df: pd.DataFrame, value: str, sc_col: str, lb_col: str | None,
         lines.append(f"| {entry} | " + " | ".join(cells) + " |")
     refs = df.groupby("agents")[[sc_col] + ([lb_col] if lb_col else [])].first()
     name = "SC period C/r" if sc_col == "sc_period" else "SC prediction"
-    lines.append(f"| *{name}* | " + " | ".join(
-        f"*{_fmt(float(refs.at[a, sc_col]), digits)}*" for a in cols) + " |")
+    lines.append(
+        f"| *{name}* | "
+        + " | ".join(f"*{_fmt(float(refs.at[a, sc_col]), digits)}*" for a in cols)
+        + " |"
+    )
     if lb_col:
-        lines.append("| *lower bound* | " + " | ".join(
-            f"*{_fmt(float(refs.at[a, lb_col]), digits)}*" for a in cols) + " |")
+        lines.append(
+            "| *lower bound* | "
+            + " | ".join(f"*{_fmt(float(refs.at[a, lb_col]), digits)}*" for a in cols)
+            + " |"
+        )
     return "\n".join(lines)
 
 
@@ -131,8 +150,15 @@ def heatmap(rk: pd.DataFrame, order: list[str]):
         for j in range(table.shape[1]):
             x = table.iat[i, j]
             if not np.isnan(x):
-                ax.text(j, i, f"{x:.1f}", ha="center", va="center", fontsize=7,
-                        color="white" if x > np.nanmean(table.to_numpy()) else "black")
+                ax.text(
+                    j,
+                    i,
+                    f"{x:.1f}",
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="white" if x > np.nanmean(table.to_numpy()) else "black",
+                )
     fig.colorbar(im, ax=ax, label="mean rank over team sizes (1 = best)")
     ax.set_title("Mean rank by median normalized average idleness")
     fig.tight_layout()
@@ -145,8 +171,9 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
     if not csv.is_file():
         raise PatrolError(f"{csv}: no results table; run the leaderboard spec first")
     df = results.read_csv(csv)
-    missing = [c for c in ("sc_tour_cycles", "lower_bound_normalized_average", AVG)
-               if c not in df.columns]
+    missing = [
+        c for c in ("sc_tour_cycles", "lower_bound_normalized_average", AVG) if c not in df.columns
+    ]
     if missing:
         raise PatrolError(f"{csv}: missing columns {', '.join(missing)}")
     df = prepare(df)
@@ -174,8 +201,10 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
         f"- machine: {machine.describe()}",
     ]
     if wall_s is not None:
-        lines.append(f"- wall time of `make leaderboard` (runs and this report): {wall_s:.0f} s "
-                     f"({wall_s / 60:.1f} min)")
+        lines.append(
+            f"- wall time of `make leaderboard` (runs and this report): {wall_s:.0f} s "
+            f"({wall_s / 60:.1f} min)"
+        )
     lines += [
         f"- sum of the runs' own wall times: {df['wall_s'].sum():.0f} s",
         "",
@@ -183,11 +212,16 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
         "Santana et al. 2004); the interval quadratic mean is in cycles. **Bold**: best in its "
         "column. †: a node was left unvisited in some seed's window. *SC prediction*: agents "
         "evenly spaced on the Single-Cycle walk of C cycles; *lower bound*: no strategy can "
-        "do better (see `patrol_cli/experiment/bounds.py`); *SC period C/r*: Single Cycle's revisit "
-        "interval. " + ("The learners, trained per map, are in [LEARNERS.md](LEARNERS.md) "
-                        "(`make leaderboard-learners`)." if (out / "LEARNERS.md").is_file() else
-                        "Learners are not on this board (they need training per map; "
-                        "`make leaderboard-learners` writes LEARNERS.md)."),
+        "do better (see `patrol_cli/experiment/bounds.py`); *SC period C/r*: Single Cycle's "
+        "revisit "
+        "interval. "
+        + (
+            "The learners, trained per map, are in [LEARNERS.md](LEARNERS.md) "
+            "(`make leaderboard-learners`)."
+            if (out / "LEARNERS.md").is_file()
+            else "Learners are not on this board (they need training per map; "
+            "`make leaderboard-learners` writes LEARNERS.md)."
+        ),
         "",
         "## Across maps: rank by median normalized average idleness",
         "",
@@ -198,14 +232,20 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
         "|---|---|---|---|---|---|---|",
     ]
     for entry, row in table.iterrows():
-        lines.append(f"| {entry} | {row['mean rank']:.2f} | {row['std']:.2f} | "
-                     f"{row['median']:.1f} | {row['best']:.0f} | {row['worst']:.0f} | "
-                     f"{int(row['cells'])} |")
+        lines.append(
+            f"| {entry} | {row['mean rank']:.2f} | {row['std']:.2f} | "
+            f"{row['median']:.1f} | {row['best']:.0f} | {row['worst']:.0f} | "
+            f"{int(row['cells'])} |"
+        )
     lines += ["", "![Mean rank per map](leaderboard_ranks.png)", ""]
     for m in maps:
         part = df[df["map"] == m]
-        lines += [f"## {m}", "", f"{int(part['sc_tour_cycles'].iloc[0])}-cycle Single-Cycle "
-                  "walk.", ""]
+        lines += [
+            f"## {m}",
+            "",
+            f"{int(part['sc_tour_cycles'].iloc[0])}-cycle Single-Cycle walk.",
+            "",
+        ]
         present = [e for e in order if e in set(part["entry"])]
         for value, title, sc_col, lb_col in METRICS:
             lines += [f"**{title}**", "", map_table(part, value, sc_col, lb_col, present), ""]

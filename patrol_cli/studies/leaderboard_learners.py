@@ -46,10 +46,19 @@ def places(learn: pd.DataFrame, board: pd.DataFrame) -> pd.DataFrame:
             continue
         i = int(cell[AVG].to_numpy().argmin())
         best = float(cell[AVG].iloc[i])
-        rows.append({"map": r.map, "agents": r.agents, "entry": r.entry, "median": med,
-                     "best": best, "best_entry": cell["entry"].iloc[i],
-                     "place": 1 + int((cell[AVG] < med).sum()), "of": len(cell) + 1,
-                     "ratio": med / best})
+        rows.append(
+            {
+                "map": r.map,
+                "agents": r.agents,
+                "entry": r.entry,
+                "median": med,
+                "best": best,
+                "best_entry": cell["entry"].iloc[i],
+                "place": 1 + int((cell[AVG] < med).sum()),
+                "of": len(cell) + 1,
+                "ratio": med / best,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -57,12 +66,15 @@ def cell_table(learn: pd.DataFrame, board: pd.DataFrame, value: str, entries: li
     """One map: learners, then the board's best, SC and HC, × team sizes."""
     agents = sorted(learn["agents"].unique())
     lmed = learn.pivot_table(index="entry", columns="agents", values=value, aggfunc="median")
-    lunv = learn.pivot_table(index="entry", columns="agents", values="unvisited_nodes",
-                             aggfunc="max")
+    lunv = learn.pivot_table(
+        index="entry", columns="agents", values="unvisited_nodes", aggfunc="max"
+    )
     bmed = board.pivot_table(index="entry", columns="agents", values=value, aggfunc="median")
     avg = board.pivot_table(index="entry", columns="agents", values=AVG, aggfunc="median")
-    lines = ["| strategy | " + " | ".join(str(a) for a in agents) + " |",
-             "|" + "---|" * (len(agents) + 1)]
+    lines = [
+        "| strategy | " + " | ".join(str(a) for a in agents) + " |",
+        "|" + "---|" * (len(agents) + 1),
+    ]
     for e in entries:
         cells = []
         for a in agents:
@@ -82,9 +94,13 @@ def cell_table(learn: pd.DataFrame, board: pd.DataFrame, value: str, entries: li
     lines.append(f"| *{BEST} (board)* | " + " | ".join(best_cells) + " |")
     for ref in ("sc", "hc"):
         if ref in bmed.index:
-            lines.append(f"| *{ref} (board)* | " + " | ".join(
-                _fmt(float(bmed.at[ref, a]), 3) if a in bmed.columns else "—" for a in agents)
-                + " |")
+            lines.append(
+                f"| *{ref} (board)* | "
+                + " | ".join(
+                    _fmt(float(bmed.at[ref, a]), 3) if a in bmed.columns else "—" for a in agents
+                )
+                + " |"
+            )
     return "\n".join(lines)
 
 
@@ -92,11 +108,11 @@ def write_learners(runs: Path, board_runs: Path, out: Path, wall_s: float | None
     """Read both results tables; write ``out/LEARNERS.md``."""
     learn = _read(runs, "configs/leaderboard-learners.yaml (make leaderboard-learners)")
     board = _read(board_runs, "the leaderboard (make leaderboard)")
-    board = board[board["map"].isin(set(learn["map"])) & board["agents"].isin(
-        set(learn["agents"]))]
+    board = board[board["map"].isin(set(learn["map"])) & board["agents"].isin(set(learn["agents"]))]
     if board.empty:
-        raise PatrolError(f"{board_runs / 'results.csv'}: no run on the learners' maps and "
-                          "team sizes")
+        raise PatrolError(
+            f"{board_runs / 'results.csv'}: no run on the learners' maps and team sizes"
+        )
     entries = list(dict.fromkeys(learn["entry"]))
     maps = list(dict.fromkeys(learn["map"]))
     pl = places(learn, board)
@@ -120,8 +136,10 @@ def write_learners(runs: Path, board_runs: Path, out: Path, wall_s: float | None
         f"- machine: {machine.describe()}",
     ]
     if wall_s is not None:
-        lines.append(f"- wall time of `make leaderboard-learners` (training, evaluation, this "
-                     f"report): {wall_s:.0f} s ({wall_s / 60:.1f} min)")
+        lines.append(
+            f"- wall time of `make leaderboard-learners` (training, evaluation, this "
+            f"report): {wall_s:.0f} s ({wall_s / 60:.1f} min)"
+        )
     lines += [
         f"- sum of the runs' own wall times: {learn['wall_s'].sum():.0f} s",
         "",
@@ -138,20 +156,35 @@ def write_learners(runs: Path, board_runs: Path, out: Path, wall_s: float | None
         part = pl[pl["entry"] == e]
         if part.empty:
             continue
-        lines.append(f"| {e} | {part['place'].mean():.2f} of {int(part['of'].iloc[0])} | "
-                     f"{int(part['place'].min())} | {int(part['place'].max())} | {len(part)} | "
-                     f"{part['ratio'].median():.2f} |")
+        lines.append(
+            f"| {e} | {part['place'].mean():.2f} of {int(part['of'].iloc[0])} | "
+            f"{int(part['place'].min())} | {int(part['place'].max())} | {len(part)} | "
+            f"{part['ratio'].median():.2f} |"
+        )
     lines.append("")
     for m in maps:
         lp, bp = learn[learn["map"] == m], board[board["map"] == m]
-        lines += [f"## {m}", "", "**median normalized average idleness**", "",
-                  cell_table(lp, bp, AVG, entries), "",
-                  "**median normalized worst idleness**", "",
-                  cell_table(lp, bp, WORST, entries), ""]
+        lines += [
+            f"## {m}",
+            "",
+            "**median normalized average idleness**",
+            "",
+            cell_table(lp, bp, AVG, entries),
+            "",
+            "**median normalized worst idleness**",
+            "",
+            cell_table(lp, bp, WORST, entries),
+            "",
+        ]
         sub = pl[pl["map"] == m]
-        lines += ["Place on the board: " + "; ".join(
-            f"{r.entry} at {r.agents} agents {r.place}" for r in sub.itertuples(index=False))
-            + ".", ""]
+        lines += [
+            "Place on the board: "
+            + "; ".join(
+                f"{r.entry} at {r.agents} agents {r.place}" for r in sub.itertuples(index=False)
+            )
+            + ".",
+            "",
+        ]
     path = out / "LEARNERS.md"
     atomic.write_text(path, "\n".join(lines) + "\n")
     return path

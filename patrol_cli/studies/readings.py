@@ -89,20 +89,51 @@ SAME_FIG4 = "C1–C4 arms = literal's (a C5-only reading)"
 
 READINGS = (
     Reading("literal", "1. literal"),
-    Reading("per_decision", "2. per-decision discount", fig4_params={"discount": "mdp"},
-            choice="discount", note=SAME_C5),
-    Reading("gamma_mean_step", "3. γ per mean step", fig4_params={"gamma_per": "mean_step"},
-            choice="discount", note=SAME_C5),
-    Reading("unit_weights", "4. unit weights in Fig. 4 (populations 2, 5, 10)",
-            fig4="fig4-unit", baselines="fig4-unit", choice="weights",
-            note="C5 arms = literal's (Fig. 3 is already on unit weights)"),
-    Reading("fresh", "5. fresh evaluation", fig4="fresh-fig4-real", su="fresh-fig3-su",
-            wlu="fresh-fig3-wlu", choice="fresh",
-            note="the literal policies, evaluated fresh"),
-    Reading("wlu_same_cycle", "6a. WLU: same-cycle penalty", wlu_params={"wlu": "same_cycle"},
-            choice="wlu", note=SAME_FIG4),
-    Reading("wlu_half", "6b. WLU: λ = 0.5", wlu_params={"wlu_penalty": 0.5},
-            choice="wlu_penalty", note=SAME_FIG4),
+    Reading(
+        "per_decision",
+        "2. per-decision discount",
+        fig4_params={"discount": "mdp"},
+        choice="discount",
+        note=SAME_C5,
+    ),
+    Reading(
+        "gamma_mean_step",
+        "3. γ per mean step",
+        fig4_params={"gamma_per": "mean_step"},
+        choice="discount",
+        note=SAME_C5,
+    ),
+    Reading(
+        "unit_weights",
+        "4. unit weights in Fig. 4 (populations 2, 5, 10)",
+        fig4="fig4-unit",
+        baselines="fig4-unit",
+        choice="weights",
+        note="C5 arms = literal's (Fig. 3 is already on unit weights)",
+    ),
+    Reading(
+        "fresh",
+        "5. fresh evaluation",
+        fig4="fresh-fig4-real",
+        su="fresh-fig3-su",
+        wlu="fresh-fig3-wlu",
+        choice="fresh",
+        note="the literal policies, evaluated fresh",
+    ),
+    Reading(
+        "wlu_same_cycle",
+        "6a. WLU: same-cycle penalty",
+        wlu_params={"wlu": "same_cycle"},
+        choice="wlu",
+        note=SAME_FIG4,
+    ),
+    Reading(
+        "wlu_half",
+        "6b. WLU: λ = 0.5",
+        wlu_params={"wlu_penalty": 0.5},
+        choice="wlu_penalty",
+        note=SAME_FIG4,
+    ),
 )
 
 
@@ -130,8 +161,9 @@ def _pick(df: pd.DataFrame, strategies: tuple[str, ...], params: str) -> pd.Data
     return df[df["strategy"].isin(strategies) & (df["params"] == params)]
 
 
-def frames(reading: Reading, data: dict[str, pd.DataFrame],
-           baseline_set: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+def frames(
+    reading: Reading, data: dict[str, pd.DataFrame], baseline_set: str
+) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The Fig. 4 and Fig. 3 frames of a reading, relabelled for :mod:`report`'s claims.
 
     Fig. 4: the reading's learners (as ``reward=selfish``), CR and the set's HC (as
@@ -144,12 +176,16 @@ def frames(reading: Reading, data: dict[str, pd.DataFrame],
     base = data[reading.baselines]
     cr = _pick(base, ("cr",), "")
     hc = _pick(base, ("hc",), BASELINE_SETS[baseline_set])
-    fig4 = pd.concat([learners.assign(params="reward=selfish"), cr,
-                      hc.assign(params="")], ignore_index=True)
+    fig4 = pd.concat(
+        [learners.assign(params="reward=selfish"), cr, hc.assign(params="")], ignore_index=True
+    )
     su = _pick(data[reading.su], LEARNERS, "reward=selfish")
     su = su[su["agents"] == C5_AGENTS]
-    wlu = _pick(data[reading.wlu], LEARNERS,
-                format_params({**reading.wlu_params, "reward": "wonderful_life"}))
+    wlu = _pick(
+        data[reading.wlu],
+        LEARNERS,
+        format_params({**reading.wlu_params, "reward": "wonderful_life"}),
+    )
     fig3 = pd.concat([su, wlu.assign(params="reward=wonderful_life")], ignore_index=True)
     return fig4, fig3
 
@@ -162,9 +198,18 @@ def judge(reading: Reading, data: dict[str, pd.DataFrame]) -> list[Row]:
         claims = report.fig4_claims(fig4) + [report.fig3_claim(fig3)]
         # One run counted once: unit weights' Fig. 4 learners include the 10-agent SU runs.
         learners = pd.concat([fig4[fig4["strategy"].isin(LEARNERS)], fig3]).drop_duplicates(
-            [c for c in RUN_KEY if c in fig3.columns])
-        rows.append(Row(reading, name, claims, int((learners["unvisited_nodes"] > 0).sum()),
-                        len(learners), sorted(int(a) for a in fig4["agents"].unique())))
+            [c for c in RUN_KEY if c in fig3.columns]
+        )
+        rows.append(
+            Row(
+                reading,
+                name,
+                claims,
+                int((learners["unvisited_nodes"] > 0).sum()),
+                len(learners),
+                sorted(int(a) for a in fig4["agents"].unique()),
+            )
+        )
     return rows
 
 
@@ -203,8 +248,9 @@ def helped(reading: Reading, literal: Reading, data: dict[str, pd.DataFrame]) ->
     return relative_idleness(reading, data) < relative_idleness(literal, data)
 
 
-def combined(data: dict[str, pd.DataFrame], specs: Path = SPECS
-             ) -> tuple[Reading, list[tuple[str, dict, str | None]]]:
+def combined(
+    data: dict[str, pd.DataFrame], specs: Path = SPECS
+) -> tuple[Reading, list[tuple[str, dict, str | None]]]:
     """The combined reading, and the specs it still needs: ``(stem, spec, policy stem)``.
 
     Generated specs are built from the committed ones in ``specs``.
@@ -218,16 +264,21 @@ def combined(data: dict[str, pd.DataFrame], specs: Path = SPECS
     literal = by_key["literal"]
     good = {r.key for r in READINGS if r.choice and helped(r, literal, data)}
     discount = [by_key[k] for k in ("per_decision", "gamma_mean_step") if k in good]
-    discount.sort(key=lambda r: (-sum(x.passes for x in judge(r, data)),
-                                 relative_idleness(r, data)))
+    discount.sort(
+        key=lambda r: (-sum(x.passes for x in judge(r, data)), relative_idleness(r, data))
+    )
     unit = "unit_weights" in good
     fresh = "fresh" in good
     fig4_params = {} if unit or not discount else dict(discount[0].fig4_params)
-    wlu_params = {**(by_key["wlu_same_cycle"].wlu_params if "wlu_same_cycle" in good else {}),
-                  **(by_key["wlu_half"].wlu_params if "wlu_half" in good else {})}
-    chosen = ([discount[0].title] if discount and not unit else []) + \
-        [by_key[k].title for k in ("unit_weights", "fresh", "wlu_same_cycle", "wlu_half")
-         if k in good]
+    wlu_params = {
+        **(by_key["wlu_same_cycle"].wlu_params if "wlu_same_cycle" in good else {}),
+        **(by_key["wlu_half"].wlu_params if "wlu_half" in good else {}),
+    }
+    chosen = ([discount[0].title] if discount and not unit else []) + [
+        by_key[k].title
+        for k in ("unit_weights", "fresh", "wlu_same_cycle", "wlu_half")
+        if k in good
+    ]
     todo: list[tuple[str, dict, str | None]] = []
     train4 = "fig4-unit" if unit else "fig4-real"
     fig4 = train4
@@ -235,27 +286,39 @@ def combined(data: dict[str, pd.DataFrame], specs: Path = SPECS
         fig4 = "fresh-fig4-real"
         if unit or fig4_params:
             fig4 = "combined-fresh-fig4"
-            todo.append((fig4, _learner_spec(specs, train4, fig4_params, "selfish", fresh=True),
-                         train4))
+            todo.append(
+                (fig4, _learner_spec(specs, train4, fig4_params, "selfish", fresh=True), train4)
+            )
     wlu = "fig3-wlu"
     if len(wlu_params) == 2:
         wlu = "combined-fig3-wlu"
-        todo.append((wlu, _learner_spec(specs, "fig3-wlu", wlu_params, "wonderful_life",
-                                        fresh=False), None))
+        todo.append(
+            (wlu, _learner_spec(specs, "fig3-wlu", wlu_params, "wonderful_life", fresh=False), None)
+        )
     if fresh:
         if wlu_params:
-            todo.append(("combined-fresh-fig3-wlu",
-                         _learner_spec(specs, "fig3-wlu", wlu_params, "wonderful_life", fresh=True),
-                         wlu))
+            todo.append(
+                (
+                    "combined-fresh-fig3-wlu",
+                    _learner_spec(specs, "fig3-wlu", wlu_params, "wonderful_life", fresh=True),
+                    wlu,
+                )
+            )
             wlu = "combined-fresh-fig3-wlu"
         else:
             wlu = "fresh-fig3-wlu"
     reading = Reading(
-        "combined", "7. combined (chosen after the fact): "
+        "combined",
+        "7. combined (chosen after the fact): "
         + (" + ".join(chosen) if chosen else "no choice helped = literal"),
-        fig4=fig4, fig4_params=fig4_params, baselines=train4,
-        su="fresh-fig3-su" if fresh else "fig4-unit", wlu=wlu, wlu_params=wlu_params,
-        note="after the fact: the choices that each helped alone (docs/readings.md)")
+        fig4=fig4,
+        fig4_params=fig4_params,
+        baselines=train4,
+        su="fresh-fig3-su" if fresh else "fig4-unit",
+        wlu=wlu,
+        wlu_params=wlu_params,
+        note="after the fact: the choices that each helped alone (docs/readings.md)",
+    )
     return reading, todo
 
 
@@ -263,10 +326,10 @@ def _learner_spec(specs: Path, base_stem: str, params: dict, reward: str, fresh:
     """A generated spec: ``base_stem``'s spec with only its two learners, given ``params``."""
     base = _committed(Path(specs) / f"{base_stem}.yaml")
     base["name"] = f"readings-combined-{base_stem}" + ("-fresh" if fresh else "")
-    base["description"] = ("generated by patrol study readings: the combined reading "
-                           "(after the fact)")
-    base["strategies"] = [{"name": s, "reward": reward, **params, "seeds": SEEDS}
-                          for s in LEARNERS]
+    base["description"] = (
+        "generated by patrol study readings: the combined reading (after the fact)"
+    )
+    base["strategies"] = [{"name": s, "reward": reward, **params, "seeds": SEEDS} for s in LEARNERS]
     if fresh:
         base["eval"] = {**base.get("eval", {}), "start": "fresh"}
     return base
@@ -281,38 +344,72 @@ def _committed(path: Path) -> dict:
 # --- running -----------------------------------------------------------------------------------
 
 
-def run_spec(spec: Any, source: str, out_dir: Path, workers: int, resume: bool,
-             policy: Path | None, train_cycles: int | None) -> pd.DataFrame:
+def run_spec(
+    spec: Any,
+    source: str,
+    out_dir: Path,
+    workers: int,
+    resume: bool,
+    policy: Path | None,
+    train_cycles: int | None,
+) -> pd.DataFrame:
     """Run one spec (a mapping) into ``out_dir``; its results frame. Failures are errors."""
     from patrol_cli.experiment.sweep import sweep
 
     if train_cycles is not None:
         spec = {**spec, "train": {**spec.get("train", {}), "cycles": train_cycles}}
     parsed = parse_spec(spec, source)
-    done = sweep(expand(parsed), out_dir, source=source, workers=workers, resume=resume,
-                 policy=policy, desc=parsed.name)
+    done = sweep(
+        expand(parsed),
+        out_dir,
+        source=source,
+        workers=workers,
+        resume=resume,
+        policy=policy,
+        desc=parsed.name,
+    )
     if done.failed:
         first = done.failed[0]
-        raise PatrolError(f"{source}: {len(done.failed)} runs failed, e.g. "
-                          f"{first.get('run_id')}: {first.get('error')}")
+        raise PatrolError(
+            f"{source}: {len(done.failed)} runs failed, e.g. "
+            f"{first.get('run_id')}: {first.get('error')}"
+        )
     return results.to_frame(done.records)
 
 
-def run_study(out: Path, specs: Path = SPECS, workers: int = 0, resume: bool = False,
-              train_cycles: int | None = None) -> dict[str, pd.DataFrame]:
+def run_study(
+    out: Path,
+    specs: Path = SPECS,
+    workers: int = 0,
+    resume: bool = False,
+    train_cycles: int | None = None,
+) -> dict[str, pd.DataFrame]:
     """Phase 1 (the committed specs in ``specs``), then the combined reading's missing arms."""
     specs, out = Path(specs), Path(out)
     data: dict[str, pd.DataFrame] = {}
     for step in PHASE1:
         path = specs / f"{step.stem}.yaml"
-        data[step.stem] = run_spec(_committed(path), str(path), out / step.stem, workers,
-                                   resume, out / step.policy if step.policy else None,
-                                   train_cycles)
+        data[step.stem] = run_spec(
+            _committed(path),
+            str(path),
+            out / step.stem,
+            workers,
+            resume,
+            out / step.policy if step.policy else None,
+            train_cycles,
+        )
     _, todo = combined(data, specs)
     for stem, spec, policy in todo:
         atomic.write_text(out / f"{stem}.yaml", yaml.safe_dump(spec, sort_keys=False))
-        data[stem] = run_spec(spec, str(out / f"{stem}.yaml"), out / stem, workers, resume,
-                              out / policy if policy else None, train_cycles)
+        data[stem] = run_spec(
+            spec,
+            str(out / f"{stem}.yaml"),
+            out / stem,
+            workers,
+            resume,
+            out / policy if policy else None,
+            train_cycles,
+        )
     return data
 
 
@@ -325,18 +422,25 @@ def load_study(out: Path) -> dict[str, pd.DataFrame]:
 
 
 def _cell(c: report.Claim) -> str:
-    return (f"**{report.Claim.verdict(c.median_pass)}** (mean {report.Claim.verdict(c.mean_pass)})"
-            f"<br>{c.evidence}")
+    return (
+        f"**{report.Claim.verdict(c.median_pass)}** (mean {report.Claim.verdict(c.mean_pass)})"
+        f"<br>{c.evidence}"
+    )
 
 
 def table(rows: list[Row]) -> str:
     """The readings table: reading x baseline set -> C1..C5, unvisited runs."""
-    lines = ["| reading | baselines | C1 | C2 | C3 | C4 | C5 | passed (median) | "
-             "learner runs with a node unvisited |", "|---|---|---|---|---|---|---|---:|---:|"]
+    lines = [
+        "| reading | baselines | C1 | C2 | C3 | C4 | C5 | passed (median) | "
+        "learner runs with a node unvisited |",
+        "|---|---|---|---|---|---|---|---:|---:|",
+    ]
     for r in rows:
         cells = " | ".join(_cell(c) for c in r.claims)
-        lines.append(f"| {r.reading.title} | {r.baselines} | {cells} | {r.passes}/5 | "
-                     f"{r.unvisited}/{r.learner_runs} |")
+        lines.append(
+            f"| {r.reading.title} | {r.baselines} | {cells} | {r.passes}/5 | "
+            f"{r.unvisited}/{r.learner_runs} |"
+        )
     return "\n".join(lines)
 
 
@@ -348,17 +452,22 @@ def conclusion(rows: list[Row]) -> list[str]:
         best = max(r.passes for r in mine)
         tops = [r for r in mine if r.passes == best]
         passed = sorted({c.key for r in tops for c in r.claims if c.median_pass})
-        out.append(f"Against the baselines {name}, the most claims any reading passes on the "
-                   f"medians is {best}/5 ({', '.join(passed) or 'none'}), by: "
-                   + "; ".join(r.reading.title for r in tops) + ".")
+        out.append(
+            f"Against the baselines {name}, the most claims any reading passes on the "
+            f"medians is {best}/5 ({', '.join(passed) or 'none'}), by: "
+            + "; ".join(r.reading.title for r in tops)
+            + "."
+        )
     return out
 
 
 def effects(data: dict[str, pd.DataFrame], readings: list[Reading]) -> str:
     """The numbers behind the claims: medians [IQR] of the cells the claims turn on."""
-    lines = ["| reading | GBLA 10 agents | BBLA 10 agents | GBLA worst pop. (median) | "
-             "C5 BBLA SU / WLU | C5 GBLA SU / WLU | relative idleness |",
-             "|---|---|---|---|---|---|---:|"]
+    lines = [
+        "| reading | GBLA 10 agents | BBLA 10 agents | GBLA worst pop. (median) | "
+        "C5 BBLA SU / WLU | C5 GBLA SU / WLU | relative idleness |",
+        "|---|---|---|---|---|---|---:|",
+    ]
 
     def q(df: pd.DataFrame, s: str, r: int, col: str = report.AVG) -> str:
         x = df[(df["strategy"] == s) & (df["agents"] == r)][col].astype(float)
@@ -371,26 +480,31 @@ def effects(data: dict[str, pd.DataFrame], readings: list[Reading]) -> str:
         g = fig4[fig4["strategy"] == "gbla"].groupby("agents")[report.AVG].median()
         worst = f"{g.max():.3f} at {int(g.idxmax())}" if not g.empty else "—"
         su, wl = (fig3[fig3["params"] == p] for p in ("reward=selfish", "reward=wonderful_life"))
-        c5 = [f"{q(su, s, C5_AGENTS, 'average_idleness')} / "
-              f"{q(wl, s, C5_AGENTS, 'average_idleness')}" for s in LEARNERS]
-        lines.append(f"| {rd.title} | {q(fig4, 'gbla', 10)} | {q(fig4, 'bbla', 10)} | {worst} | "
-                     f"{c5[0]} | {c5[1]} | {relative_idleness(rd, data):.3f} |")
+        c5 = [
+            f"{q(su, s, C5_AGENTS, 'average_idleness')} / {q(wl, s, C5_AGENTS, 'average_idleness')}"
+            for s in LEARNERS
+        ]
+        lines.append(
+            f"| {rd.title} | {q(fig4, 'gbla', 10)} | {q(fig4, 'bbla', 10)} | {worst} | "
+            f"{c5[0]} | {c5[1]} | {relative_idleness(rd, data):.3f} |"
+        )
     return "\n".join(lines)
 
 
-def _median_unvisited(df: pd.DataFrame, strategy: str, agents: int,
-                      col: str = report.AVG) -> str:
+def _median_unvisited(df: pd.DataFrame, strategy: str, agents: int, col: str = report.AVG) -> str:
     x = df[(df["strategy"] == strategy) & (df["agents"] == agents)]
     if x.empty:
         return "—"
-    return (f"{x[col].astype(float).median():.3f} "
-            f"({int((x['unvisited_nodes'] > 0).sum())}/{len(x)})")
+    return f"{x[col].astype(float).median():.3f} ({int((x['unvisited_nodes'] > 0).sum())}/{len(x)})"
 
 
 def _better(df: pd.DataFrame, strategy: str, agents: int, base: pd.DataFrame) -> str:
     v = report._stat(df, strategy, agents, report.AVG, "median")
-    b = report._stat(base, base["strategy"].iloc[0], agents, report.AVG, "median") \
-        if not base.empty else None
+    b = (
+        report._stat(base, base["strategy"].iloc[0], agents, report.AVG, "median")
+        if not base.empty
+        else None
+    )
     return "—" if v is None or not b else f"{100 * (b - v) / b:+.1f} %"
 
 
@@ -401,9 +515,11 @@ def by_population(data: dict[str, pd.DataFrame], readings: list[Reading]) -> str
     the literal's). Margin: (baseline - GBLA) / baseline on the medians, positive when
     GBLA is better.
     """
-    lines = ["| reading | agents | GBLA | BBLA | CR | HC tuned | HC as published | "
-             "GBLA vs CR | GBLA vs HC tuned | GBLA vs HC as published |",
-             "|---|---:|---|---|---|---|---|---:|---:|---:|"]
+    lines = [
+        "| reading | agents | GBLA | BBLA | CR | HC tuned | HC as published | "
+        "GBLA vs CR | GBLA vs HC tuned | GBLA vs HC as published |",
+        "|---|---:|---|---|---|---|---|---:|---:|---:|",
+    ]
     for rd in readings:
         if rd.choice in ("wlu", "wlu_penalty"):
             continue
@@ -417,7 +533,8 @@ def by_population(data: dict[str, pd.DataFrame], readings: list[Reading]) -> str
                 f"{_median_unvisited(tuned, 'bbla', r)} | {_median_unvisited(tuned, 'cr', r)} | "
                 f"{_median_unvisited(tuned, 'hc', r)} | {_median_unvisited(pub, 'hc', r)} | "
                 f"{_better(tuned, 'gbla', r, cr)} | {_better(tuned, 'gbla', r, hct)} | "
-                f"{_better(tuned, 'gbla', r, hcp)} |")
+                f"{_better(tuned, 'gbla', r, hcp)} |"
+            )
     return "\n".join(lines)
 
 
@@ -427,8 +544,11 @@ def c5_arms(data: dict[str, pd.DataFrame], readings: list[Reading]) -> str:
     for rd in readings:
         _, fig3 = frames(rd, data, "tuned")
         su, wl = (fig3[fig3["params"] == p] for p in ("reward=selfish", "reward=wonderful_life"))
-        cells = [_median_unvisited(f, s, C5_AGENTS, "average_idleness")
-                 for s in LEARNERS for f in (su, wl)]
+        cells = [
+            _median_unvisited(f, s, C5_AGENTS, "average_idleness")
+            for s in LEARNERS
+            for f in (su, wl)
+        ]
         lines.append(f"| {rd.title} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -456,11 +576,20 @@ def figure(data: dict[str, pd.DataFrame], readings: list[Reading]):
         fig4, _ = frames(readings[0], data, "as published")
         for r in sorted(fig4["agents"].unique()):
             _, b_pub = report._best(fig4, int(r), report.AVG, "median", report.PAPER_BASELINES)
-            _, b_tun = report._best(frames(readings[0], data, "tuned")[0], int(r), report.AVG,
-                                    "median", report.PAPER_BASELINES)
+            _, b_tun = report._best(
+                frames(readings[0], data, "tuned")[0],
+                int(r),
+                report.AVG,
+                "median",
+                report.PAPER_BASELINES,
+            )
             pub.append((int(r), b_pub / b_tun if b_pub and b_tun else math.nan))
-        ax.plot(*zip(*pub, strict=True), linestyle=":", color="grey",
-                label="best published baseline / best tuned (literal, real weights)")
+        ax.plot(
+            *zip(*pub, strict=True),
+            linestyle=":",
+            color="grey",
+            label="best published baseline / best tuned (literal, real weights)",
+        )
         ax.axhline(1.0, color="black", linewidth=0.8)
         ax.axhline(0.65, color="black", linewidth=0.8, linestyle="--")
         ax.set_yscale("log")
@@ -488,9 +617,14 @@ def trained_cycles(data: dict[str, pd.DataFrame]) -> list[int]:
     return sorted(values)
 
 
-def write(out: Path, data: dict[str, pd.DataFrame], wall_s: float | None = None,
-          notes: Path | None = None, specs: Path = SPECS,
-          generated_by: str = "`patrol study readings` (`make reproduce-readings`)") -> Path:
+def write(
+    out: Path,
+    data: dict[str, pd.DataFrame],
+    wall_s: float | None = None,
+    notes: Path | None = None,
+    specs: Path = SPECS,
+    generated_by: str = "`patrol study readings` (`make reproduce-readings`)",
+) -> Path:
     """``out/READINGS.md`` and its figure from the study's results.
 
     Whether it is a full run is read from the results (their ``train_cycles``), not
@@ -511,8 +645,11 @@ def write(out: Path, data: dict[str, pd.DataFrame], wall_s: float | None = None,
     lines = ["# Which reading of Santana et al. (2004) reproduces it", ""]
     if dry:
         shown = ", ".join(str(c) for c in cycles) or "none recorded"
-        lines += [f"**DRY RUN: train.cycles = {shown}, not the paper's 6 000 000. "
-                  "These numbers mean nothing.**", ""]
+        lines += [
+            f"**DRY RUN: train.cycles = {shown}, not the paper's 6 000 000. "
+            "These numbers mean nothing.**",
+            "",
+        ]
     lines += [
         f"Generated {datetime.now(UTC).isoformat(timespec='seconds')} by "
         f"{generated_by} from the results of the committed specs `{Path(specs).as_posix()}/*.yaml` "
@@ -528,22 +665,40 @@ def write(out: Path, data: dict[str, pd.DataFrame], wall_s: float | None = None,
     ]
     if wall_s is not None:
         lines.append(f"- total wall time: {wall_s:.0f} s ({wall_s / 60:.1f} min)")
-    lines += ["", "## Conclusion", "", *conclusion(rows), "",
-              "## Claims by reading (Map B; verdict on the medians, mean beside)", "",
-              table(rows), "",
-              "Notes on the arms: " + "; ".join(f"*{rd.title}*: {rd.note}" for rd in readings
-                                                  if rd.note) + ".", "",
-              "## The numbers behind the claims (median [IQR] over seeds; tuned baselines)", "",
-              effects(data, readings), "",
-              "Relative idleness: geometric mean over learner x population of the learner's "
-              "median over the best tuned baseline's median (lower: better learners).", "",
-              "## By population (Map B; median normalized average idleness, runs with a node "
-              "unvisited / runs)", "",
-              by_population(data, readings), "",
-              "## C5's arms at 10 agents (Map B, unit weights; median average idleness, runs "
-              "with a node unvisited / runs)", "",
-              c5_arms(data, readings), "",
-              "![readings](readings.png)", ""]
+    lines += [
+        "",
+        "## Conclusion",
+        "",
+        *conclusion(rows),
+        "",
+        "## Claims by reading (Map B; verdict on the medians, mean beside)",
+        "",
+        table(rows),
+        "",
+        "Notes on the arms: "
+        + "; ".join(f"*{rd.title}*: {rd.note}" for rd in readings if rd.note)
+        + ".",
+        "",
+        "## The numbers behind the claims (median [IQR] over seeds; tuned baselines)",
+        "",
+        effects(data, readings),
+        "",
+        "Relative idleness: geometric mean over learner x population of the learner's "
+        "median over the best tuned baseline's median (lower: better learners).",
+        "",
+        "## By population (Map B; median normalized average idleness, runs with a node "
+        "unvisited / runs)",
+        "",
+        by_population(data, readings),
+        "",
+        "## C5's arms at 10 agents (Map B, unit weights; median average idleness, runs "
+        "with a node unvisited / runs)",
+        "",
+        c5_arms(data, readings),
+        "",
+        "![readings](readings.png)",
+        "",
+    ]
     if notes is not None and Path(notes).is_file() and not dry:
         lines += ["## What the claims depend on", "", Path(notes).read_text().strip(), ""]
     path = out / "READINGS.md"

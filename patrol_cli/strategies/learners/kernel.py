@@ -437,14 +437,9 @@ def run_gbla(g, sim, ss, rng, acc, t_end, measure_from, nacc):
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal):
-    event_loop(
-        _on_visit, _decide_bbla, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal
-    )
+    event_loop(_on_visit, _decide_bbla, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal):
-    event_loop(
-        _on_visit, _decide_gbla, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal
-    )
-
+    event_loop(_on_visit, _decide_gbla, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)

@@ -434,8 +434,9 @@ def level_base(levels: int, intentions: bool) -> int:
     return levels + 1 if intentions else levels
 
 
-def states_per_node(degree: np.ndarray, intentions: bool, levels: int = 0,
-                    came: bool = True) -> np.ndarray:
+def states_per_node(
+    degree: np.ndarray, intentions: bool, levels: int = 0, came: bool = True
+) -> np.ndarray:
     """States of each node.
 
     ``state: paper`` (``levels = 0``): ``(k+1)·k·k`` (BBLA), times ``2^k`` with
@@ -507,14 +508,24 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     n_states = states_per_node(degree, intentions, levels, p.came)
     entries = n_states * degree
     q_offset = np.concatenate([[0], np.cumsum(entries)[:-1]])
-    cfg = [1, REWARDS.index(model), int(p.broadcast == "adjacent"), 0, n_states.sum(), r,
-           int(p.wlu == "same_cycle"),
-           int(p.objective == "average"), levels, int(p.coordination == "avoid_announced"),
-           0,  # EXTRA: filled below
-           int(intentions),
-           int(ENTRY_BYTES * r * int(entries.sum()) > COMPACT_ABOVE), int(p.came),
-           int(entries.sum()),
-           0]  # ONE_BITS: filled below
+    cfg = [
+        1,
+        REWARDS.index(model),
+        int(p.broadcast == "adjacent"),
+        0,
+        n_states.sum(),
+        r,
+        int(p.wlu == "same_cycle"),
+        int(p.objective == "average"),
+        levels,
+        int(p.coordination == "avoid_announced"),
+        0,  # EXTRA: filled below
+        int(intentions),
+        int(ENTRY_BYTES * r * int(entries.sum()) > COMPACT_ABOVE),
+        int(p.came),
+        int(entries.sum()),
+        0,
+    ]  # ONE_BITS: filled below
     segments = [
         np.full(r, -1),  # PREV
         np.zeros(r),  # DEPART
@@ -551,12 +562,15 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     extra_block[LEVEL_RATE] = rate
     extra_block[RHO_KEEP] = 1.0 - (p.rho_forget or 0.0)
     # Events: the reward is priority x idleness; blocked actions are masked.
-    events_block = np.concatenate(
-        [setup.graph.priorities, np.ones(neighbors.size), [0.0]]
-    )
+    events_block = np.concatenate([setup.graph.priorities, np.ones(neighbors.size), [0.0]])
     floats = np.concatenate(
-        [[p.epsilon, p.alpha_offset, p.alpha_scale, wlu_keep], np.zeros(r), discount,
-         extra_block, events_block]
+        [
+            [p.epsilon, p.alpha_offset, p.alpha_scale, wlu_keep],
+            np.zeros(r),
+            discount,
+            extra_block,
+            events_block,
+        ]
     )
     compact = cfg[COMPACT] != 0
     shape = (r, int(entries.sum()))
@@ -566,8 +580,10 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
         # and for the one-action entry each state may have held before its whole row.
         rows = r * int(entries.sum()) // (POOL_ROW - int(degree.max()) + 1) + 1
         if rows * POOL_ROW >= 2**31 - 1:  # slots are int32
-            raise PatrolError(f"{setup.graph.name}: {r * int(entries.sum())} table entries "
-                              f"in all; compact tables support at most {2**31 - 2}")
+            raise PatrolError(
+                f"{setup.graph.name}: {r * int(entries.sum())} table entries "
+                f"in all; compact tables support at most {2**31 - 2}"
+            )
         bits = max(1, int(degree.max() - 1).bit_length())
         with_ones = rows + r * int(n_states.sum()) // POOL_ROW + 1
         if (with_ones * POOL_ROW) << bits < 2**31 - 1:  # a one-action slot fits an int32
@@ -576,8 +592,9 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
         shape = (rows, POOL_ROW)
     # np.zeros reserves a compact pool at full size; its pages are touched as used.
     slots = np.zeros((r, int(n_states.sum()) if compact else 0), np.int32)
-    return LearnerState(np.zeros(shape, np.float64), np.zeros(shape, np.uint32), ints, floats,
-                        slots)
+    return LearnerState(
+        np.zeros(shape, np.float64), np.zeros(shape, np.uint32), ints, floats, slots
+    )
 
 
 def prepare_bbla(setup: Setup) -> LearnerState:
@@ -619,4 +636,3 @@ def on_change(change: Change) -> LearnerState:
             at_node[v] += 1
             ss.returns[a] = 0.0
     return ss
-

@@ -57,7 +57,9 @@ class LearningSchedule(BaseModel):
         description="discounted: SMDP Q-learning (§4.2); average: SMDP R-learning (SMART).",
     )
     rho_forget: float | None = Field(
-        None, ge=0, lt=1,
+        None,
+        ge=0,
+        lt=1,
         description="average only: forgetting of rho's reward/time sums (none = 0: SMART's ratio).",
     )
     state: Literal["paper", "levels"] = Field(
@@ -73,7 +75,8 @@ class LearningSchedule(BaseModel):
         "none", description="avoid_announced: greedy choices skip announced neighbours (§6)."
     )
     came: bool = Field(
-        True, description="Feature (ii), the came-from edge, in the state; false drops it "
+        True,
+        description="Feature (ii), the came-from edge, in the state; false drops it "
         "(a node's states / (k+1)).",
     )
 
@@ -120,7 +123,8 @@ class GBLAParams(LearnerParams):
     """GBLA parameters: BBLA's, plus whether the intentions are part of the state."""
 
     intention_bits: bool = Field(
-        True, description="The announced-neighbour bits in the state (§4.4 v); false keeps "
+        True,
+        description="The announced-neighbour bits in the state (§4.4 v); false keeps "
         "GBLA's messages for coordination only (then gbla = bbla + its coordination).",
     )
 
@@ -171,4 +175,3 @@ def cycle_gamma(gamma: float, gamma_per: str, travel: np.ndarray) -> float:
 def learning_rate(n: float, alpha_offset: float, alpha_scale: float) -> float:
     """Table 1: ``alpha = 1 / (alpha_offset + n / alpha_scale)``, n = earlier updates."""
     return 1.0 / (alpha_offset + n / alpha_scale)
-

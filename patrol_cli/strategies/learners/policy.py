@@ -35,8 +35,10 @@ POLICY_KINDS = ("ranks", "tables")
 
 def ranks_cannot_learn(path: Path) -> str:
     """The one-line error of learning on from a policy of ranks."""
-    return (f"{path}: holds the greedy ranks, not the Q-tables that eval.learning: true "
-            "learns on (train the run with train: {policy: tables})")
+    return (
+        f"{path}: holds the greedy ranks, not the Q-tables that eval.learning: true "
+        "learns on (train the run with train: {policy: tables})"
+    )
 
 
 def set_mode(ss: LearnerState, learning: bool, epsilon: float | None) -> None:

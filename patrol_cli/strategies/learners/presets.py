@@ -27,5 +27,7 @@ BEYOND2 = {**BEYOND, "epsilon": 0.05}
 
 #: The presets of each strategy, by name.
 BBLA_PRESETS = {"beyond": BEYOND, "beyond2": BEYOND2}
-GBLA_PRESETS = {"beyond": {**BEYOND, "intention_bits": False},
-                "beyond2": {**BEYOND2, "intention_bits": False}}
+GBLA_PRESETS = {
+    "beyond": {**BEYOND, "intention_bits": False},
+    "beyond2": {**BEYOND2, "intention_bits": False},
+}

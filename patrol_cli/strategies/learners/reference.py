@@ -31,8 +31,11 @@ def on_visit_py(g, sim, ss, agent, node, phi, t) -> None:
     keep = 1.0
     if model == WONDERFUL_LIFE:
         if ss.wlu_same_cycle:
-            rivals = [b for b in range(r) if b != agent and sim.arrive_at[b] == t
-                      and sim.position[b] == node]
+            rivals = [
+                b
+                for b in range(r)
+                if b != agent and sim.arrive_at[b] == t and sim.position[b] == node
+            ]
         else:
             rivals = [1] if intent[node] > 0 else []
         if rivals:
@@ -61,8 +64,10 @@ def observe_py(g, sim, ss, agent: int, t: int, intentions: bool) -> tuple[int, i
     if levels:
         rate = ss.level_rate
         radix = level_base(levels, intentions)
-        digits = [levels if intentions and announced >> i & 1
-                  else idleness_level(x, rate, levels) for i, x in enumerate(idleness)]
+        digits = [
+            levels if intentions and announced >> i & 1 else idleness_level(x, rate, levels)
+            for i, x in enumerate(idleness)
+        ]
         local = came * radix**k + sum(dg * radix**i for i, dg in enumerate(digits))
     else:
         hi = idleness.index(max(idleness))  # first index on ties
@@ -235,4 +240,3 @@ def idleness_level(idleness: int, rate: float, levels: int) -> int:
 def q_update(q: float, target: float, alpha: float) -> float:
     """Eq. (3): ``Q + alpha (target - Q)``, ``target = R + gamma^d max Q(s', .)``."""
     return q + alpha * (target - q)
-

@@ -61,8 +61,12 @@ def state_q(ss: LearnerState, agent: int, v: int, local: int) -> np.ndarray:
     k = int(offsets[v + 1] - offsets[v])
     row = int(ss.q_offset[v]) + local * k
     flat_q = ss.flat()[0]
-    return np.array([0.0 if e is None else float(flat_q[e])
-                     for e in state_entries_py(ss, agent, v, local, row, k)])
+    return np.array(
+        [
+            0.0 if e is None else float(flat_q[e])
+            for e in state_entries_py(ss, agent, v, local, row, k)
+        ]
+    )
 
 
 def dense_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -132,9 +136,16 @@ def rank_rows(ss: LearnerState) -> Callable[[int], tuple[np.ndarray, np.ndarray]
     ends = np.append(q_offset[1:], n_q)
     flat_q = ss.flat()[0]
     # Full tables: the entries of every node with k actions, one state a row.
-    groups = [] if ss.compact else [
-        np.concatenate([np.arange(q_offset[v], ends[v]) for v in np.flatnonzero(degree == k)])
-        .reshape(-1, int(k)) for k in np.unique(degree[degree > 0])]
+    groups = (
+        []
+        if ss.compact
+        else [
+            np.concatenate(
+                [np.arange(q_offset[v], ends[v]) for v in np.flatnonzero(degree == k)]
+            ).reshape(-1, int(k))
+            for k in np.unique(degree[degree > 0])
+        ]
+    )
 
     def row(agent: int) -> tuple[np.ndarray, np.ndarray]:
         if not ss.compact:
@@ -172,13 +183,17 @@ def rank_tables(ss: LearnerState) -> tuple[np.ndarray, np.ndarray]:
     n_q = ss.layout[1]
     row = rank_rows(ss)
     parts = [row(a) for a in range(ss.n_agents)]
-    return (np.concatenate([e + a * n_q for a, (e, _) in enumerate(parts)]).astype(np.int64),
-            np.concatenate([rk for _, rk in parts]))
+    return (
+        np.concatenate([e + a * n_q for a, (e, _) in enumerate(parts)]).astype(np.int64),
+        np.concatenate([rk for _, rk in parts]),
+    )
 
 
-def load_sparse_tables(ss: LearnerState,
-                       q_row: Callable[[int], tuple[np.ndarray, np.ndarray]],
-                       visits_row: Callable[[int], tuple[np.ndarray, np.ndarray]]) -> None:
+def load_sparse_tables(
+    ss: LearnerState,
+    q_row: Callable[[int], tuple[np.ndarray, np.ndarray]],
+    visits_row: Callable[[int], tuple[np.ndarray, np.ndarray]],
+) -> None:
     """Replace every agent's Q and n(s, a) with the non-zero entries given, agent by agent.
 
     ``q_row(agent)``, ``visits_row(agent)``: ``(entries, values)`` in the agent's state
@@ -197,6 +212,7 @@ def load_sparse_tables(ss: LearnerState,
     used = ss.used
     bits = ss.one_bits
     _clear_compact(ss)
+
     def locate(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The state and the action of each entry ``e`` of the state layout."""
         v = np.searchsorted(q_offset, e, side="right") - 1
@@ -306,4 +322,3 @@ def extra(ss: LearnerState) -> dict:
     if ss.average:
         out["rho_mean"] = round(float(np.mean(ss.rho)), 6)  # the agents' reward-rate estimates
     return out
-
