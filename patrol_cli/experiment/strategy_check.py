@@ -106,9 +106,9 @@ def check_equality(
                             a,
                             np.random.default_rng(seed),
                             params=chosen,
-                            weights=w,
+                            weights=w,  # type: ignore[arg-type]
                             backend=b,
-                        )  # type: ignore[arg-type]
+                        )
                         for b in ("kernel", "reference")
                     ]
                     try:
