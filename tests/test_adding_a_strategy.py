@@ -63,6 +63,7 @@ def _install_editable(project: Path, site: Path) -> None:
     (site / "my_project.pth").write_text(f"{project}\n")
 
 
+@pytest.mark.slow
 def test_the_document_runs_as_written(tmp_path):
     project = tmp_path / "project"
     project.mkdir()

@@ -359,7 +359,7 @@ def test_msp_after_a_removal_partitions_among_the_survivors_and_covers_every_nod
     assert acc.node_visits.min() > 0 and acc.agent_node_visits[1].sum() == 0
 
 
-@pytest.mark.parametrize("name", ["bbla", "gbla"])
+@pytest.mark.parametrize("name", ["bbla", pytest.param("gbla", marks=pytest.mark.slow)])
 def test_team_reward_through_removed_and_added_agents_kernel_equals_reference(name):
     events = events_of(list(EVENTS.values()))
     runs = []

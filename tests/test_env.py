@@ -178,7 +178,7 @@ NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner
 @pytest.mark.parametrize(
     ("map_name", "weights", "agents", "start"),
     [
-        ("map_b", "real", 10, "random"),
+        pytest.param("map_b", "real", 10, "random", marks=pytest.mark.slow),
         ("grid:3x3", "unit", 4, "same"),  # same-cycle arrivals at one node, many ties
     ],
 )
@@ -227,7 +227,7 @@ PLAIN = [k for k in Metrics.__dataclass_fields__ if "weighted" not in k]
 @pytest.mark.parametrize(
     ("map_name", "weights", "agents", "start"),
     [
-        ("map_b", "real", 10, "random"),
+        pytest.param("map_b", "real", 10, "random", marks=pytest.mark.slow),
         ("grid:3x3", "unit", 4, "same"),  # same-cycle arrivals at one node, many ties
     ],
 )

@@ -176,7 +176,7 @@ def test_kernel_backend_equals_reference_backend(map_name):
 @pytest.mark.parametrize(
     ("map_name", "weights", "agents", "start"),
     [
-        ("map_b", "real", 10, "random"),
+        pytest.param("map_b", "real", 10, "random", marks=pytest.mark.slow),
         ("grid:3x3", "unit", 4, "same"),  # same-cycle arrivals at one node, many ties
     ],
 )

@@ -283,7 +283,7 @@ def test_ownership_stays_a_partition_every_step(map_name):
 
 
 @pytest.mark.parametrize("map_name", ["map_a", "map_b", "grid", "map_islands"])
-@pytest.mark.parametrize("agents", [2, 5])
+@pytest.mark.parametrize("agents", [2, pytest.param(5, marks=pytest.mark.slow)])
 def test_kernel_equals_reference(map_name, agents):
     g = load_map(map_name)
     runs = [sim(g, agents, seed=7, backend=b) for b in ("kernel", "reference")]

@@ -259,10 +259,20 @@ CASES += [("gbla", "selfish", "adjacent", "avoid")]
 CASES = [c if len(c) == 4 else (*c, None) for c in CASES]
 
 
+# Quick: the paper's cases and every option at once; each option alone is slow.
+QUICK = {None, "nocame-all"}
+
+
 @pytest.mark.parametrize(
     ("name", "reward", "broadcast", "options"),
-    CASES,
-    ids=[f"{s}-{r}-{b}" + (f"-{o}" if o else "") for s, r, b, o in CASES],
+    [
+        pytest.param(
+            *c,
+            id=f"{c[0]}-{c[1]}-{c[2]}" + (f"-{c[3]}" if c[3] else ""),
+            marks=[] if c[3] in QUICK else [pytest.mark.slow],
+        )
+        for c in CASES
+    ],
 )
 def test_kernel_equals_reference(name, reward, broadcast, options):
     extra = OPTIONS.get(options, {})

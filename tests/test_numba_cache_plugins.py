@@ -17,6 +17,7 @@ import textwrap
 from typing import NamedTuple
 
 import numpy as np
+import pytest
 
 PLUGIN = textwrap.dedent("""
     from typing import NamedTuple
@@ -94,6 +95,7 @@ def _package_indexes(tmp_path):
     return [p for p in (tmp_path / "cache").rglob("*.nbi") if "outside_plugin" not in p.name]
 
 
+@pytest.mark.slow
 def test_outside_strategy_does_not_poison_the_shared_cache(tmp_path):
     (tmp_path / "plugin").mkdir()
     (tmp_path / "plugin" / "outside_plugin.py").write_text(PLUGIN)

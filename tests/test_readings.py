@@ -175,7 +175,9 @@ def _with_training(data, cycles):
     }
 
 
-@pytest.mark.parametrize(("cycles", "dry"), [(1000, True), (6_000_000, False)])
+@pytest.mark.parametrize(
+    ("cycles", "dry"), [(1000, True), pytest.param(6_000_000, False, marks=pytest.mark.slow)]
+)
 def test_write_reads_a_dry_run_from_the_results(tmp_path, data, cycles, dry):
     """Regression: --report-only after a dry run is still a dry run:
     the banner and the left-out notes follow the results' train_cycles, not the command."""

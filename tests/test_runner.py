@@ -85,6 +85,7 @@ def _csv(tmp: Path, **kw) -> pd.DataFrame:
     return _stable(results.read_csv(tmp / "results.csv"))
 
 
+@pytest.mark.slow
 def test_serial_loky_and_dask_give_the_same_csv(tmp_path):
     serial = _csv(tmp_path / "serial", workers=1)
     assert len(serial) == 24 and (serial["unvisited_nodes"] >= 0).all()
@@ -151,6 +152,7 @@ def test_interrupt_marks_the_run(tmp_path, monkeypatch):
     assert json.loads((tmp_path / task.run_id / "run.json").read_text())["status"] == "INTERRUPTED"
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_gives_the_uninterrupted_csv(tmp_path):
     spec = {**TINY, "eval": {"cycles": 20_000, "warmup": 0}}
     path = tmp_path / "spec.yaml"

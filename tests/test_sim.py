@@ -85,8 +85,11 @@ def _same_state(a: Simulation, b: Simulation):
     assert a.rng.bit_generator.state == b.rng.bit_generator.state
 
 
-@pytest.mark.parametrize("name", NON_LEARNERS)
-@pytest.mark.parametrize("seed", [0, 1, 2])
+# fba's twin is slow (its auctions in Python): test_fba proves it on four maps quickly.
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=pytest.mark.slow) if n == "fba" else n for n in NON_LEARNERS]
+)
+@pytest.mark.parametrize("seed", [0, *(pytest.param(s, marks=pytest.mark.slow) for s in (1, 2))])
 def test_kernel_equals_reference(name, seed):
     for g in _graphs():
         for agents in (1, 3, 6):
