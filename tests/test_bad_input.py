@@ -101,6 +101,11 @@ def _interrupt(run: Path) -> None:
 # spec file (the output directory is absent before and must stay absent).
 CASES = {
     "agents-zero": ({"agents": [0]}, [], ["agents", "every population size must be >= 1"]),
+    "sweep-combination": (
+        {**LEARN, "sweep": {"gamma": [0.5, 1.5]}},
+        [],
+        ["sweep", "gamma=1.5", "combines invalid parameters", "less than 1"],
+    ),
     "unknown-strategy": ({"strategies": ["nope"]}, [], ["unknown strategy 'nope'"]),
     "unknown-field": ({"eval": {"cycles": 10, "warmpu": 1}}, [], ["eval.warmpu"]),
     "bad-weights": ({"weights": "heavy"}, [], ["weights.0", "'real' or 'unit'"]),
@@ -489,3 +494,32 @@ def test_eval_start_is_compared_for_learners_only(strategy, changed):
     saved = yaml.safe_load(yaml.safe_dump(task("continue").resolved()))
     diff = preflight.first_difference(saved, task("fresh"))
     assert (diff == ("eval.start", "continue", "fresh")) if changed else diff is None
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["study", "leaderboard", "--runs", "somewhere"], ["--runs", "--report-only"]),
+        (["study", "dynamics", "--wall", "3"], ["--wall", "--report-only"]),
+        (["study", "beyond", *["--spec", "configs/beyond.yaml"] * 4], ["--spec", "1 to 3"]),
+    ],
+)
+def test_study_options_are_checked_before_anything_runs(tmp_path, args, words):
+    res = _cli(*args)
+    assert res.exit_code == 2, res.output
+    line = res.stderr.strip()
+    assert len(line.splitlines()) == 1 and all(w in line for w in words), line
+
+
+def test_ctrl_c_in_a_sweep_exits_130_saying_how_to_continue():
+    import typer
+
+    from patrol_cli.cli import user_errors
+    from patrol_cli.experiment.sweep import SweepInterrupted
+
+    def interrupted() -> None:
+        raise SweepInterrupted(3, Path("out"))
+
+    with pytest.raises(typer.Exit) as e:
+        user_errors(interrupted)()
+    assert e.value.exit_code == 130

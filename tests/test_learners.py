@@ -830,11 +830,17 @@ def test_gbla_without_intention_bits_is_bbla_plus_its_coordination(backend):
 
 
 def test_a_learner_is_a_strategy_with_training_hooks():
-    """What a learner trains and saves is on the strategy; learner=True alone is refused."""
+    """What a learner trains and saves is on the strategy; learner=True alone cannot train."""
     bbla, cr = strategies.get("bbla"), strategies.get("cr")
     assert bbla.learning is learners.LEARNING and bbla.learner
     assert cr.learning is None and not cr.learner
-    with pytest.raises(ValueError, match="learner=True needs learning="):
-        dataclasses.replace(cr, learner=True)
+    assert dataclasses.replace(cr, learning=learners.LEARNING).learner
+
+    def mode(strategy):
+        sim = Simulation(load_map("map_a"), strategy, 2, np.random.default_rng(0))
+        training.evaluation_mode(sim)
+
     with pytest.raises(PatrolError, match="'cr' does not learn"):
-        training.evaluation_mode(Simulation(load_map("map_a"), cr, 2, np.random.default_rng(0)))
+        mode(cr)
+    with pytest.raises(PatrolError, match="learner=True without learning="):
+        mode(dataclasses.replace(cr, learner=True))

@@ -37,6 +37,7 @@ from patrol_cli.cli.study import (
 )
 from patrol_cli.cli.train import train_cmd
 from patrol_cli.errors import PatrolError
+from patrol_cli.experiment.sweep import SweepInterrupted
 
 app = typer.Typer(
     help="Multi-agent patrolling: reactive, coordinated and learning patrollers "
@@ -48,7 +49,10 @@ app = typer.Typer(
 
 
 def user_errors(fn: Callable) -> Callable:
-    """Turn a PatrolError into one line on stderr and exit code 2; warnings into one line."""
+    """Turn a PatrolError into one line on stderr and exit code 2; warnings into one line.
+
+    Ctrl-C during a sweep keeps the finished runs and exits 130 with how to continue.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -62,6 +66,9 @@ def user_errors(fn: Callable) -> Callable:
         except PatrolError as e:
             typer.echo(f"error: {e}", err=True)
             raise typer.Exit(2) from None
+        except SweepInterrupted as e:
+            typer.echo(f"{e}; continue with --resume", err=True)
+            raise typer.Exit(130) from None
         finally:
             warnings.showwarning = old
 

@@ -38,6 +38,11 @@ def _check_wall(report_only: bool, wall: float | None) -> None:
         raise PatrolError("--wall: only with --report-only (a run measures its own wall time)")
 
 
+def _check_runs(report_only: bool, runs: Path | None) -> None:
+    if runs is not None and not report_only:
+        raise PatrolError("--runs: only with --report-only (a run writes to the spec's output)")
+
+
 def _wall(report_only: bool, wall: float | None, t0: float) -> float | None:
     """The wall time to report: given (``--report-only``) or measured since ``t0``."""
     return wall if report_only else time.perf_counter() - t0
@@ -50,12 +55,8 @@ def readings_cmd(
     specs: Annotated[
         Path, typer.Option(help="Directory of the study's committed specs.", file_okay=False)
     ] = Path("configs/readings"),
-    workers: Annotated[
-        int, typer.Option(help="Worker processes (1 = serial in-process; 0 = all cores).")
-    ] = 0,
-    resume: Annotated[
-        bool, typer.Option(help="Skip runs already COMPLETED in the output.")
-    ] = False,
+    workers: WorkersOpt = 0,
+    resume: ResumeOpt = False,
     train_cycles: Annotated[
         int | None,
         typer.Option(help="Dry run: override every spec's train.cycles (the report says DRY RUN)."),
@@ -63,13 +64,7 @@ def readings_cmd(
     report_only: Annotated[
         bool, typer.Option(help="Only write READINGS.md from the results already in OUTPUT.")
     ] = False,
-    wall: Annotated[
-        float | None,
-        typer.Option(
-            help="Only with --report-only: the study's wall time (s) to record (a full run "
-            "measures its own)."
-        ),
-    ] = None,
+    wall: WallOpt = None,
     notes: Annotated[
         Path | None, typer.Option(help="Markdown appended as 'What the claims depend on'.")
     ] = Path("docs/readings-notes.md"),
@@ -82,6 +77,7 @@ def readings_cmd(
     from patrol_cli.studies import readings
 
     t0 = time.perf_counter()
+    _check_wall(report_only, wall)
     if report_only:
         if train_cycles is not None:
             raise PatrolError(
@@ -91,8 +87,6 @@ def readings_cmd(
         data = readings.load_study(out)
         by = f"`patrol study readings --report-only` (results already in {out.as_posix()})"
     else:
-        if wall is not None:
-            raise PatrolError("--wall: only with --report-only (a run measures its own wall time)")
         data = readings.run_study(out, specs, workers, resume, train_cycles)
         wall = time.perf_counter() - t0
         by = (
@@ -136,7 +130,11 @@ def dynamics_cmd(
 def beyond_cmd(
     specs: Annotated[
         list[Path] | None,
-        typer.Option("--spec", help="The goal, ablation and maps specs, in this order."),
+        typer.Option(
+            "--spec",
+            help="The goal, ablation and maps specs, in this order (the goal alone, or the "
+            "goal and the ablation, leave the other sections out).",
+        ),
     ] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Where BEYOND.md goes.")] = Path(
         "results/beyond"
@@ -155,16 +153,20 @@ def beyond_cmd(
     from patrol_cli.studies.committed import run_committed
 
     paths = specs or [Path(f"configs/{s}.yaml") for s in beyond.SPECS]
-    if len(paths) != len(beyond.SPECS):
+    if not 1 <= len(paths) <= len(beyond.SPECS):
         raise PatrolError(
-            f"--spec: give {len(beyond.SPECS)} specs ({', '.join(beyond.SPECS)}), got {len(paths)}"
+            f"--spec: give 1 to {len(beyond.SPECS)} specs ({', '.join(beyond.SPECS)}, in this "
+            f"order), got {len(paths)}"
         )
     t0 = time.perf_counter()
     _check_wall(report_only, wall)
     if not report_only:
         for path in paths:
             run_committed(path, workers, resume)
-    goal, ablation, maps = (load_spec(p).output_dir() for p in paths)
+    goal, ablation, maps = [
+        *(load_spec(p).output_dir() for p in paths),
+        *[None] * (len(beyond.SPECS) - len(paths)),
+    ]
     path = beyond.write(goal, ablation, maps, out, _wall(report_only, wall, t0), notes)
     typer.echo(f"beyond -> {path}")
 
@@ -176,7 +178,9 @@ def leaderboard_cmd(
     runs: Annotated[
         Path | None,
         typer.Option(
-            help="The spec's output directory (default: the spec's output).", file_okay=False
+            help="Only with --report-only: the runs to report (default: the spec's output, "
+            "where a run writes).",
+            file_okay=False,
         ),
     ] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Where LEADERBOARD.md goes.")] = Path(
@@ -194,6 +198,7 @@ def leaderboard_cmd(
 
     t0 = time.perf_counter()
     _check_wall(report_only, wall)
+    _check_runs(report_only, runs)
     if not report_only:
         runs = run_committed(spec, workers, resume, figures=False)
     runs = runs or load_spec(spec).output_dir()
@@ -208,7 +213,9 @@ def leaderboard_learners_cmd(
     runs: Annotated[
         Path | None,
         typer.Option(
-            help="The spec's output directory (default: the spec's output).", file_okay=False
+            help="Only with --report-only: the runs to report (default: the spec's output, "
+            "where a run writes).",
+            file_okay=False,
         ),
     ] = None,
     board: Annotated[
@@ -233,6 +240,7 @@ def leaderboard_learners_cmd(
 
     t0 = time.perf_counter()
     _check_wall(report_only, wall)
+    _check_runs(report_only, runs)
     if not report_only:
         runs = run_committed(spec, workers, resume)
     runs = runs or load_spec(spec).output_dir()

@@ -39,7 +39,7 @@ def warm_cache(tasks: list[RunTask]) -> None:
             strategy,
             2,
             np.random.default_rng(0),
-            params=t.strategy_params(),
+            params=t.model,
             weights=t.weights,  # type: ignore[arg-type]
         )
         sim.run(10)

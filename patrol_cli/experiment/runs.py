@@ -49,7 +49,7 @@ def simulate(
     """
     strategy = strategies.get(task.strategy)
     graph = cached_map(task.map)
-    params = task.strategy_params()
+    params = task.model
     rng = task.rng()
     events = events_of(task.events)
     train_events = [e for e in events if e.phase == "train"] if strategy.learner else []

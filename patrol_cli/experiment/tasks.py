@@ -1,9 +1,10 @@
 """Run tasks: a spec expanded into runs, each with its seed, parameters and checks.
 
 :func:`expand` (pure) turns a spec into :class:`RunTask` s, one per map x weights x
-strategy x agents x seed, with the strategy's parameters merged and validated once
-(:meth:`patrol_cli.sim.strategy.Strategy.make_params`); :func:`check_tasks` fails
-fast on what can be checked before anything is written.
+strategy x agents x seed; :func:`check_tasks` fails fast on what can be checked before
+anything is written, the strategy's parameters of every run first: merged and
+validated once per task (:attr:`RunTask.model`, by
+:meth:`patrol_cli.sim.strategy.Strategy.make_params`) and carried to ``prepare``.
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ from __future__ import annotations
 import hashlib
 import itertools
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field, replace
-from functools import lru_cache
+from dataclasses import asdict, dataclass, field
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -54,8 +55,6 @@ class RunTask:
     series: bool = False
     series_every: int = 100
     steady_windows: int = 10
-    #: The strategy's validated parameters (:meth:`strategy_params`), made once by :func:`expand`.
-    model: BaseModel | None = field(default=None, compare=False, hash=False, repr=False)
 
     @property
     def params_str(self) -> str:
@@ -103,13 +102,13 @@ class RunTask:
                 del d[name]  # a static run's spec.yaml stays as it was
         return d
 
-    def strategy_params(self) -> BaseModel:
-        """The strategy's parameters for this run, validated (the model ``prepare`` gets).
+    @cached_property
+    def model(self) -> BaseModel:
+        """The strategy's parameters for this run, merged and validated on first use.
 
-        Parameters are checked per run: a sweep can combine values that are valid alone.
+        Kept on the task (a new task, e.g. from ``dataclasses.replace``, validates its
+        own); PatrolError naming the run when a sweep combines values valid alone.
         """
-        if self.model is not None:
-            return self.model
         strategy = strategies.get(self.strategy)
         try:
             return strategy.make_params(dict(self.params), self.learning)
@@ -146,7 +145,10 @@ def _safe(text: str) -> str:
 def expand(
     spec: Spec, seeds: list[int] | None = None, agents: list[int] | None = None
 ) -> list[RunTask]:
-    """Every map x weights x strategy x agents x seed of the spec, in that order (pure)."""
+    """Every map x weights x strategy x agents x seed of the spec, in that order (pure).
+
+    Nothing is validated here: :func:`check_tasks` does, so errors name the spec's file.
+    """
     start = spec.start if isinstance(spec.start, str) else tuple(spec.start)
     keys = list(spec.sweep)
     combos = [
@@ -184,7 +186,7 @@ def _task(
     seed: int,
     start: str | tuple[str, ...],
 ) -> RunTask:
-    task = RunTask(
+    return RunTask(
         spec=spec.name,
         map=map_name,
         weights=weights,
@@ -208,7 +210,6 @@ def _task(
         series_every=spec.eval.series_every,
         steady_windows=spec.eval.steady_windows,
     )
-    return replace(task, model=task.strategy_params())
 
 
 @lru_cache(maxsize=64)
@@ -225,7 +226,7 @@ def check_tasks(tasks: Iterable[RunTask]) -> None:
     """
     checked: set[tuple[str, int]] = set()
     for t in tasks:
-        t.strategy_params()
+        t.model  # noqa: B018 (merged and validated here, once: PatrolError naming the run)
         graph = cached_map(t.map)
         if t.start == "random" and t.agents > graph.n_nodes:
             raise PatrolError(

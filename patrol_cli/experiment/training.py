@@ -50,9 +50,15 @@ CURVE_COLUMNS = ("cycle", "average_idleness", "normalized_average_idleness")
 
 def _learning(sim: Simulation) -> Learning:
     """What the simulation's strategy trains and saves; PatrolError if it does not learn."""
-    if sim.strategy.learning is None:
-        raise PatrolError(f"strategy {sim.strategy.name!r} does not learn")
-    return sim.strategy.learning
+    strategy = sim.strategy
+    if strategy.learning is None:
+        if strategy.learner:
+            raise PatrolError(
+                f"strategy {strategy.name!r}: learner=True without learning= (what it trains "
+                "and saves, a patrol_cli.sim.strategy.Learning)"
+            )
+        raise PatrolError(f"strategy {strategy.name!r} does not learn")
+    return strategy.learning
 
 
 def _identity(sim: Simulation) -> dict:

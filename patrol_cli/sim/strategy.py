@@ -141,7 +141,8 @@ class Strategy:
         decide_py: Plain-Python twin for the reference loop.
         on_visit: Compiled ``on_visit(g, sim, ss, agent, node, phi, t)``.
         on_visit_py: Plain-Python twin.
-        learner: True for strategies with a training phase: set from ``learning``.
+        learner: True for strategies with a training phase (set when ``learning`` is
+            given; training needs ``learning``).
         extra: Per-run figures the strategy reports (from ``ss``), e.g. the SC tour.
         presets: Named parameter sets (``{name: hc, preset: machado2002}`` in a spec),
             each a mapping of parameter values; see :meth:`resolve_params`.
@@ -178,12 +179,8 @@ class Strategy:
     learning: Learning | None = None
 
     def __post_init__(self) -> None:
-        if self.learner and self.learning is None:
-            raise ValueError(
-                f"strategy {self.name!r}: learner=True needs learning= (what it trains "
-                "and saves, a sim.strategy.Learning)"
-            )
-        object.__setattr__(self, "learner", self.learning is not None)
+        if self.learning is not None:
+            object.__setattr__(self, "learner", True)
 
     def resolve_params(self, values: dict | None = None) -> dict[str, Any]:
         """Expand a ``preset`` key: the preset's values, then the other values over them.
