@@ -187,12 +187,12 @@ def test_write_reads_a_dry_run_from_the_results(tmp_path, data, cycles, dry):
         tmp_path,
         _with_training(data, cycles),
         notes=notes,
-        generated_by="`patrol readings --report-only`",
+        generated_by="`patrol study readings --report-only`",
     )
     text = path.read_text()
     assert ("DRY RUN: train.cycles = 1000" in text) is dry
     assert ("HAND-WRITTEN NOTE" in text) is not dry
-    assert "by `patrol readings --report-only` from the results" in text
+    assert "by `patrol study readings --report-only` from the results" in text
     assert readings.trained_cycles(_with_training(data, cycles)) == [cycles]
 
 

@@ -53,10 +53,12 @@ def animate_cmd(
     if not chosen.learner and policy is not None:
         raise PatrolError(f"--policy is for learners; {strategy} does not learn")
     graph = load_map(map_name)
-    params = _policy_params(policy, map_name, strategy, agents) if policy is not None else {}
+    params, learning = (
+        _policy_params(policy, map_name, strategy, agents) if policy is not None else ({}, {})
+    )
     sim = Simulation(
         graph, chosen, agents, np.random.default_rng(seed),
-        params=chosen.make_params(params), weights=weights, start=start,  # type: ignore[arg-type]
+        params=chosen.make_params(params, learning), weights=weights, start=start,  # type: ignore[arg-type]
     )  # fmt: skip
     if policy is not None:
         from patrol_cli.experiment import training
@@ -67,11 +69,13 @@ def animate_cmd(
     typer.echo(f"{count} frames -> {out}")
 
 
-def _policy_params(policy: Path, map_name: str, strategy: str, agents: int) -> dict:
-    """The learner's parameters from the run's ``spec.yaml``, after checking it fits."""
+def _policy_params(
+    policy: Path, map_name: str, strategy: str, agents: int
+) -> tuple[dict, dict]:
+    """The learner's ``params`` and ``learning`` from the run's ``spec.yaml``, checked to fit."""
     spec = (policy if policy.is_dir() else policy.parent) / "spec.yaml"
     if not spec.is_file():
-        return {}
+        return {}, {}
     import yaml
 
     try:
@@ -83,7 +87,4 @@ def _policy_params(policy: Path, map_name: str, strategy: str, agents: int) -> d
             raise PatrolError(
                 f"{spec}: the policy was trained with {key} {run[key]!r}, not {value!r}"
             )
-    from patrol_cli import strategies
-
-    own = strategies.get(strategy).resolve_params(run.get("params") or {})
-    return {**(run.get("learning") or {}), **own}
+    return dict(run.get("params") or {}), dict(run.get("learning") or {})

@@ -3,7 +3,7 @@ r"""One run: train (learners), evaluate, and write its run directory with proven
 :func:`simulate` runs a :class:`~patrol_cli.experiment.tasks.RunTask` and returns its
 metrics; :func:`execute` (top-level, picklable) does so inside the run's directory
 (``spec.yaml``, ``run.json``, ``metrics.json``) and returns its record, the row of
-``results.csv`` (:mod:`patrol_cli.reporting.results`).
+``results.csv`` (:mod:`patrol_cli.experiment.records`).
 """
 
 from __future__ import annotations

@@ -96,7 +96,6 @@ class RunTask:
         d["params"] = dict(self.params)
         d["start"] = list(self.start) if isinstance(self.start, tuple) else self.start
         d["events"] = [dict(e) for e in self.events]
-        del d["model"]
         for name, default in _DYNAMIC_DEFAULTS.items():
             if d[name] == default:
                 del d[name]  # a static run's spec.yaml stays as it was

@@ -32,7 +32,7 @@ candidates. Ties go uniformly at random with the run's generator.
   SimPatrol / YAPS) HPCC is the *coordinated* "Heuristic Pathfinder Cognitive
   Coordinated" agent, whose coordinator excludes other agents' goals; that is
   :mod:`patrol_cli.strategies.coordinated`'s ``hc`` here, and ``hpcc`` is the
-  uncoordinated, individual-idleness variant the issue asks for.
+  uncoordinated, individual-idleness variant.
 
 Presets ``almeida2004`` (before this project's tuning): ``w_i = w_d = 1``, the fixed
 weights of patrolling_sim's reimplementations of Almeida et al.'s heuristic agents

@@ -2,7 +2,7 @@
 
 Three output directories, one per committed spec:
 
-* ``goal`` (``configs/beyond.yaml``): the frozen ``beyond`` preset on Maps A and B with
+* ``goal`` (``configs/beyond.yaml``): the frozen preset (``beyond2``) on Maps A and B with
   real weights, 2-25 agents, against Single Cycle, the tuned Heuristic Coordinator and
   Conscientious Reactive; the goal's three tests per population are computed here;
 * ``ablation`` (``configs/beyond-ablation.yaml``): Map B, every population, the paper's

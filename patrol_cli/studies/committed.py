@@ -1,13 +1,45 @@
-"""A study's committed specs, run as ``patrol run`` (or ``patrol eval``) runs them."""
+"""A study's specs, run as ``patrol run`` (or ``patrol eval``) runs them, through ``sweep()``."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from patrol_cli.errors import PatrolError
-from patrol_cli.experiment.spec import load_spec
-from patrol_cli.experiment.sweep import sweep
+from patrol_cli.experiment.spec import Spec, load_spec, parse_spec
+from patrol_cli.experiment.sweep import Sweep, sweep
 from patrol_cli.experiment.tasks import expand
+
+
+def run_spec(
+    spec: Spec | dict[str, Any],
+    source: str,
+    out_dir: Path,
+    workers: int = 0,
+    resume: bool = False,
+    policy: Path | None = None,
+) -> Sweep:
+    """Run ``spec`` (parsed, or a mapping parsed here) into ``out_dir``; what it ran.
+
+    A failed run is an error naming ``source``.
+    """
+    parsed = spec if isinstance(spec, Spec) else parse_spec(spec, source)
+    done = sweep(
+        expand(parsed),
+        out_dir,
+        source=source,
+        workers=workers,
+        resume=resume,
+        policy=policy,
+        desc=parsed.name,
+    )
+    if done.failed:
+        first = done.failed[0]
+        raise PatrolError(
+            f"{source}: {len(done.failed)} runs failed, e.g. "
+            f"{first.get('run_id')}: {first.get('error')}"
+        )
+    return done
 
 
 def run_committed(
@@ -20,15 +52,7 @@ def run_committed(
     """
     spec = load_spec(path)
     out_dir = spec.output_dir()
-    done = sweep(
-        expand(spec), out_dir, source=str(path), workers=workers, resume=resume, desc=spec.name
-    )
-    if done.failed:
-        first = done.failed[0]
-        raise PatrolError(
-            f"{path}: {len(done.failed)} runs failed, e.g. "
-            f"{first.get('run_id')}: {first.get('error')}"
-        )
+    run_spec(spec, str(path), out_dir, workers, resume)
     if figures:
         from patrol_cli.reporting import figures as drawing
 

@@ -78,17 +78,11 @@ def specs(study: dict[str, Any]) -> list[tuple[str, str, dict]]:
 
 def run(study: dict[str, Any], config: str, out: Path, workers: int, resume: bool) -> None:
     """Run every spec of the study into ``out/<scenario>/<off|on>``."""
-    from patrol_cli.studies.readings import run_spec
+    from patrol_cli.studies.committed import run_spec
 
     for name, mode, spec in specs(study):
         run_spec(
-            spec,
-            f"{config} (scenario {name}, learning {mode})",
-            out / name / mode,
-            workers,
-            resume,
-            None,
-            None,
+            spec, f"{config} (scenario {name}, learning {mode})", out / name / mode, workers, resume
         )
 
 

@@ -1,7 +1,8 @@
 """LEADERBOARD.md: every strategy on every map at every team size, from one ``results.csv``.
 
 The reporting side of ``make leaderboard`` (the runs come from
-``configs/leaderboard.yaml`` through the ordinary runner). Everything here is
+``configs/leaderboard.yaml`` through :func:`patrol_cli.experiment.sweep.sweep`, as
+every spec's). Everything here is
 computed from the results table:
 
 * per map, three tables strategy × team size of the median over seeds of the

@@ -29,8 +29,7 @@ import yaml
 
 from patrol_cli import atomic, machine
 from patrol_cli.errors import PatrolError
-from patrol_cli.experiment.spec import format_params, load_spec, parse_spec
-from patrol_cli.experiment.tasks import expand
+from patrol_cli.experiment.spec import format_params, load_spec
 from patrol_cli.reporting import report, results
 
 LEARNERS = ("bbla", "gbla")
@@ -353,28 +352,15 @@ def run_spec(
     policy: Path | None,
     train_cycles: int | None,
 ) -> pd.DataFrame:
-    """Run one spec (a mapping) into ``out_dir``; its results frame. Failures are errors."""
-    from patrol_cli.experiment.sweep import sweep
+    """Run one spec (a mapping) into ``out_dir``; its results frame. Failures are errors.
+
+    ``train_cycles``: the dry run's override of ``train.cycles``.
+    """
+    from patrol_cli.studies.committed import run_spec as run
 
     if train_cycles is not None:
         spec = {**spec, "train": {**spec.get("train", {}), "cycles": train_cycles}}
-    parsed = parse_spec(spec, source)
-    done = sweep(
-        expand(parsed),
-        out_dir,
-        source=source,
-        workers=workers,
-        resume=resume,
-        policy=policy,
-        desc=parsed.name,
-    )
-    if done.failed:
-        first = done.failed[0]
-        raise PatrolError(
-            f"{source}: {len(done.failed)} runs failed, e.g. "
-            f"{first.get('run_id')}: {first.get('error')}"
-        )
-    return results.to_frame(done.records)
+    return results.to_frame(run(spec, source, out_dir, workers, resume, policy).records)
 
 
 def run_study(

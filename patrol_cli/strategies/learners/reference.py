@@ -13,7 +13,7 @@ from patrol_cli.strategies.learners.params import TEAM, WONDERFUL_LIFE, learning
 
 
 def on_visit_py(g, sim, ss, agent, node, phi, t) -> None:
-    """Reference twin of :func:`on_visit`."""
+    """Reference twin of :func:`.kernel.on_visit`."""
     r = ss.n_agents
     intent = ss.intent
     if sim.edge[agent] >= 0:
@@ -223,12 +223,12 @@ def _decide_py(g, sim, ss, rng, agent, t, intentions: bool) -> int:
 
 
 def decide_bbla_py(g, sim, ss, rng, agent, t) -> int:
-    """Reference twin of :func:`decide_bbla`."""
+    """Reference twin of :func:`.kernel.decide_bbla`."""
     return _decide_py(g, sim, ss, rng, agent, t, False)
 
 
 def decide_gbla_py(g, sim, ss, rng, agent, t) -> int:
-    """Reference twin of :func:`decide_gbla`."""
+    """Reference twin of :func:`.kernel.decide_gbla`."""
     return _decide_py(g, sim, ss, rng, agent, t, ss.intentions)
 
 

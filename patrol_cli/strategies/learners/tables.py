@@ -258,7 +258,7 @@ def _checked(values: np.ndarray, dtype: np.dtype) -> np.ndarray:
 def _pool_places(fill: int, k: np.ndarray) -> np.ndarray:
     """Pool indices of states of ``k`` entries each, given in order from ``fill``.
 
-    The kernel's rule (:func:`_store`): a state that would straddle two pool rows
+    The kernel's rule (:func:`.kernel._store`): a state that would straddle two pool rows
     starts the next row instead.
     """
     k = np.asarray(k, np.int64)
