@@ -173,6 +173,12 @@ def _drive(env, name, seed, **reset):
 
 
 NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
+# One strategy of each family in the quick suite (each compiles its own loop); all: slow.
+QUICK = {"cr", "hpcc", "cc", "sc", "gbs", "dtag"}
+
+
+def by_family(names):
+    return [n if n in QUICK else pytest.param(n, marks=pytest.mark.slow) for n in names]
 
 
 @pytest.mark.parametrize(
@@ -182,7 +188,7 @@ NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner
         ("grid:3x3", "unit", 4, "same"),  # same-cycle arrivals at one node, many ties
     ],
 )
-@pytest.mark.parametrize("name", NON_LEARNERS)
+@pytest.mark.parametrize("name", by_family(NON_LEARNERS))
 def test_env_driven_by_a_strategy_equals_the_simulation(map_name, weights, agents, start, name):
     env = parallel_env(map=map_name, agents=agents, weights=weights, start=start, max_cycles=3000)
     metrics, infos = _drive(env, name, seed=11)
@@ -231,7 +237,7 @@ PLAIN = [k for k in Metrics.__dataclass_fields__ if "weighted" not in k]
         ("grid:3x3", "unit", 4, "same"),  # same-cycle arrivals at one node, many ties
     ],
 )
-@pytest.mark.parametrize("name", WITH_EVENTS_STRATEGIES)
+@pytest.mark.parametrize("name", by_family(WITH_EVENTS_STRATEGIES))
 def test_env_with_events_driven_by_a_strategy_equals_the_simulation(
     map_name, weights, agents, start, name, backend
 ):

@@ -22,6 +22,12 @@ from patrol_cli.sim import Simulation, pcg64
 MODES = ["bbla", "gbla", "full"]
 REWARDS = ["selfish", "wonderful_life", "team"]
 NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
+# One strategy of each family in the quick suite (each compiles its own loop); all: slow.
+QUICK = {"cr", "hpcc", "cc", "sc", "gbs", "dtag"}
+
+
+def by_family(names):
+    return [n if n in QUICK else pytest.param(n, marks=pytest.mark.slow) for n in names]
 
 
 # -- the generator ---------------------------------------------------------------------------
@@ -180,7 +186,7 @@ def test_kernel_backend_equals_reference_backend(map_name):
         ("grid:3x3", "unit", 4, "same"),  # same-cycle arrivals at one node, many ties
     ],
 )
-@pytest.mark.parametrize("name", NON_LEARNERS)
+@pytest.mark.parametrize("name", by_family(NON_LEARNERS))
 def test_batch_driven_by_a_strategy_equals_the_simulation(map_name, weights, agents, start, name):
     cycles, n = 1500, 3
     venv = vector_env(
