@@ -69,9 +69,7 @@ def animate_cmd(
     typer.echo(f"{count} frames -> {out}")
 
 
-def _policy_params(
-    policy: Path, map_name: str, strategy: str, agents: int
-) -> tuple[dict, dict]:
+def _policy_params(policy: Path, map_name: str, strategy: str, agents: int) -> tuple[dict, dict]:
     """The learner's ``params`` and ``learning`` from the run's ``spec.yaml``, checked to fit."""
     spec = (policy if policy.is_dir() else policy.parent) / "spec.yaml"
     if not spec.is_file():
