@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal, get_args
 
 from patrol_cli.errors import PatrolError
@@ -162,3 +162,32 @@ class EnvOptions:
     def start_code(self) -> int:
         """The start's code in the batch's compiled placement: 0 random, 1 same, 2 listed."""
         return _LISTED_START if isinstance(self.start, tuple) else _START_CODES[self.start]
+
+
+class OptionsView:
+    """The episode's rules read off ``self.options``, shared by the single and the batched env.
+
+    ``max_cycles`` is settable (PettingZoo's tests set it): the options are replaced,
+    while the spaces (and the events) keep the constructed episode length.
+    """
+
+    options: EnvOptions
+
+    @property
+    def observation(self) -> Observation:
+        """What an agent observes: ``bbla``, ``gbla`` or ``full`` (``options.observation``)."""
+        return self.options.observation
+
+    @property
+    def reward(self) -> Reward:
+        """How an agent is paid (``options.reward``)."""
+        return self.options.reward
+
+    @property
+    def max_cycles(self) -> int:
+        """The truncation cycle of every episode (``options.max_cycles``; settable)."""
+        return self.options.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, cycles: int) -> None:
+        self.options = replace(self.options, max_cycles=cycles)

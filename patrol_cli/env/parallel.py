@@ -22,7 +22,6 @@ True
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -30,7 +29,15 @@ from gymnasium import spaces
 from numba import njit
 from pettingzoo import ParallelEnv
 
-from patrol_cli.env.options import BACKENDS, Backend, EnvOptions, Observation, Reward, check_choice
+from patrol_cli.env.options import (
+    BACKENDS,
+    Backend,
+    EnvOptions,
+    Observation,
+    OptionsView,
+    Reward,
+    check_choice,
+)
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph, load_map
 from patrol_cli.maps.graph import Weights
@@ -72,7 +79,7 @@ def env_events(
     return out
 
 
-class PatrolEnv(ParallelEnv):
+class PatrolEnv(OptionsView, ParallelEnv):
     """Multi-agent patrolling of a graph (Santana et al., AAMAS 2004).
 
     ## Description
@@ -302,25 +309,7 @@ class PatrolEnv(ParallelEnv):
 
     # -- the options ----------------------------------------------------------
 
-    @property
-    def observation(self) -> Observation:
-        """What an agent observes: ``bbla``, ``gbla`` or ``full`` (``options.observation``)."""
-        return self.options.observation
-
-    @property
-    def reward(self) -> Reward:
-        """How an agent is paid (``options.reward``)."""
-        return self.options.reward
-
-    @property
-    def max_cycles(self) -> int:
-        """The truncation cycle (``options.max_cycles``; settable, as PettingZoo's tests do)."""
-        return self.options.max_cycles
-
-    @max_cycles.setter
-    def max_cycles(self, cycles: int) -> None:
-        # The spaces and the events keep the constructed episode length.
-        self.options = replace(self.options, max_cycles=cycles)
+    # observation, reward and max_cycles: OptionsView's.
 
     @property
     def weights(self) -> Weights:

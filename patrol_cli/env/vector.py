@@ -29,7 +29,6 @@ as a ``PatrolEnv`` reset without a seed does.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -38,7 +37,7 @@ from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
 
-from patrol_cli.env.options import EnvOptions, Observation, Reward
+from patrol_cli.env.options import EnvOptions, Observation, OptionsView, Reward
 from patrol_cli.env.parallel import PatrolEnv
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import Graph
@@ -78,7 +77,7 @@ def vector_env(
     )  # fmt: skip
 
 
-class VectorPatrolEnv(VectorEnv):
+class VectorPatrolEnv(OptionsView, VectorEnv):
     """``num_envs`` patrols of :class:`~patrol_cli.env.parallel.PatrolEnv` in one compiled call.
 
     Every environment follows the single environment's rules exactly
@@ -256,26 +255,6 @@ class VectorPatrolEnv(VectorEnv):
         #: its cycle's visits (``state.order[b, :state.n_order[b]]``, idleness found
         #: in ``found``): a strategy's ``on_visit``.
         self.on_cycle: Callable[[], None] | None = None
-
-    @property
-    def observation(self) -> Observation:
-        """What an agent observes (``options.observation``)."""
-        return self.options.observation
-
-    @property
-    def reward(self) -> Reward:
-        """How an agent is paid (``options.reward``)."""
-        return self.options.reward
-
-    @property
-    def max_cycles(self) -> int:
-        """The truncation cycle of every episode (``options.max_cycles``; settable)."""
-        return self.options.max_cycles
-
-    @max_cycles.setter
-    def max_cycles(self, cycles: int) -> None:
-        # The spaces keep the constructed episode length, as the single env's.
-        self.options = replace(self.options, max_cycles=cycles)
 
     # -- seeds ----------------------------------------------------------------
 
