@@ -5,6 +5,14 @@ from pathlib import Path
 import pytest
 
 SHARED_MAPS = Path(__file__).resolve().parents[2] / "shared" / "maps"
+#: One strategy of each family: the environments' per-strategy checks that stay in the
+#: quick suite (each strategy compiles its own loops); the others run in make test-all.
+QUICK_STRATEGIES = {"cr", "hpcc", "cc", "sc", "gbs", "dtag"}
+
+
+def by_family(names):
+    """``names`` as parameters, those outside :data:`QUICK_STRATEGIES` marked slow."""
+    return [n if n in QUICK_STRATEGIES else pytest.param(n, marks=pytest.mark.slow) for n in names]
 
 
 @pytest.fixture

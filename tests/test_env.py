@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import by_family
 from pettingzoo.test import api_test, parallel_api_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
@@ -173,12 +174,6 @@ def _drive(env, name, seed, **reset):
 
 
 NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
-# One strategy of each family in the quick suite (each compiles its own loop); all: slow.
-QUICK = {"cr", "hpcc", "cc", "sc", "gbs", "dtag"}
-
-
-def by_family(names):
-    return [n if n in QUICK else pytest.param(n, marks=pytest.mark.slow) for n in names]
 
 
 @pytest.mark.parametrize(

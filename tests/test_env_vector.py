@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import by_family
 from gymnasium.vector import VectorEnv
 
 from patrol_cli import strategies
@@ -22,12 +23,6 @@ from patrol_cli.sim import Simulation, pcg64
 MODES = ["bbla", "gbla", "full"]
 REWARDS = ["selfish", "wonderful_life", "team"]
 NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
-# One strategy of each family in the quick suite (each compiles its own loop); all: slow.
-QUICK = {"cr", "hpcc", "cc", "sc", "gbs", "dtag"}
-
-
-def by_family(names):
-    return [n if n in QUICK else pytest.param(n, marks=pytest.mark.slow) for n in names]
 
 
 # -- the generator ---------------------------------------------------------------------------
