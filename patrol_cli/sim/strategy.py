@@ -110,12 +110,11 @@ class Learning:
         copy_tables: ``copy_tables(src, dst)``: ``dst`` knows what ``src`` has learnt
             (a fresh evaluation start); PatrolError when their shapes differ.
         policy_members: ``policy_members(ss, kind) -> {name: member}``: what the saved
-            policy holds (:mod:`patrol_cli.sparse_npz` members), of one of
-            ``policy_kinds``.
+            policy holds (:mod:`patrol_cli.sparse_npz` members), of the kind
+            ``train.policy`` names; PatrolError for a kind it does not write.
         load_policy: ``load_policy(ss, npz, path, learn)``: put the policy read from the
             open file ``npz`` (at ``path``, for messages) into ``ss``; ``learn``: the
             evaluation learns on. DamagedFileError when the file does not fit.
-        policy_kinds: The kinds of saved policy (``train.policy``), the default first.
     """
 
     set_mode: Callable[[Any, bool, float | None], None]
@@ -124,7 +123,6 @@ class Learning:
     copy_tables: Callable[[Any, Any], None]
     policy_members: Callable[[Any, str], dict]
     load_policy: Callable[[Any, Any, Any, bool], None]
-    policy_kinds: tuple[str, ...]
 
 
 @dataclass(frozen=True)

@@ -119,5 +119,4 @@ LEARNING = Learning(
     copy_tables=copy_tables,
     policy_members=policy_members,
     load_policy=load_policy,
-    policy_kinds=POLICY_KINDS,
 )
