@@ -2,6 +2,7 @@ name: 1r5
 description: 1r5 of patrolling_sim, a tree of 12 vertices
 source: patrolling_sim maps/ (1r5.graph), BSD licence
 directed: false
+scale: 0.05
 nodes:
   0: [1.0, 7.5]
   1: [1.75, 7.6]

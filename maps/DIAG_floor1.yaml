@@ -2,6 +2,7 @@ name: DIAG_floor1
 description: DIAG first floor of patrolling_sim, 60 vertices
 source: patrolling_sim maps/ (DIAG_floor1.graph), BSD licence
 directed: false
+scale: 0.05
 nodes:
   0: [10.4, 19.3]
   1: [10.85, 23.45]

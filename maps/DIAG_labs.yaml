@@ -2,6 +2,7 @@ name: DIAG_labs
 description: DIAG labs of patrolling_sim, a tree of 27 vertices
 source: patrolling_sim maps/ (DIAG_labs.graph), BSD licence
 directed: false
+scale: 0.05
 nodes:
   0: [8.55, 22.1]
   1: [8.7, 34.45]

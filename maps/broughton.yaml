@@ -2,6 +2,7 @@ name: broughton
 description: broughton of patrolling_sim, 163 vertices, the largest
 source: patrolling_sim maps/ (broughton.graph), BSD licence
 directed: false
+scale: 0.1
 nodes:
   0: [17.3, 28.9]
   1: [17.3, 13.0]

@@ -2,6 +2,7 @@ name: ctcv
 description: ctcv of patrolling_sim, a tree of 18 vertices
 source: patrolling_sim maps/ (ctcv.graph), BSD licence
 directed: false
+scale: 0.05
 nodes:
   0: [-28.025, 3.15]
   1: [-20.825, 2.4]

@@ -2,6 +2,7 @@ name: cumberland
 description: cumberland of patrolling_sim, 40 vertices
 source: patrolling_sim maps/ (cumberland.graph), BSD licence
 directed: false
+scale: 0.075
 nodes:
   0: [2.325, 21.675]
   1: [6.15, 21.525]

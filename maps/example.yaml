@@ -2,6 +2,7 @@ name: example
 description: example of patrolling_sim, 29 vertices
 source: patrolling_sim maps/ (example.graph), BSD licence
 directed: false
+scale: 0.15
 nodes:
   0: [3.9, 28.5]
   1: [5.7, 25.5]

@@ -2,6 +2,7 @@ name: grid
 description: grid of patrolling_sim, a 5x5 lattice with every cost 76
 source: patrolling_sim maps/ (grid.graph), BSD licence
 directed: false
+scale: 0.075
 nodes:
   0: [1.425, 24.375]
   1: [1.425, 18.675]

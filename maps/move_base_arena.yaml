@@ -2,6 +2,7 @@ name: move_base_arena
 description: move_base arena of patrolling_sim, 14 vertices, asymmetric costs
 source: patrolling_sim maps/ (move_base_arena.graph), BSD licence
 directed: true
+scale: 0.05
 nodes:
   0: [-4.0, 4.0]
   1: [-4.0, -1.0]

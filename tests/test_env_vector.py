@@ -99,6 +99,17 @@ def test_env_b_of_a_batch_is_a_single_env_with_its_seed(observation, reward):
             weights="unit",
         ),
         dict(map="ring:9", agents=3, reward="team", gamma=0.8, start=["0", "4", "5"]),
+        dict(
+            map="map_a",
+            agents=4,
+            world={
+                "speeds": [1.0, 0.7],
+                "resolution": 2,
+                "noise": {"dist": "lognormal", "cv": 0.3},
+                "dwell": 1,
+                "interference": {"distance": 2, "stop": 2, "refractory": 4},
+            },
+        ),
     ],
 )
 def test_batch_discounted_and_other_starts(kwargs):

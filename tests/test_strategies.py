@@ -15,7 +15,7 @@ from patrol_cli.experiment.spec import Spec
 from patrol_cli.maps import MAPS_DIR, load_map
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.kernel import randint
-from patrol_cli.sim.state import KGraph
+from patrol_cli.sim.state import kgraph
 from patrol_cli.sim.state import randint as randint_py
 from patrol_cli.strategies import paths
 
@@ -268,12 +268,12 @@ def _follow_random_goal(g, sim, ss, rng, agent, t):
 def _line4():
     # The line 0 - 1 - 2 - 3, both ways: CSR edges 0: 0->1 | 1: 1->0, 2: 1->2 |
     # 3: 2->1, 4: 2->3 | 5: 3->2.
-    g = KGraph(
+    g = kgraph(
         offsets=np.array([0, 1, 3, 5, 6], np.int64),
         neighbors=np.array([1, 0, 2, 1, 3, 2], np.int64),
         travel=np.ones(6, np.int64),
     )
-    _, first = paths.all_pairs(*g)
+    _, first = paths.all_pairs(g.offsets, g.neighbors, g.travel)
     return g, first
 
 
@@ -317,8 +317,8 @@ def test_follow_path_known_answer(backend):
 @pytest.mark.parametrize("map_name", ["map_a", "1r5", "grid:3x4"])
 def test_follow_path_kernel_equals_reference(map_name):
     graph = load_map(map_name)
-    g = KGraph(graph.offsets, graph.neighbors, graph.travel_time())
-    _, first = paths.all_pairs(*g)
+    g = kgraph(graph.offsets, graph.neighbors, graph.travel_time())
+    _, first = paths.all_pairs(g.offsets, g.neighbors, g.travel)
     agents = 3
     states = [_walk_state(first, agents) for _ in range(2)]
     wheres = [_Where(position=np.arange(agents, dtype=np.int64)) for _ in range(2)]

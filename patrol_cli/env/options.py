@@ -29,9 +29,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Literal, get_args
 
+from pydantic import ValidationError
+
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps.graph import Weights
 from patrol_cli.sim import stepping
+from patrol_cli.sim.world import WorldSpec, parse_world, world_of
 
 Observation = Literal["bbla", "gbla", "full"]
 Reward = Literal["selfish", "wonderful_life", "team"]
@@ -103,6 +106,22 @@ def _start(start: Any) -> str | tuple[str, ...]:
     raise PatrolError(f"start: must be 'random', 'same' or a list of node ids, not {start!r}")
 
 
+def _world_label(world: Any) -> str:
+    try:
+        return (world_of(world) if isinstance(world, str) else parse_world(world)).label()
+    except ValueError as e:  # pydantic's ValidationError, or a label that is not JSON
+        raise PatrolError(f"world: {_first(e)}") from None
+
+
+def _first(e: Exception) -> str:
+    if isinstance(e, ValidationError):
+        err = e.errors()[0]
+        where = ".".join(str(x) for x in err["loc"])
+        msg = err["msg"].removeprefix("Value error, ")
+        return f"{where}: {msg}" if where else msg
+    return str(e)
+
+
 @dataclass(frozen=True)
 class EnvOptions:
     """The rules of a patrol episode, shared by the single and the batched environment.
@@ -130,6 +149,9 @@ class EnvOptions:
     illegal_action: IllegalAction = "raise"
     """A deciding agent's illegal action: ``raise`` (``ValueError``) or ``first_legal``
     (taken as the lowest-index open out-edge of its node, the mask's first 1)."""
+    world: Any = "ideal"
+    """The world agents move in (:mod:`patrol_cli.sim.world`): a profile's name, a
+    mapping of its fields or a ``WorldSpec``; kept as its label."""
 
     def __post_init__(self) -> None:
         check_choice("observation", self.observation, OBSERVATIONS)
@@ -151,6 +173,12 @@ class EnvOptions:
             raise PatrolError(f"wlu_penalty: must be in [0, 1], not {self.wlu_penalty}")
         for name in ("speed", "gamma", "wlu_penalty"):
             self._set(name, float(getattr(self, name)))
+        self._set("world", _world_label(self.world))
+
+    @property
+    def world_spec(self) -> WorldSpec:
+        """The world, validated."""
+        return world_of(self.world)
 
     @property
     def raises(self) -> bool:

@@ -47,9 +47,10 @@ from patrol_cli.sim.events import PARKED, Event, added_agents, check_events, eve
 from patrol_cli.sim.kernel import close_window, noop_visit
 from patrol_cli.sim.metrics import Metrics, WeightedSums, window_metrics
 from patrol_cli.sim.simulation import World, need_hook
-from patrol_cli.sim.state import KGraph, copy_tuple, kgraph, new_acc, new_state
+from patrol_cli.sim.state import KGraph, copy_tuple, new_acc, new_state
 from patrol_cli.sim.state import start_nodes as draw_start_nodes
 from patrol_cli.sim.strategy import Setup, Strategy
+from patrol_cli.sim.world import Motion, SpeedDistribution
 
 _NO_STRATEGY_STATE = (np.zeros(1, np.int64),)
 _NAN = float("nan")
@@ -233,13 +234,14 @@ class PatrolEnv(OptionsView, ParallelEnv):
         backend: Backend = "kernel",
         events: Sequence[dict] | None = None,
         allow_disconnect: bool = False,
+        world: Any = "ideal",
     ) -> None:
         graph = map if isinstance(map, Graph) else load_map(map)
         #: The episode's rules (validated; the keyword arguments above are its fields).
         self.options = options = EnvOptions(
             observation=observation, reward=reward, max_cycles=max_cycles, start=start,
             weights=weights, speed=speed, gamma=gamma, wlu_penalty=wlu_penalty,
-            illegal_action=illegal_action,
+            illegal_action=illegal_action, world=world,
         )  # fmt: skip
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise PatrolError(f"render_mode: must be None or 'rgb_array', not {render_mode!r}")
@@ -271,9 +273,16 @@ class PatrolEnv(OptionsView, ParallelEnv):
         )
         slots = int(agents) + added_agents(self.events)
         self.graph = graph
-        self.g = kgraph(
-            graph.offsets, graph.neighbors, graph.travel_time(options.weights, options.speed)
+        # The world's graph; a world with a speed distribution draws it again at each reset.
+        self.motion = Motion(
+            options.world_spec,
+            graph,
+            options.weights,
+            options.speed,
+            slots,
+            np.random.default_rng(0),
         )
+        self.g = self.motion.kgraph(graph)
         self.render_mode = render_mode
         self.start_agents = int(agents)
         self.n_agents = slots  # agent slots: the population and the agents events add
@@ -452,20 +461,30 @@ class PatrolEnv(OptionsView, ParallelEnv):
             Observations and infos of every agent.
         """
         rng = (options or {}).get("rng")
+        seeded = True
         if rng is not None:
             if not isinstance(rng, np.random.Generator):
                 raise TypeError("options['rng'] must be a numpy.random.Generator")
             self.np_random = rng
         elif seed is not None or self.np_random is None:
             self.np_random = np.random.default_rng(seed)
+        else:
+            seeded = False
         rng = self.np_random
         n, r0 = self.graph.n_nodes, self.start_agents
         start = self.options.start if self._start_nodes is None else self._start_nodes
         starts = draw_start_nodes(n, r0, start, rng)
         if self.n_agents > r0:  # the slots of agents events add, parked until then
             starts = np.concatenate([starts, np.zeros(self.n_agents - r0, np.int64)])
+        world = self.options.world_spec
+        if isinstance(world.speeds, SpeedDistribution):  # drawn after the start, as a run does
+            o = self.options
+            self.motion = Motion(world, self.graph, o.weights, o.speed, self.n_agents, rng)
+            self.g = self.motion.kgraph(self.graph)
+        noise = self.sim.noise_rng  # an episode without reseeding continues its stream
         self.sim = new_state(n, starts)
         self.sim.arrive_at[r0:] = PARKED
+        self.sim.noise_rng[:] = self.motion.noise_row(rng) if seeded else noise
         self.acc = new_acc(n, self.n_agents)
         self.world = World(
             self.graph, self.g, self.sim, r0, self.allow_disconnect, edges_in_open_graph=False
@@ -747,7 +766,9 @@ class PatrolEnv(OptionsView, ParallelEnv):
         if not self._closed:
             close_window(self.sim, acc, self.t, 0)
         weighted = None if self._unit_priority else WeightedSums(_NAN, _NAN, _NAN, _NAN, _NAN)
-        return window_metrics(acc, self.t, weighted, agents=self.start_agents)
+        return window_metrics(
+            acc, self.t, weighted, agents=self.start_agents, resolution=self.motion.resolution
+        )
 
     def _totals(self) -> tuple[int, int]:
         if self._closed:

@@ -46,6 +46,7 @@ from patrol_cli.sim import pcg64, stepping
 from patrol_cli.sim.kernel import close_window
 from patrol_cli.sim.metrics import Metrics, window_metrics
 from patrol_cli.sim.state import Acc, SimState, copy_tuple
+from patrol_cli.sim.world import SpeedDistribution
 
 try:
     from gymnasium.vector import AutoresetMode
@@ -156,6 +157,7 @@ class VectorPatrolEnv(OptionsView, VectorEnv):
         illegal_action: IllegalAction = "raise",
         copy: bool = False,
         events: object = None,
+        world: object = "ideal",
     ) -> None:
         if events is not None:
             raise PatrolError(
@@ -168,9 +170,14 @@ class VectorPatrolEnv(OptionsView, VectorEnv):
         self.single = PatrolEnv(
             map=map, agents=agents, weights=weights, observation=observation, reward=reward,
             max_cycles=max_cycles, start=start, speed=speed, gamma=gamma,
-            wlu_penalty=wlu_penalty, illegal_action=illegal_action,
+            wlu_penalty=wlu_penalty, illegal_action=illegal_action, world=world,
         )  # fmt: skip
         one = self.single
+        if isinstance(one.options.world_spec.speeds, SpeedDistribution):
+            raise PatrolError(
+                "vector_env: world.speeds: a distribution draws each episode's speeds; "
+                "the batch shares one graph: give the speeds as a number or a list"
+            )
         #: The episode's rules, the single environment's (every environment plays them).
         self.options: EnvOptions = one.options
         self.graph, self.g = one.graph, one.g
@@ -203,6 +210,8 @@ class VectorPatrolEnv(OptionsView, VectorEnv):
             origin=z((B, r), np.int64), edge=np.full((B, r), -1, np.int64),
             depart_at=z((B, r), np.int64), arrive_at=z((B, r), np.int64),
             last_visit=z((B, n), np.int64), order=z((B, r), np.int64), n_order=z(B, np.int64),
+            leave_at=z((B, r), np.int64), calm_until=z((B, r), np.int64),
+            noise_rng=z((B, pcg64.STATE), np.uint64),
         )  # fmt: skip
         self.acc = Acc(
             node_integral=z((B, n), np.int64), node_visits=z((B, n), np.int64),
@@ -291,7 +300,9 @@ class VectorPatrolEnv(OptionsView, VectorEnv):
             if len(sources) != self.num_envs:
                 raise ValueError(f"seed: {len(sources)} seeds for {self.num_envs} environments")
         for b, s in enumerate(sources):
-            pcg64.to_row(np.random.default_rng(s), self.rng_state[b])
+            rng = np.random.default_rng(s)
+            pcg64.to_row(rng, self.rng_state[b])
+            self.state.noise_rng[b] = self.single.motion.noise_row(rng)
         self._seeded = True
 
     # -- episodes -------------------------------------------------------------
@@ -437,7 +448,7 @@ class VectorPatrolEnv(OptionsView, VectorEnv):
         acc = copy_tuple(self.env_acc(b))
         if self.status[b] != RESET:  # the window is still open
             close_window(self.env_state(b), acc, t, 0)
-        return window_metrics(acc, t)
+        return window_metrics(acc, t, resolution=self.single.motion.resolution)
 
 
 # -- the compiled batch -----------------------------------------------------------------------
@@ -456,6 +467,9 @@ def _env(st, b):
         st.last_visit[b],
         st.order[b],
         st.n_order[b : b + 1],
+        st.leave_at[b],
+        st.calm_until[b],
+        st.noise_rng[b],
     )
 
 
@@ -499,6 +513,8 @@ def _place(sim, acc, row, start_mode, start_nodes, pending, found):
     sim.last_visit[:] = 0
     sim.order[:] = 0
     sim.n_order[0] = 0
+    sim.leave_at[:] = 0
+    sim.calm_until[:] = 0  # the noise generator runs on, as the run's generator does
     acc.node_integral[:] = 0
     acc.node_visits[:] = 0
     acc.agent_node_visits[:] = 0

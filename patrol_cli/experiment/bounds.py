@@ -41,18 +41,24 @@ from patrol_cli.maps.graph import Graph, Weights
 from patrol_cli.strategies.paths import single_cycle_walk
 
 
-def sc_tour_cycles(graph: Graph, weights: Weights = "real", speed: float = 1.0) -> int:
-    """Length C in cycles of the Single-Cycle walk (cached per map, weights and speed)."""
-    travel = graph.travel_time(weights, speed)
+def sc_tour_cycles(
+    graph: Graph, weights: Weights = "real", speed: float = 1.0, travel: np.ndarray | None = None
+) -> int:
+    """Length C in cycles of the Single-Cycle walk (per map, weights and speed, or ``travel``)."""
+    travel = graph.travel_time(weights, speed) if travel is None else travel
     _, edges = single_cycle_walk(graph.offsets, graph.neighbors, travel)
     return int(travel[edges].sum())
 
 
 def lower_bound_normalized_average(
-    graph: Graph, weights: Weights = "real", speed: float = 1.0, agents: int = 1
+    graph: Graph,
+    weights: Weights = "real",
+    speed: float = 1.0,
+    agents: int = 1,
+    travel: np.ndarray | None = None,
 ) -> float:
     """``max(0, (Σ √d_i)² / (2n²) − r / (2n))``, d_i the shortest travel time into node i."""
-    travel = graph.travel_time(weights, speed)
+    travel = graph.travel_time(weights, speed) if travel is None else travel
     n = graph.n_nodes
     d_in = np.full(n, np.iinfo(np.int64).max, np.int64)
     np.minimum.at(d_in, graph.neighbors, travel)
@@ -60,20 +66,39 @@ def lower_bound_normalized_average(
     return max(0.0, root_sum**2 / (2 * n * n) - agents / (2 * n))
 
 
-def reference_columns(graph: Graph, weights: Weights, speed: float, agents: int) -> dict:
+def reference_columns(
+    graph: Graph,
+    weights: Weights,
+    speed: float,
+    agents: int,
+    travel: np.ndarray | None = None,
+    resolution: float = 1,
+) -> dict:
     """The reference columns of one (map, weights, speed, agents) row.
+
+    In a world other than the ideal one, ``travel`` is its nominal travel time in
+    cycles and ``resolution`` its cycles per time unit: the columns are the ideal
+    world's at that travel time, in time units (``sc_tour_cycles`` stays in cycles).
 
     Returns:
         ``sc_tour_cycles``, ``sc_predicted_normalized_average``,
         ``sc_predicted_normalized_worst`` and ``lower_bound_normalized_average``.
     """
-    c = sc_tour_cycles(graph, weights, speed)
+    c = sc_tour_cycles(graph, weights, speed, travel)
     n, r = graph.n_nodes, agents
+    bound = lower_bound_normalized_average(graph, weights, speed, r, travel)
+    if resolution == 1:
+        return {
+            "sc_tour_cycles": c,
+            "sc_predicted_normalized_average": (c - r) / (2 * n),
+            "sc_predicted_normalized_worst": (c - r) / n,
+            "lower_bound_normalized_average": bound,
+        }
     return {
         "sc_tour_cycles": c,
-        "sc_predicted_normalized_average": (c - r) / (2 * n),
-        "sc_predicted_normalized_worst": (c - r) / n,
-        "lower_bound_normalized_average": lower_bound_normalized_average(graph, weights, speed, r),
+        "sc_predicted_normalized_average": (c - r) / (2 * n) / resolution,
+        "sc_predicted_normalized_worst": (c - r) / n / resolution,
+        "lower_bound_normalized_average": bound / resolution,
     }
 
 

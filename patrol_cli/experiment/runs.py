@@ -32,6 +32,7 @@ from patrol_cli.experiment.tasks import (
 )
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.events import events_of
+from patrol_cli.sim.world import world_of
 
 
 def simulate(
@@ -54,6 +55,7 @@ def simulate(
     events = events_of(task.events)
     train_events = [e for e in events if e.phase == "train"] if strategy.learner else []
     eval_events = [e for e in events if e.phase == "eval"]
+    world = world_of(task.world)
 
     def new_simulation(rng: np.random.Generator = rng) -> Simulation:
         return Simulation(
@@ -67,6 +69,7 @@ def simulate(
             start=task.start if isinstance(task.start, str) else list(task.start),
             events=[*train_events, *eval_events],
             allow_disconnect=task.allow_disconnect,
+            world=world,
         )
 
     sim = new_simulation()
@@ -103,7 +106,13 @@ def simulate(
         from patrol_cli.experiment import training
 
         training.save_policy(sim, run_dir, task.train.get("policy", "ranks"))
-    refs = bounds.reference_columns(graph, task.weights, task.speed, task.agents)  # type: ignore[arg-type]
+    if world.ideal:
+        refs = bounds.reference_columns(graph, task.weights, task.speed, task.agents)  # type: ignore[arg-type]
+    else:
+        refs = bounds.reference_columns(
+            graph, task.weights, task.speed, task.agents,  # type: ignore[arg-type]
+            travel=sim.g_full.travel, resolution=sim.resolution,
+        )  # fmt: skip
     return {**metrics.as_dict(), **sim.extra(), **extra, **refs}, sim
 
 
@@ -118,6 +127,7 @@ def record_of(task: RunTask, metrics: dict, wall_s: float) -> dict:
         "agents": task.agents,
         "seed": task.seed,
         "warmup": task.eval_warmup,
+        **({"world": task.world} if task.world != "ideal" else {}),
         **metrics,
         "wall_s": round(wall_s, 4),
     }

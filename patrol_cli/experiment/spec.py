@@ -24,6 +24,7 @@ from pydantic import (
 
 from patrol_cli.errors import PatrolError, SpecError, did_you_mean
 from patrol_cli.maps.loading import beside, check_map_name, is_file_reference
+from patrol_cli.sim.world import WorldSpec
 from patrol_cli.strategies.learners import LearningSchedule
 
 
@@ -232,6 +233,11 @@ class Spec(_Model):
     )
     allow_disconnect: bool = Field(
         False, description="Blocked edges may disconnect the graph (each node keeps an edge)."
+    )
+    world: WorldSpec = Field(
+        default_factory=WorldSpec,
+        description="The world agents move in: a profile (ideal, noisy, robots) or its fields "
+        "(speeds, resolution, noise, dwell, interference).",
     )
 
     @field_validator("sweep")

@@ -55,6 +55,8 @@ class RunTask:
     series: bool = False
     series_every: int = 100
     steady_windows: int = 10
+    # The world agents move in, as its label (patrol_cli.sim.world.WorldSpec.label).
+    world: str = "ideal"
     # Where a map file named relative to its spec lies (absolute), when ``map`` is one;
     # ``map``, as the spec wrote it, stays the run's identity (its id and seed).
     map_file: str = field(default="", compare=False, hash=False)
@@ -135,6 +137,7 @@ class RunTask:
 
 
 _DYNAMIC_DEFAULTS = {
+    "world": "ideal",
     "map_file": "",
     "events": [],
     "allow_disconnect": False,
@@ -217,6 +220,7 @@ def _task(
         series=spec.eval.series,
         series_every=spec.eval.series_every,
         steady_windows=spec.eval.steady_windows,
+        world=spec.world.label(),
     )
 
 

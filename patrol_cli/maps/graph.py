@@ -36,6 +36,8 @@ class Graph:
         source: Where the map comes from.
         priority: ``float64[n]`` node priorities (all > 0), or None when every node has
             priority 1 (the default; see :attr:`priorities`).
+        scale: Metres per length unit (a patrolling_sim map's metres per pixel), or None
+            when the source gives none (a world in metres then takes one unit as 1 m).
     """
 
     name: str
@@ -48,6 +50,7 @@ class Graph:
     description: str = ""
     source: str = ""
     priority: np.ndarray | None = None
+    scale: float | None = None
     _index: dict[str, int] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:

@@ -147,4 +147,5 @@ def load_patrolling_sim_graph(path: str | Path) -> Graph:
         description=f"patrolling_sim graph of {n} vertices",
         source=f"patrolling_sim .graph ({path.name})",
         node_where=node_where,
+        scale=resolution,  # a cost is pixels: metres per length unit
     )

@@ -80,6 +80,7 @@ def build_graph(
     node_where: Sequence[str] | None = None,
     priority: dict[str, object] | Sequence[object] | None = None,
     priority_where: str = "priority",
+    scale: float | None = None,
 ) -> Graph:
     """Validate raw nodes and edges and build the CSR :class:`Graph`.
 
@@ -96,6 +97,7 @@ def build_graph(
         priority: Node priorities: a mapping node id -> value (unlisted nodes 1) or one
             value per node in index order; None: every node 1.
         priority_where: How messages name the priority field (``priority``, ``<node> #3``).
+        scale: Metres per length unit, or None when unknown.
 
     Returns:
         The validated graph.
@@ -169,7 +171,18 @@ def build_graph(
         description=description,
         source=source,
         priority=weights,
+        scale=_check_scale(origin, scale),
     )
+
+
+def _check_scale(origin: str, scale: float | None) -> float | None:
+    if scale is None:
+        return None
+    if isinstance(scale, bool) or not isinstance(scale, int | float):
+        raise MapError(f"{origin}: scale: expected metres per length unit, got {scale!r}")
+    if not (math.isfinite(scale) and scale > 0):
+        raise MapError(f"{origin}: scale: must be positive and finite, got {scale!r}")
+    return float(scale)
 
 
 def check_priorities(

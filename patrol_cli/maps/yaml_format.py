@@ -5,6 +5,7 @@ name: map_b
 description: Map B of Machado et al. 2002 ...
 source: SimPatrol, maps used in published experiments (map_b.xml)
 directed: false          # optional; true = each edge is one-way
+scale: 0.075             # optional; metres per length unit (a world in metres reads it)
 nodes: [v1, v2, v3]      # or a mapping id -> [x, y] when coordinates are known
 edges:                   # [source, target, length]
   - [v1, v4, 9.0]
@@ -28,7 +29,7 @@ from patrol_cli.errors import MapError
 from patrol_cli.maps.graph import Graph
 from patrol_cli.maps.validate import RawEdge, build_graph
 
-KEYS = ("name", "description", "source", "directed", "nodes", "edges", "priority")
+KEYS = ("name", "description", "source", "directed", "scale", "nodes", "edges", "priority")
 
 # Ids that read back as the same string when written as a bare YAML integer.
 _CANONICAL_INT = re.compile(r"0|-?[1-9][0-9]*")
@@ -81,7 +82,7 @@ def load_yaml_map(path: str | Path) -> Graph:
             if required not in fields:
                 raise MapError(f"{path}: missing key {required!r}")
 
-        def scalar(key: str, kind: type, default: Any) -> Any:
+        def scalar(key: str, kind: type | tuple[type, ...], default: Any) -> Any:
             if key not in fields:
                 return default
             value = loader.construct_object(fields[key], deep=True)
@@ -89,7 +90,8 @@ def load_yaml_map(path: str | Path) -> Graph:
                 return default
             if not isinstance(value, kind):
                 raise MapError(
-                    f"{path}: {_line(fields[key])}: {key}: expected {kind.__name__}, got {value!r}"
+                    f"{path}: {_line(fields[key])}: {key}: expected "
+                    f"{kind.__name__ if isinstance(kind, type) else 'a number'}, got {value!r}"
                 )
             return value
 
@@ -97,6 +99,7 @@ def load_yaml_map(path: str | Path) -> Graph:
         description = scalar("description", str, "")
         source = scalar("source", str, "")
         directed = scalar("directed", bool, False)
+        scale = scalar("scale", (int, float), None)
         node_ids, node_where, coords = _nodes(path, loader, fields["nodes"])
         edges = _edges(path, loader, fields["edges"])
         priority = _priority(path, loader, fields.get("priority"))
@@ -124,6 +127,7 @@ def load_yaml_map(path: str | Path) -> Graph:
         node_where=node_where,
         priority=priority,
         priority_where=f"priority at {_line(fields['priority'])}" if "priority" in fields else "",
+        scale=scale,
     )
 
 
@@ -265,6 +269,7 @@ def dump_map(graph: Graph) -> str:
         "description": graph.description,
         "source": graph.source,
         "directed": bool(graph.directed),
+        **({"scale": _number(graph.scale)} if graph.scale is not None else {}),
         "nodes": nodes,
         "edges": [_Flow([ids[u], ids[v], length]) for u, v, length in graph.edge_list()],
     }

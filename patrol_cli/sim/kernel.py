@@ -28,7 +28,23 @@ import numpy as np
 from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from patrol_cli.sim.state import PARKED
+from patrol_cli.sim.pcg64 import random as pcg_random
+from patrol_cli.sim.state import (
+    ACTIVE,
+    DWELL,
+    NEAR,
+    NO_NOISE,
+    NOISE,
+    NOISE_A,
+    NOISE_B,
+    PARKED,
+    REFRACTORY,
+    STOP,
+    UNIFORM,
+)
+
+#: Lognormal noise: the normal draw is clipped to this many standard deviations.
+Z_CLIP = 6.0
 
 
 @njit(cache=True, inline="always")
@@ -69,18 +85,70 @@ def close_window(sim, acc, t_end, measure_from):
     acc.worst[0] = worst
 
 
-@njit(cache=True, inline="always")
-def depart_agent(neighbors, travel, position, origin, edge, depart_at, arrive_at, agent, k, tn):
-    """Agent leaves its node along CSR edge k at cycle tn."""
-    origin[agent] = position[agent]
-    edge[agent] = k
-    position[agent] = neighbors[k]
-    depart_at[agent] = tn
-    arrive_at[agent] = tn + travel[k]
+@njit(cache=True)
+def noisy(base, kind, p1, p2, row):
+    """A noisy duration ``max(1, round(base · X))``, X drawn from the state row ``row``.
+
+    ``kind`` UNIFORM: ``X = 1 + p1 (2u - 1)``; LOGNORMAL: ``X = exp(p1 + p2 z)``, z a
+    Box-Muller normal of two draws clipped to ``±Z_CLIP`` (:mod:`patrol_cli.sim.world`).
+    """
+    if kind == UNIFORM:
+        x = 1.0 + p1 * (2.0 * pcg_random(row) - 1.0)
+    else:
+        u1 = pcg_random(row)
+        u2 = pcg_random(row)
+        z = np.sqrt(-2.0 * np.log(1.0 - u1)) * np.cos(2.0 * np.pi * u2)
+        z = min(max(z, -Z_CLIP), Z_CLIP)
+        x = np.exp(p1 + p2 * z)
+    d = np.int64(np.floor(base * x + 0.5))
+    return d if d > 1 else np.int64(1)
 
 
 @njit(cache=True)
-def calendar(arrive_at, travel):
+def interferes(sim, a, u, t, near, dwell):
+    """Whether agent ``a`` leaving node ``u`` at ``t`` is near a lower-indexed agent.
+
+    Near: heading to ``u`` and reaching it within ``near`` cycles or standing there
+    (its dwell), or gone from ``u`` at most ``near`` cycles ago or still there
+    (patrolling_sim's rule on the graph; :mod:`patrol_cli.sim.world`).
+    """
+    arrive_at, position, origin, leave_at = sim.arrive_at, sim.position, sim.origin, sim.leave_at
+    for b in range(a):
+        if arrive_at[b] >= PARKED:
+            continue
+        if position[b] == u and t >= arrive_at[b] - dwell - near:
+            return True
+        if origin[b] == u and t <= leave_at[b] + near:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def leave(g, sim, a, k, t):
+    """``(leave cycle, arrival cycle)`` of agent ``a`` taking CSR edge ``k``, decided at ``t``.
+
+    The ideal world: ``(t, t + travel[k])``. Otherwise the world of ``g.motion``: an
+    interference stop delays the leave, the agent's own travel time (with noise) and
+    the dwell at the goal make the arrival (:mod:`patrol_cli.sim.world`).
+    """
+    w = g.motion
+    if w[ACTIVE] == 0.0:
+        return t, t + g.travel[k]
+    start = t
+    near = np.int64(w[NEAR])
+    dwell = np.int64(w[DWELL])
+    if near >= 0 and t >= sim.calm_until[a] and interferes(sim, a, sim.position[a], t, near, dwell):
+        start += np.int64(w[STOP])
+        sim.calm_until[a] = t + np.int64(w[REFRACTORY])
+    d = g.agent_travel[a, k]
+    if w[NOISE] != NO_NOISE:
+        d = noisy(d, np.int64(w[NOISE]), w[NOISE_A], w[NOISE_B], sim.noise_rng)
+    sim.leave_at[a] = start
+    return start, start + d + dwell
+
+
+@njit(cache=True)
+def calendar(arrive_at, longest):
     """``(mask, uint64[mask + 1, words])``: every agent's bit in the bucket of its arrival.
 
     The bucket of cycle c is ``c & mask``: the number of buckets is a power of two
@@ -95,7 +163,7 @@ def calendar(arrive_at, travel):
         if x < PARKED:
             lo = min(lo, x)
             hi = max(hi, x)
-    span = max(travel.max(), hi - lo) + 1
+    span = max(longest, hi - lo) + 1
     size = 1
     while size < span:
         size *= 2
@@ -134,7 +202,7 @@ def run_segment(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nac
     The loop itself is :func:`event_loop`, inlined here with the hooks passed in;
     numba calls them as functions (LLVM inlines a small hook, not a large one).
     """
-    mask, cal = calendar(sim.arrive_at, g.travel)
+    mask, cal = calendar(sim.arrive_at, g.longest[0])
     event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
@@ -186,9 +254,10 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
     node_interval_sq = nacc.node_interval_sq
     node_interval_max = nacc.node_interval_max
     r = arrive_at.size
+    ideal = g.motion[ACTIVE] == 0.0
     # The pending arrivals as a calendar: bucket ``c & mask`` holds, one bit per agent,
     # the agents arriving at cycle c. Every pending arrival is less than ``mask + 1``
-    # cycles ahead (an action takes at most max(travel) cycles), so no two cycles
+    # cycles ahead (an action takes at most g.longest cycles), so no two cycles
     # share a bucket; the bits give the arriving agents in index order, as a scan of
     # ``arrive_at`` would, without the scan (and its mispredicted branches) per event.
     words = cal.shape[1]
@@ -252,11 +321,14 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
         for i in range(m):
             a = order[i]
             k = decide(g, sim, ss, rng, a, tn)
+            if ideal:
+                x = tn + travel[k]
+            else:
+                x = leave(g, sim, a, k, tn)[1]
             origin[a] = position[a]
             edge[a] = k
             position[a] = neighbors[k]
             depart_at[a] = tn
-            x = tn + travel[k]
             arrive_at[a] = x
             cal[x & mask, a >> 6] |= np.uint64(1) << np.uint64(a & 63)
         if measured:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -44,12 +44,12 @@ class Metrics:
     agents: int
     nodes: int
     average_idleness: float
-    worst_idleness: int
+    worst_idleness: int | float
     normalized_average_idleness: float
     normalized_worst_idleness: float
     interval_mean: float
     interval_qmean: float
-    interval_max: int
+    interval_max: int | float
     node_idleness_std: float
     unvisited_nodes: int
     decisions: int
@@ -113,15 +113,53 @@ def unweighted_sums(acc: Acc) -> WeightedSums:
     )
 
 
+#: The figures of :class:`Metrics` that are durations (idleness, intervals).
+DURATIONS = (
+    "average_idleness",
+    "worst_idleness",
+    "normalized_average_idleness",
+    "normalized_worst_idleness",
+    "interval_mean",
+    "interval_qmean",
+    "interval_max",
+    "node_idleness_std",
+    "weighted_average_idleness",
+    "weighted_worst_idleness",
+    "normalized_weighted_average_idleness",
+    "normalized_weighted_worst_idleness",
+    "weighted_interval_mean",
+    "weighted_interval_qmean",
+    "weighted_interval_max",
+)
+
+
+def in_time_units(m: Metrics, resolution: float) -> Metrics:
+    """``m``'s durations in the map's time unit: cycles / ``resolution`` (1: ``m`` itself)."""
+    if resolution == 1:
+        return m
+    return replace(m, **{k: getattr(m, k) / resolution for k in DURATIONS})
+
+
 def window_metrics(
-    acc: Acc, cycles: int, weighted: WeightedSums | None = None, agents: int | None = None
+    acc: Acc,
+    cycles: int,
+    weighted: WeightedSums | None = None,
+    agents: int | None = None,
+    resolution: float = 1,
 ) -> Metrics:
-    """Turn one window's accumulators into :class:`Metrics`.
+    """Turn one window's accumulators into :class:`Metrics`, durations in time units.
 
     ``weighted`` carries the priority-weighted sums; None: every priority is 1.
     ``agents`` is the population of eq. (1); None: every agent slot of ``acc`` (a run
     with ``add_agents`` events has more slots than its starting population).
+    ``resolution`` is the world's cycles per time unit.
     """
+    return in_time_units(_cycle_metrics(acc, cycles, weighted, agents), resolution)
+
+
+def _cycle_metrics(
+    acc: Acc, cycles: int, weighted: WeightedSums | None, agents: int | None
+) -> Metrics:
     if cycles <= 0:
         raise ValueError("a measured window needs at least one cycle")
     slots, nodes = acc.agent_node_visits.shape

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from patrol_cli.sim.state import Acc, KGraph, NodeAcc, SimState, randint
+from patrol_cli.sim.world import leave_py
 
 
 def run_segment(
@@ -58,11 +59,12 @@ def run_segment(
         for a in order:
             k = int(decide(g, sim, ss, rng, a, c))
             assert g.offsets[sim.position[a]] <= k < g.offsets[sim.position[a] + 1]
+            _, arrive = leave_py(g, sim, a, k, c)
             sim.origin[a] = sim.position[a]
             sim.edge[a] = k
             sim.position[a] = g.neighbors[k]
             sim.depart_at[a] = c
-            sim.arrive_at[a] = c + g.travel[k]
+            sim.arrive_at[a] = arrive
         if measured:
             acc.decisions[0] += len(order)
             # The definition itself: each node's idleness at the end of cycle c.

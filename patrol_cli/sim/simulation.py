@@ -34,6 +34,7 @@ from patrol_cli.sim.events import (
 )
 from patrol_cli.sim.metrics import Metrics, WeightedSums, window_metrics
 from patrol_cli.sim.state import (
+    ACTIVE,
     Acc,
     KGraph,
     NodeAcc,
@@ -46,6 +47,7 @@ from patrol_cli.sim.state import (
     start_nodes,
 )
 from patrol_cli.sim.strategy import Change, Setup, Strategy
+from patrol_cli.sim.world import IDEAL, Motion, WorldSpec
 
 Backend = Literal["kernel", "reference"]
 
@@ -68,6 +70,7 @@ class Simulation:
             counts matter here (the agent slots are allocated once, the extra ones parked
             until added). Schedule them with :meth:`schedule`.
         allow_disconnect: Blocked edges may disconnect the graph.
+        world: The world agents move in (:mod:`patrol_cli.sim.world`); None: the ideal one.
     """
 
     def __init__(
@@ -84,14 +87,13 @@ class Simulation:
         backend: Backend = "kernel",
         events: Sequence[Event] = (),
         allow_disconnect: bool = False,
+        world: WorldSpec | None = None,
     ) -> None:
         self.graph = graph
         self.strategy = strategy
         self.rng = rng
         self.params = params if params is not None else strategy.make_params()
         self.backend = backend
-        # The map's CSR; :attr:`g` is the open graph reactive strategies see.
-        self.g_full = kgraph(graph.offsets, graph.neighbors, graph.travel_time(weights, speed))
         if isinstance(start, str):
             starts = start_nodes(graph.n_nodes, agents, start, rng)
         else:
@@ -99,7 +101,13 @@ class Simulation:
         extra = added_agents(events)
         if extra:
             starts = np.concatenate([starts, np.zeros(extra, np.int64)])
+        self.motion = Motion(world or IDEAL, graph, weights, speed, starts.size, rng)
+        #: Cycles per time unit: the metrics divide by it.
+        self.resolution = self.motion.resolution
+        # The map's CSR; :attr:`g` is the open graph reactive strategies see.
+        self.g_full = self.motion.kgraph(graph)
         self.state = new_state(graph.n_nodes, starts)
+        self.state.noise_rng[:] = self.motion.noise_row(rng)
         # sim.edge indexes the open graph, unless the strategy decides on the map's CSR.
         self.world = World(
             graph,
@@ -295,7 +303,9 @@ class Simulation:
                 t = t_next
         self.last_window = acc  # kept for per-agent figures (territories)
         self.last_weighted = weighted
-        return window_metrics(cast(Acc, acc), cycles, weighted, agents=self.start_agents)
+        return window_metrics(
+            cast(Acc, acc), cycles, weighted, agents=self.start_agents, resolution=self.resolution
+        )
 
     def _series_row(self, t0: int, t1: int, origin: int, acc: Acc, w: WeightedSums) -> dict:
         n, cycles = self.graph.n_nodes, t1 - t0
@@ -461,7 +471,16 @@ class World:
         """Build the open graph of :attr:`edge_open` (``remap``: move ``state.edge`` onto it)."""
         offsets, neighbors, keep = open_csr(self.graph, self.edge_open)
         old_index = self.csr_index
-        self.g = kgraph(offsets, neighbors, np.asarray(self.g_full.travel)[keep])
+        full = self.g_full
+        ideal = full.motion[ACTIVE] == 0
+        self.g = kgraph(
+            offsets,
+            neighbors,
+            np.asarray(full.travel)[keep],
+            None if ideal else np.asarray(full.agent_travel)[:, keep],
+            full.motion,
+            None if ideal else int(full.longest[0]),
+        )
         self.csr_index = keep
         if not self.edges_in_open_graph or not remap:
             return

@@ -11,26 +11,47 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from patrol_cli.errors import PatrolError
+from patrol_cli.sim.pcg64 import STATE
 
 #: ``arrive_at`` of an agent that is not (or no longer) in the patrol: never reached
 #: (the kernel's calendar leaves it out).
 PARKED = np.int64(2**62)
 
+# The slots of ``KGraph.motion`` (see :mod:`patrol_cli.sim.world`): whether the world is
+# not the ideal one, the noise's kind and two parameters, and in cycles the dwell, the
+# interference stop, its refractory period and its distance (-1: no interference).
+ACTIVE, NOISE, NOISE_A, NOISE_B, DWELL, STOP, REFRACTORY, NEAR = range(8)
+MOTION = 8
+NO_NOISE, UNIFORM, LOGNORMAL = 0, 1, 2
+IDEAL_MOTION = np.array([0, NO_NOISE, 0, 0, 0, 0, 0, -1], np.float64)
+IDEAL_MOTION.setflags(write=False)
+
 
 class KGraph(NamedTuple):
-    """The graph as the kernel sees it (CSR, travel times in cycles)."""
+    """The graph as the kernel sees it: CSR, travel times in cycles, the world's motion.
+
+    ``travel`` is the nominal travel time strategies plan with (the spec's speed and
+    the world's resolution). The other three fields are the world of
+    :mod:`patrol_cli.sim.world`: in the ideal world ``motion[ACTIVE]`` is 0 and the
+    kernel reads ``travel`` alone.
+    """
 
     offsets: np.ndarray  # int64[n+1]
     neighbors: np.ndarray  # int64[m]
     travel: np.ndarray  # int64[m], cycles per CSR edge
+    agent_travel: np.ndarray  # int64[r, m]: each agent's own travel (int64[1, m] when ideal)
+    motion: np.ndarray  # float64[MOTION]: the world's parameters (sim.world)
+    longest: np.ndarray  # int64[1]: the most cycles one action can take
 
 
 class SimState(NamedTuple):
     """Everything that evolves in a run, apart from the strategy's own state.
 
     An agent with ``arrive_at[a] <= t[0]`` stands on ``position[a]``; otherwise it
-    is on CSR edge ``edge[a]`` from ``origin[a]`` (left at ``depart_at[a]``) to
-    ``position[a]``.
+    is on CSR edge ``edge[a]`` from ``origin[a]`` (decided at ``depart_at[a]``) to
+    ``position[a]``. In a world with waits (a dwell, an interference stop) it leaves
+    ``origin[a]`` at ``leave_at[a] >= depart_at[a]``; in the ideal world it leaves
+    when it decides and ``leave_at`` is not kept.
     """
 
     t: np.ndarray  # int64[1]: every event at or before t[0] is processed
@@ -42,6 +63,9 @@ class SimState(NamedTuple):
     last_visit: np.ndarray  # int64[n]
     order: np.ndarray  # int64[r]: scratch, the arriving agents of the current cycle
     n_order: np.ndarray  # int64[1]: how many entries of order are valid
+    leave_at: np.ndarray  # int64[r]: cycle the agent leaves origin (a world with waits)
+    calm_until: np.ndarray  # int64[r]: no interference stop before this cycle
+    noise_rng: np.ndarray  # uint64[STATE]: the travel-time noise's own PCG64 generator
 
 
 class Acc(NamedTuple):
@@ -81,11 +105,30 @@ def new_node_acc(n_nodes: int) -> NodeAcc:
     )
 
 
-def kgraph(offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray) -> KGraph:
-    """Pack CSR arrays as contiguous int64 for the kernel."""
+def kgraph(
+    offsets: np.ndarray,
+    neighbors: np.ndarray,
+    travel: np.ndarray,
+    agent_travel: np.ndarray | None = None,
+    motion: np.ndarray | None = None,
+    longest: int | None = None,
+) -> KGraph:
+    """Pack CSR arrays as contiguous int64 for the kernel; without a world, the ideal one."""
     as64 = np.ascontiguousarray
+    travel = as64(travel, np.int64)
+    if agent_travel is None:
+        agent_travel = travel.reshape(1, -1)
+    if motion is None:
+        motion = IDEAL_MOTION
+    if longest is None:
+        longest = int(travel.max()) if travel.size else 1
     return KGraph(
-        as64(offsets, dtype=np.int64), as64(neighbors, dtype=np.int64), as64(travel, np.int64)
+        as64(offsets, dtype=np.int64),
+        as64(neighbors, dtype=np.int64),
+        travel,
+        as64(agent_travel, np.int64),
+        np.array(motion, np.float64),
+        np.array([longest], np.int64),
     )
 
 
@@ -105,6 +148,9 @@ def new_state(n_nodes: int, starts: np.ndarray) -> SimState:
         last_visit=np.zeros(n_nodes, np.int64),
         order=np.zeros(r, np.int64),
         n_order=np.zeros(1, np.int64),
+        leave_at=np.zeros(r, np.int64),
+        calm_until=np.zeros(r, np.int64),
+        noise_rng=np.zeros(STATE, np.uint64),
     )
 
 

@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from patrol_cli.sim.kernel import close_window, depart_agent, series
+from patrol_cli.sim.kernel import close_window, leave, series
 from patrol_cli.sim.pcg64 import randint
 from patrol_cli.sim.state import PARKED
 
@@ -184,21 +184,21 @@ def next_cycle(
     return m
 
 
+@njit(cache=True, inline="always")
+def depart_one(g, sim, agent, k, t):
+    """Send ``agent`` along CSR edge ``k``, decided at cycle ``t`` (``run_segment``'s departure)."""
+    arrive = leave(g, sim, agent, k, t)[1]
+    sim.origin[agent] = sim.position[agent]
+    sim.edge[agent] = k
+    sim.position[agent] = g.neighbors[k]
+    sim.depart_at[agent] = t
+    sim.arrive_at[agent] = arrive
+
+
 @njit(cache=True)
 def depart(g, sim, agent, k):
     """Send ``agent`` along CSR edge ``k`` at the current cycle (``run_segment``'s departure)."""
-    depart_agent(
-        g.neighbors,
-        g.travel,
-        sim.position,
-        sim.origin,
-        sim.edge,
-        sim.depart_at,
-        sim.arrive_at,
-        agent,
-        k,
-        sim.t[0],
-    )
+    depart_one(g, sim, agent, k, sim.t[0])
 
 
 @njit(cache=True)
@@ -246,18 +246,7 @@ def depart_all(g, sim, actions, pending):
     order, position, offsets, t = sim.order, sim.position, g.offsets, sim.t[0]
     for i in range(sim.n_order[0]):
         a = order[i]
-        depart_agent(
-            g.neighbors,
-            g.travel,
-            position,
-            sim.origin,
-            sim.edge,
-            sim.depart_at,
-            sim.arrive_at,
-            a,
-            offsets[position[a]] + actions[a],
-            t,
-        )
+        depart_one(g, sim, a, offsets[position[a]] + actions[a], t)
         pending[a] = 0.0
 
 

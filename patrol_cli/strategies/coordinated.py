@@ -172,14 +172,14 @@ def _hc_decide(g, sim, ss, rng, agent, t):
 @njit(cache=True)
 def run_cc(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """:func:`patrol_cli.sim.kernel.event_loop` with cc's decision inlined."""
-    mask, cal = calendar(sim.arrive_at, g.travel)
+    mask, cal = calendar(sim.arrive_at, g.longest[0])
     _run_cc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 @njit(cache=True)
 def run_hc(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """:func:`patrol_cli.sim.kernel.event_loop` with hc's decision inlined."""
-    mask, cal = calendar(sim.arrive_at, g.travel)
+    mask, cal = calendar(sim.arrive_at, g.longest[0])
     _run_hc(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 

@@ -424,14 +424,14 @@ def _decide_gbla(g, sim, ss, rng, agent, t):
 @njit(cache=True)
 def run_bbla(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """:func:`patrol_cli.sim.kernel.event_loop` with BBLA's hooks inlined."""
-    mask, cal = calendar(sim.arrive_at, g.travel)
+    mask, cal = calendar(sim.arrive_at, g.longest[0])
     _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 @njit(cache=True)
 def run_gbla(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """:func:`patrol_cli.sim.kernel.event_loop` with GBLA's hooks inlined."""
-    mask, cal = calendar(sim.arrive_at, g.travel)
+    mask, cal = calendar(sim.arrive_at, g.longest[0])
     _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 

@@ -1,0 +1,406 @@
+r"""The world agents move in: speeds, time resolution, travel-time noise, dwell, interference.
+
+The ideal world of :mod:`patrol_cli.sim.semantics` (one speed, integer travel times, no
+noise, no interference) is the default; a spec's ``world:`` block changes it. Every
+option is applied when an agent leaves a node, in one function,
+:func:`patrol_cli.sim.kernel.leave` (its plain-Python twin is :func:`leave_py`), so
+the compiled loop, the reference loop and the environments share it.
+
+Time
+    ``resolution`` cycles make one *time unit* of the map (today 1). An agent of speed
+    ``s`` takes ``max(1, ceil(L · resolution / s))`` cycles on an edge of length ``L``
+    (``weights: unit`` makes every ``L`` the spec's speed, one time unit at nominal
+    speed). Strategies plan with the nominal travel times (the spec's ``speed``); each
+    agent walks at its own. Every idleness figure is reported in time units (cycles /
+    resolution); ``eval.cycles``, ``warmup`` and an event's ``at`` stay in cycles.
+
+Noise
+    Each traversal's duration is ``max(1, round(base · X))``, drawn when the agent
+    leaves, with ``E[X] = 1`` and the given coefficient of variation: ``uniform`` is
+    ``1 + sqrt(3)·cv·(2u − 1)`` (M2Bench's multiplicative jitter, Wang et al. 2026,
+    ``patrol_core.py``: ``U(1 − frac, 1 + frac)`` is ``cv = frac / sqrt(3)``; so
+    ``cv <= 1/sqrt(3)``); ``lognormal`` is ``exp(mu + sigma·z)``, ``sigma² = ln(1 + cv²)``,
+    ``mu = −sigma²/2``, ``z`` one Box–Muller normal (two draws) clipped to ±6. Rounding to
+    the nearest cycle, not up, keeps the mean and makes ``cv → 0`` the ideal world. The
+    draws come from a generator of their own, spawned from the run's seed, so noise never
+    shifts the run's other draws (the arrival order, a strategy's choices).
+
+Dwell
+    An agent reaching its goal waits ``dwell`` time units there, then visits and decides:
+    patrolling_sim's ``/goal_reached_wait`` (``PatrolAgent.cpp`` ``goalDoneCallback``;
+    its monitor counts the visit when the robot reports the goal, after the wait). The
+    dwell is the end of the action: ``arrive_at`` is the reach plus the dwell.
+
+Interference
+    patrolling_sim's rule (``PatrolAgent.cpp:602-693``, ``INTERFERENCE_DISTANCE 2``): a
+    robot within 2 m of a robot with a lower ID cancels its goal, stops 3 s and resends
+    it; it checks again no sooner than 10 s after; robot 0 never stops. On the graph it is
+    checked when an agent leaves node ``u`` at cycle ``t``: it is *near* a lower-indexed
+    agent ``b`` that is heading to ``u`` and will reach it within ``distance`` (in
+    cycles at nominal speed) or is standing there (``t >= arrive_at[b] − dwell −
+    distance``), or that left ``u`` at most ``distance`` cycles ago or has not left yet
+    (``origin[b] = u``, ``t <= leave_at[b] + distance``). A near agent leaves ``stop``
+    later, its goal kept, and is not stopped again before ``t + refractory``. The
+    source measures straight-line distance continuously; here proximity is measured
+    at nodes only: two agents crossing mid-edge do not interfere.
+
+Profiles
+    ``ideal`` (today), ``noisy`` (M2Bench's uniform jitter at the middle of its 5–25 %
+    sweep, ``frac = 0.15``) and ``robots`` (patrolling_sim as of 2014-05 onward, the world
+    of the CBLS and DTA papers: 1 m/s, the 2 m / 3 s / 10 s interference, a 3 s goal wait as
+    in its ``run_exp.sh``, five cycles per second as its 5 Hz local planner). ``robots``
+    is given in metres and seconds and converted with the map's ``scale`` (metres per
+    length unit; one when the map gives none). No source sets a travel-time noise for
+    its robots (Stage executes velocities exactly; the variation comes from navigation),
+    so ``robots`` has none: add ``noise:`` to it to study one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from patrol_cli.errors import PatrolError
+from patrol_cli.sim.pcg64 import STATE, random_py, to_row
+from patrol_cli.sim.state import (
+    ACTIVE,
+    DWELL,
+    IDEAL_MOTION,
+    LOGNORMAL,
+    NEAR,
+    NO_NOISE,
+    NOISE,
+    NOISE_A,
+    NOISE_B,
+    PARKED,
+    REFRACTORY,
+    STOP,
+    UNIFORM,
+    KGraph,
+    kgraph,
+)
+
+#: Lognormal noise: the normal draw is clipped to this many standard deviations.
+Z_CLIP = 6.0
+
+
+class _Block(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Noise(_Block):
+    """Travel-time noise: each traversal's duration times X, E[X] = 1, CV ``cv``."""
+
+    dist: Literal["uniform", "lognormal"] = Field("uniform", description="X's distribution.")
+    cv: float = Field(0.0, ge=0, description="Coefficient of variation of X (0: no noise).")
+
+    @model_validator(mode="after")
+    def _uniform_positive(self) -> Noise:
+        if self.dist == "uniform" and self.cv > 1 / math.sqrt(3):
+            raise ValueError(f"cv: uniform noise needs cv <= 1/sqrt(3) = 0.577, not {self.cv}")
+        return self
+
+
+class Interference(_Block):
+    """patrolling_sim's stop-when-close rule (see the module docstring)."""
+
+    distance: float = Field(2.0, ge=0, description="Nearer than this (length units) interferes.")
+    stop: float = Field(3.0, gt=0, description="Time units the higher-indexed agent stops.")
+    refractory: float = Field(10.0, ge=0, description="Time units before it can stop again.")
+
+
+class SpeedDistribution(_Block):
+    """Every agent's speed drawn from ``uniform(low, high)`` with the run's generator."""
+
+    dist: Literal["uniform"] = "uniform"
+    low: float = Field(gt=0)
+    high: float = Field(gt=0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> SpeedDistribution:
+        if self.high < self.low:
+            raise ValueError(f"high: {self.high} is below low {self.low}")
+        return self
+
+
+#: The named worlds, as the fields they set (``robots`` in metres and seconds).
+PROFILES: dict[str, dict[str, Any]] = {
+    "ideal": {},
+    "noisy": {"noise": {"dist": "uniform", "cv": 0.15 / math.sqrt(3)}},
+    "robots": {
+        "units": "metres",
+        "speeds": 1.0,
+        "resolution": 5,
+        "dwell": 3.0,
+        "interference": {"distance": 2.0, "stop": 3.0, "refractory": 10.0},
+    },
+}
+
+
+class WorldSpec(_Block):
+    """A spec's ``world:`` block: a profile's name, or fields over a profile."""
+
+    profile: str = Field("ideal", description="ideal, noisy or robots; fields below override it.")
+    units: Literal["map", "metres"] = Field(
+        "map",
+        description="map: lengths in the map's units; metres: speeds in m/s and distances in "
+        "m, converted with the map's scale, times in seconds.",
+    )
+    speeds: float | list[float] | SpeedDistribution | None = Field(
+        None,
+        description="One speed, a list (agent i takes item i mod len) or a distribution; "
+        "default: the spec's speed.",
+    )
+    resolution: float = Field(1, gt=0, description="Cycles per time unit.")
+    noise: Noise = Field(default_factory=Noise, description="Travel-time noise.")
+    dwell: float = Field(0, ge=0, description="Time units an agent waits at each goal.")
+    interference: Interference | None = Field(None, description="Stop when close (or none).")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _profile(cls, v: Any) -> Any:
+        if v is None:
+            v = "ideal"
+        if isinstance(v, str):
+            v = {"profile": v}
+        if not isinstance(v, dict):
+            raise ValueError("expected a profile name (ideal, noisy, robots) or a mapping")
+        name = v.get("profile", "ideal")
+        if name not in PROFILES:
+            raise ValueError(f"profile: unknown world {name!r}; choose from {', '.join(PROFILES)}")
+        merged = dict(PROFILES[name])
+        for key, value in v.items():  # a block given in part keeps the profile's other fields
+            old = merged.get(key)
+            merged[key] = (
+                {**old, **value} if isinstance(old, dict) and isinstance(value, dict) else value
+            )
+        return merged
+
+    @field_validator("speeds")
+    @classmethod
+    def _positive(cls, v: Any) -> Any:
+        values = v if isinstance(v, list) else [v] if isinstance(v, int | float) else []
+        if isinstance(v, list) and not v:
+            raise ValueError("give at least one speed")
+        for x in values:
+            if not (x > 0 and math.isfinite(x)):
+                raise ValueError(f"every speed must be a positive number, not {x}")
+        return v
+
+    @property
+    def ideal(self) -> bool:
+        """Whether this is today's world exactly (nothing for the kernel to do)."""
+        return (
+            self.speeds is None
+            and self.resolution == 1
+            and self.noise.cv == 0
+            and self.dwell == 0
+            and self.interference is None
+        )
+
+    def label(self) -> str:
+        """The world as one results column: its profile's name, with the fields it overrides.
+
+        ``ideal``, ``robots``, ``robots{"dwell":0.0}``: equal labels are equal worlds.
+        """
+        mine = self.model_dump(exclude={"profile"})
+        base = WorldSpec(profile=self.profile).model_dump(exclude={"profile"})
+        changed = {k: v for k, v in mine.items() if v != base[k]}
+        if not changed:
+            return self.profile
+        return self.profile + json.dumps(changed, sort_keys=True, separators=(",", ":"))
+
+
+IDEAL = WorldSpec()
+
+
+def parse_world(value: Any) -> WorldSpec:
+    """A world from a spec's value: None, a profile's name, a mapping or a WorldSpec."""
+    return value if isinstance(value, WorldSpec) else WorldSpec.model_validate(value)
+
+
+def world_of(label: str) -> WorldSpec:
+    """The world of a :meth:`WorldSpec.label` (a run's ``world`` column)."""
+    name, brace, rest = label.partition("{")
+    fields = json.loads(brace + rest) if brace else {}
+    return WorldSpec.model_validate({"profile": name, **fields})
+
+
+def nominal_speed(world: WorldSpec, speed: float, scale: float = 1.0) -> float:
+    """The speed strategies plan with, in length units per time unit.
+
+    The mean of the agents' speeds when the world gives them (a distribution's mean),
+    else the spec's ``speed``; in ``units: metres`` both are m/s, divided by the map's
+    ``scale`` (metres per length unit).
+    """
+    per_unit = 1.0 / scale if world.units == "metres" else 1.0
+    v = world.speeds
+    if v is None:
+        return float(speed) * per_unit
+    if isinstance(v, SpeedDistribution):
+        return (v.low + v.high) / 2 * per_unit
+    values = v if isinstance(v, list) else [v]
+    return float(np.mean(values)) * per_unit
+
+
+def agent_speeds(world: WorldSpec, n_slots: int, speed: float, rng: np.random.Generator,
+                 scale: float = 1.0) -> np.ndarray:  # fmt: skip
+    """Every agent slot's speed in length units per time unit (drawn in slot order)."""
+    per_unit = 1.0 / scale if world.units == "metres" else 1.0
+    v = world.speeds
+    if v is None:
+        return np.full(n_slots, nominal_speed(world, speed, scale))
+    if isinstance(v, SpeedDistribution):
+        draws = [v.low + (v.high - v.low) * rng.random() for _ in range(n_slots)]
+        return np.array(draws) * per_unit
+    values = v if isinstance(v, list) else [v]
+    return np.array([values[a % len(values)] for a in range(n_slots)], float) * per_unit
+
+
+def travel_cycles(lengths: np.ndarray, speed: float, resolution: float) -> np.ndarray:
+    """``max(1, ceil(L · resolution / speed))`` per edge, as the map's travel times."""
+    cycles = np.ceil(np.round(lengths * resolution / speed, 9))
+    return np.maximum(cycles, 1).astype(np.int64)
+
+
+def to_cycles(time_units: float, resolution: float) -> int:
+    """A duration in time units as whole cycles, rounded up (0 stays 0)."""
+    return int(math.ceil(round(time_units * resolution, 9)))
+
+
+class Motion:
+    """One run's world as kernel arrays (the world fields of a :class:`KGraph`).
+
+    Args:
+        world: The world.
+        graph: The map (its lengths, and its ``scale`` for a world in metres).
+        weights: ``real`` or ``unit``.
+        speed: The spec's speed.
+        n_slots: Agent slots (a speed each).
+        rng: The run's generator (a speed distribution draws from it, slot by slot).
+    """
+
+    def __init__(self, world: WorldSpec, graph: Any, weights: str, speed: float,
+                 n_slots: int, rng: np.random.Generator) -> None:  # fmt: skip
+        self.world = world
+        self.resolution = float(world.resolution)
+        if world.ideal:  # today's world, from the very same arrays
+            self.travel = graph.travel_time(weights, speed)
+            self.speeds = np.full(n_slots, float(speed))
+            self.agent_travel = self.travel.reshape(1, -1)
+            self.motion = IDEAL_MOTION.copy()
+            self.longest = int(self.travel.max()) if self.travel.size else 1
+            return
+        scale = graph.scale if graph.scale is not None else 1.0
+        nominal = nominal_speed(world, speed, scale)
+        lengths = np.full(graph.lengths.size, nominal) if weights == "unit" else graph.lengths
+        self.travel = travel_cycles(lengths, nominal, self.resolution)
+        self.speeds = agent_speeds(world, n_slots, speed, rng, scale)
+        self.agent_travel = np.stack(
+            [travel_cycles(lengths, s, self.resolution) for s in self.speeds]
+        )
+        per_metre = 1.0 / scale if world.units == "metres" else 1.0
+        m = np.array(IDEAL_MOTION)
+        m[ACTIVE] = 1
+        xmax = 1.0
+        if world.noise.cv > 0:
+            cv = world.noise.cv
+            if world.noise.dist == "uniform":
+                m[NOISE], m[NOISE_A] = UNIFORM, math.sqrt(3) * cv
+                xmax = 1 + m[NOISE_A]
+            else:
+                sigma = math.sqrt(math.log1p(cv * cv))
+                m[NOISE], m[NOISE_A], m[NOISE_B] = LOGNORMAL, -sigma * sigma / 2, sigma
+                xmax = math.exp(m[NOISE_A] + Z_CLIP * sigma)
+        m[DWELL] = to_cycles(world.dwell, self.resolution)
+        if world.interference is not None:
+            f = world.interference
+            m[STOP] = to_cycles(f.stop, self.resolution)
+            m[REFRACTORY] = to_cycles(f.refractory, self.resolution)
+            m[NEAR] = to_cycles(f.distance * per_metre / nominal, self.resolution)
+        self.motion = m
+        worst = int(self.agent_travel.max()) if self.agent_travel.size else 1
+        self.longest = int(math.floor(worst * xmax + 0.5)) + int(m[DWELL]) + int(m[STOP]) + 1
+
+    def kgraph(self, graph: Any) -> KGraph:
+        """The map's kernel graph in this world."""
+        return kgraph(
+            graph.offsets, graph.neighbors, self.travel, self.agent_travel, self.motion,
+            self.longest,
+        )  # fmt: skip
+
+    def noise_row(self, rng: np.random.Generator) -> np.ndarray:
+        """The noise generator's state row (zeros when the world has no noise)."""
+        row = np.zeros(STATE, np.uint64)
+        if self.motion[NOISE] != NO_NOISE:
+            to_row(np.random.Generator(np.random.PCG64(noise_seed(rng))), row)
+        return row
+
+
+#: The spawn key that marks the noise generator's seed among a run's seeds.
+NOISE_KEY = 0x6E6F697365  # "noise"
+
+
+def noise_seed(rng: np.random.Generator) -> np.random.SeedSequence:
+    """The seed of the travel-time noise: a child of the run's seed, keyed apart.
+
+    ``SeedSequence(entropy, spawn_key=(*key, NOISE_KEY))`` of the run's seed sequence:
+    no draw from the run's generator and no ``spawn`` (whose children a fresh
+    evaluation uses), so the noise is the same stream however the run was started.
+    """
+    seq = getattr(rng.bit_generator, "seed_seq", None)
+    if not isinstance(seq, np.random.SeedSequence):
+        raise PatrolError("world: travel-time noise needs a generator made from a seed")
+    return np.random.SeedSequence(
+        seq.entropy, spawn_key=(*seq.spawn_key, NOISE_KEY), pool_size=seq.pool_size
+    )
+
+
+# -- the plain-Python twins of the kernel's departure (patrol_cli.sim.kernel) -------------
+
+
+def noisy_py(base: int, kind: int, p1: float, p2: float, row: np.ndarray) -> int:
+    """Twin of :func:`patrol_cli.sim.kernel.noisy`."""
+    if kind == UNIFORM:
+        x = 1.0 + p1 * (2.0 * random_py(row) - 1.0)
+    else:
+        u1 = random_py(row)
+        u2 = random_py(row)
+        z = math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
+        z = min(max(z, -Z_CLIP), Z_CLIP)
+        x = math.exp(p1 + p2 * z)
+    return max(1, int(math.floor(base * x + 0.5)))
+
+
+def near_py(sim: Any, a: int, u: int, t: int, near: int, dwell: int) -> bool:
+    """Twin of :func:`patrol_cli.sim.kernel.interferes`."""
+    for b in range(a):
+        if sim.arrive_at[b] >= PARKED:
+            continue
+        if sim.position[b] == u and t >= sim.arrive_at[b] - dwell - near:
+            return True
+        if sim.origin[b] == u and t <= sim.leave_at[b] + near:
+            return True
+    return False
+
+
+def leave_py(g: Any, sim: Any, a: int, k: int, t: int) -> tuple[int, int]:
+    """Twin of :func:`patrol_cli.sim.kernel.leave`: ``(leave cycle, arrival cycle)``."""
+    w = g.motion
+    if w[ACTIVE] == 0:
+        return t, t + int(g.travel[k])
+    start = t
+    near = int(w[NEAR])
+    if near >= 0 and t >= sim.calm_until[a] and near_py(sim, a, int(sim.position[a]), t, near,
+                                                        int(w[DWELL])):  # fmt: skip
+        start += int(w[STOP])
+        sim.calm_until[a] = t + int(w[REFRACTORY])
+    d = int(g.agent_travel[a, k])
+    if w[NOISE] != NO_NOISE:
+        d = noisy_py(d, int(w[NOISE]), float(w[NOISE_A]), float(w[NOISE_B]), sim.noise_rng)
+    sim.leave_at[a] = start
+    return start, start + d + int(w[DWELL])

@@ -1,0 +1,279 @@
+"""The world block: speeds, resolution, noise, dwell and interference, with known answers.
+
+Hand-worked runs on a ring and on a two-node line, the ideal world as the limit of a
+vanishing noise, the compiled loop against the reference twin with every option on,
+the noise's draws against their twin and their moments, the environments in the same
+world as ``patrol eval``, and bad values as one-line errors.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from patrol_cli import strategies
+from patrol_cli.cli import app
+from patrol_cli.env import parallel_env, vector_env
+from patrol_cli.errors import PatrolError
+from patrol_cli.maps import load_map
+from patrol_cli.sim import Simulation, kernel
+from patrol_cli.sim.pcg64 import STATE
+from patrol_cli.sim.state import LOGNORMAL, UNIFORM
+from patrol_cli.sim.world import PROFILES, WorldSpec, noisy_py, parse_world, world_of
+
+NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
+
+
+def _sim(graph, name, agents, seed=0, world=None, **kw):
+    return Simulation(
+        graph, strategies.get(name), agents, np.random.default_rng(seed), world=world, **kw
+    )
+
+
+def _line(write_map, length=4.0):
+    return load_map(write_map(["a", "b"], [("a", "b", length)], name="line2"))
+
+
+# -- known answers ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("speed", "resolution", "step"), [(1.0, 1, 1), (1.5, 4, 3), (0.4, 2, 5)])
+def test_one_agent_on_a_ring_at_speed_v_and_resolution_r(speed, resolution, step):
+    # An edge of length 1 takes ceil(resolution / speed) cycles: a tour of 6 edges, tau
+    # cycles, visits each node every tau: mean idleness (tau - 1)/2, worst tau - 1, in
+    # cycles; the metrics are in time units, cycles / resolution.
+    world = {"speeds": speed, "resolution": resolution}
+    tau = 6 * step
+    assert math.ceil(resolution / speed) == step
+    m = _sim(load_map("ring:6"), "sc", 1, world=parse_world(world)).run(10 * tau, warmup=2 * tau)
+    assert m.average_idleness == pytest.approx((tau - 1) / 2 / resolution, abs=1e-12)
+    assert m.worst_idleness == pytest.approx((tau - 1) / resolution, abs=1e-12)
+    assert m.cycles == 10 * tau
+
+
+def test_two_agents_on_a_line_with_interference(write_map):
+    # a --4-- b, both agents start on a. Ideal: they walk together, each node visited
+    # every 8 cycles (mean 3.5, worst 7). With stop 3, refractory 10, distance 0:
+    # agent 1 leaves a at 3 (agent 0 is there at 0), and never stops again: agent 0
+    # visits b at 4 + 8k and a at 8k, agent 1 b at 7 + 8k and a at 11 + 8k. Each node's
+    # intervals alternate 3 and 5: idleness 1+2+0 + 1+2+3+4+0 = 13 per 8 cycles.
+    g = _line(write_map)
+    ideal = _sim(g, "cr", 2, start=["a", "a"]).run(80, warmup=16)
+    assert (ideal.average_idleness, ideal.worst_idleness) == (3.5, 7)
+    world = parse_world({"interference": {"distance": 0, "stop": 3, "refractory": 10}})
+    run = _sim(g, "cr", 2, start=["a", "a"], world=world)
+    m = run.run(80, warmup=16)
+    assert (m.average_idleness, m.worst_idleness) == (13 / 8, 4)
+    assert list(run.state.calm_until) == [0, 10]  # agent 0 never stops; agent 1 once, at 0
+
+
+def test_a_dwell_ends_every_action(write_map):
+    # One agent, a --4-- b, dwell 2: it reaches b at 4, visits and decides at 6, reaches a
+    # at 10, visits at 12: every node every 12 cycles, mean 5.5 and worst 11.
+    m = _sim(_line(write_map), "cr", 1, world=parse_world({"dwell": 2})).run(120, warmup=24)
+    assert (m.average_idleness, m.worst_idleness) == (5.5, 11)
+
+
+def test_metres_use_the_maps_scale(write_map):
+    # robots: 1 m/s over 0.05 m per unit, 5 cycles per second: an edge of 40 units is 2 m,
+    # 2 s, 10 cycles, plus the 3 s dwell (15 cycles); one agent: every 50 cycles, 10 s.
+    g = load_map(write_map(["a", "b"], [("a", "b", 40.0)], name="line40"))
+    g = type(g)(**{**{f: getattr(g, f) for f in ("name", "node_ids", "offsets", "neighbors",
+                                                  "lengths")}, "scale": 0.05})  # fmt: skip
+    m = _sim(g, "cr", 1, world=parse_world("robots")).run(500, warmup=100)
+    assert m.worst_idleness == pytest.approx(49 / 5)
+
+
+# -- the ideal world, exactly ------------------------------------------------------------
+
+
+@pytest.mark.parametrize("dist", ["uniform", "lognormal"])
+@pytest.mark.parametrize("name", ["cr", "hc", "gbs", "cbls", "sc", "dtap", "bbla"])
+def test_a_vanishing_noise_is_the_ideal_world(name, dist):
+    g = load_map("map_a")
+    ideal = _sim(g, name, 5, seed=3).run(2000)
+    tiny = parse_world({"noise": {"dist": dist, "cv": 1e-9}})
+    noisy = _sim(g, name, 5, seed=3, world=tiny)
+    assert noisy.g.motion[0] == 1  # the world's path of the kernel, not the ideal one
+    assert noisy.run(2000) == ideal
+
+
+def test_the_ideal_world_is_the_default():
+    assert WorldSpec().ideal and parse_world(None).ideal and parse_world("ideal").ideal
+    assert WorldSpec().label() == "ideal" and not parse_world("noisy").ideal
+    assert _sim(load_map("map_a"), "cr", 3).g.motion[0] == 0
+
+
+# -- kernel == reference ------------------------------------------------------------------
+
+EVERYTHING = {
+    "speeds": [1.0, 0.7, 1.3],
+    "resolution": 3,
+    "noise": {"dist": "lognormal", "cv": 0.3},
+    "dwell": 1.5,
+    "interference": {"distance": 2.0, "stop": 2.0, "refractory": 5.0},
+}
+
+
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=pytest.mark.slow) if n == "fba" else n for n in NON_LEARNERS]
+)
+@pytest.mark.parametrize(
+    "world",
+    [EVERYTHING, {**EVERYTHING, "noise": {"dist": "uniform", "cv": 0.5}}, "robots"],
+    ids=["lognormal", "uniform", "robots"],
+)
+def test_kernel_equals_reference_in_every_world(name, world):
+    w = parse_world(world)
+    for graph, agents in ((load_map("map_a"), 4), (load_map("grid:3x3"), 3)):
+        runs = [
+            _sim(graph, name, agents, seed=5, world=w, backend=b) for b in ("kernel", "reference")
+        ]
+        ms = [r.run(600, warmup=31) for r in runs]
+        assert ms[0] == ms[1], graph.name
+        for x, y in zip(runs[0].state, runs[1].state, strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_a_world_with_events_matches_its_reference():
+    w = parse_world(EVERYTHING)
+    events = [{"at": 100, "remove_agents": 1}, {"at": 200, "add_agents": 2}]
+    from patrol_cli.sim.events import events_of
+
+    evs = events_of([{**e, "phase": "eval"} for e in events])
+    ms = []
+    for b in ("kernel", "reference"):
+        run = _sim(load_map("map_a"), "cr", 4, seed=2, world=w, backend=b, events=evs)
+        ms.append(run.run(500, events=evs))
+    assert ms[0] == ms[1]
+
+
+# -- the noise ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("kind", "p1", "p2"), [(UNIFORM, math.sqrt(3) * 0.2, 0.0),
+                                               (LOGNORMAL, -math.log1p(0.09) / 2,
+                                                math.sqrt(math.log1p(0.09)))])  # fmt: skip
+def test_noise_draws_match_their_twin_and_have_the_cv(kind, p1, p2):
+    rows = [np.array([1, 2, 3, 5, 0, 0], np.uint64) for _ in range(2)]
+    assert rows[0].size == STATE
+    a = np.array([kernel.noisy(1000, kind, p1, p2, rows[0]) for _ in range(20_000)])
+    b = np.array([noisy_py(1000, kind, p1, p2, rows[1]) for _ in range(20_000)])
+    np.testing.assert_array_equal(a, b)
+    x = a / 1000
+    assert x.mean() == pytest.approx(1.0, abs=0.01)
+    assert x.std() / x.mean() == pytest.approx(0.2 if kind == UNIFORM else 0.3, rel=0.05)
+
+
+def test_noise_has_its_own_generator():
+    # The run's generator draws the same with and without noise (start, order, choices).
+    g = load_map("map_a")
+    runs = [_sim(g, "random", 4, seed=1, world=parse_world(w)) for w in (None, "noisy")]
+    for r in runs:
+        r.run(300)
+    assert runs[0].rng.random() != runs[1].rng.random()  # the runs differ ...
+    fresh = [np.random.default_rng(1) for _ in range(2)]
+    assert fresh[0].random() == fresh[1].random()
+    noisy = runs[1]
+    assert noisy.state.noise_rng.any() and not runs[0].state.noise_rng.any()
+
+
+# -- labels and bad values ----------------------------------------------------------------
+
+
+LABELLED = [
+    None,
+    "robots",
+    "noisy",
+    {"profile": "robots", "dwell": 0},
+    {"noise": {"dist": "lognormal", "cv": 0.2}},
+    EVERYTHING,
+]
+
+
+@pytest.mark.parametrize("value", LABELLED)
+def test_a_label_gives_its_world_back(value):
+    w = parse_world(value)
+    assert world_of(w.label()) == w
+
+
+def test_profiles_are_overridden_field_by_field():
+    w = parse_world({"profile": "robots", "interference": {"stop": 5}})
+    assert w.interference is not None
+    assert (w.interference.stop, w.interference.distance) == (5, 2.0)
+    assert w.dwell == PROFILES["robots"]["dwell"]
+
+
+BAD = {
+    "profile": ("marsh", ["world", "unknown world 'marsh'"]),
+    "speed": ({"speeds": [1, -2]}, ["world.speeds", "positive"]),
+    "resolution": ({"resolution": 0}, ["world.resolution", "greater than 0"]),
+    "cv": ({"noise": {"cv": -0.1}}, ["world.noise.cv", "greater than or equal to 0"]),
+    "uniform-cv": ({"noise": {"cv": 0.8}}, ["world.noise", "1/sqrt(3)"]),
+    "dist": ({"noise": {"dist": "gamma", "cv": 0.1}}, ["world.noise.dist"]),
+    "dwell": ({"dwell": -1}, ["world.dwell"]),
+    "stop": ({"interference": {"stop": 0}}, ["world.interference.stop"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_world_values_are_one_line(tmp_path, case):
+    world, words = BAD[case]
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "name": "bad",
+                "maps": ["ring:6"],
+                "strategies": ["cr"],
+                "agents": [2],
+                "eval": {"cycles": 50},
+                "world": world,
+            }  # fmt: skip
+        )
+    )
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["eval", str(spec), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    for w in [str(spec), *words]:
+        assert w in lines[0], (w, lines[0])
+    assert not out.exists()
+
+
+def test_the_environments_reject_a_bad_world():
+    with pytest.raises(PatrolError, match="world: noise.cv"):
+        parallel_env(map="ring:6", agents=2, world={"noise": {"cv": -1}})
+    with pytest.raises(PatrolError, match="distribution"):
+        vector_env(map="ring:6", agents=2, num_envs=2,
+                   world={"speeds": {"dist": "uniform", "low": 1, "high": 2}})  # fmt: skip
+
+
+# -- the environments ---------------------------------------------------------------------
+
+
+def test_the_environment_in_a_world_equals_patrol_eval():
+    from patrol_cli.env.policies import policy
+    from patrol_cli.experiment.runs import record_of, simulate
+    from patrol_cli.experiment.tasks import RunTask
+
+    world = parse_world({**EVERYTHING, "speeds": {"dist": "uniform", "low": 0.8, "high": 1.2}})
+    task = RunTask(
+        spec="t", map="map_b", weights="real", strategy="cr", params=(), agents=6, seed=5,
+        base_seed=2004, speed=1.0, start="random", eval_cycles=3000, eval_warmup=0,
+        world=world.label(),
+    )  # fmt: skip
+    record, _ = simulate(task)
+    assert record_of(task, record, 0.0)["world"] == world.label()
+    env = parallel_env(map="map_b", agents=6, max_cycles=3000, world=world)
+    strategy = policy(env, "cr")
+    observations, _ = env.reset(options={"rng": task.rng()})
+    while env.agents:
+        observations, *_ = env.step(strategy.actions(observations))
+    metrics = env.metrics()
+    assert metrics.as_dict().items() <= record.items()
