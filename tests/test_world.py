@@ -116,6 +116,7 @@ EVERYTHING = {
     "noise": {"dist": "lognormal", "cv": 0.3},
     "dwell": 1.5,
     "interference": {"distance": 2.0, "stop": 2.0, "refractory": 5.0},
+    "communication": {"delay": 2, "loss": 0.3, "hops": 3},
 }
 
 
@@ -150,6 +151,42 @@ def test_a_world_with_events_matches_its_reference():
         run = _sim(load_map("map_a"), "cr", 4, seed=2, world=w, backend=b, events=evs)
         ms.append(run.run(500, events=evs))
     assert ms[0] == ms[1]
+
+
+# -- communication ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", NON_LEARNERS + ["bbla", "gbla"])
+def test_messages_that_lose_nothing_are_the_ideal_world(name):
+    # Every message at once to everyone (a range that covers the map): each belief is
+    # the truth, so the run is the ideal world's, through the kernel's message path.
+    g = load_map("map_a")
+    run = _sim(g, name, 5, seed=4, world=parse_world({"communication": {"hops": 1000}}))
+    assert run.g.motion[8] == 1 and run.state.belief.shape == (5, g.n_nodes)
+    assert run.run(1500) == _sim(g, name, 5, seed=4).run(1500)
+
+
+def test_a_lost_message_never_arrives():
+    # Every message lost: an agent knows only its own visits, exactly what cr remembers.
+    g = load_map("map_a")
+    run = _sim(g, "cr", 4, seed=1, world=parse_world({"communication": {"loss": 1.0}}))
+    run.run(2000)
+    np.testing.assert_array_equal(run.state.belief, run.ss.my_last_visit)
+    assert (run.state.belief < run.state.last_visit).any()
+
+
+@pytest.mark.parametrize("name", sorted(n for n in NON_LEARNERS if not strategies.get(n).messages))
+def test_strategies_without_messages_ignore_communication(name):
+    g = load_map("map_a")
+    world = parse_world({"communication": {"delay": 7, "loss": 0.5, "hops": 2}})
+    assert _sim(g, name, 5, seed=2, world=world).run(1500) == _sim(g, name, 5, seed=2).run(1500)
+
+
+@pytest.mark.parametrize("name", sorted(n for n in NON_LEARNERS if strategies.get(n).messages))
+def test_strategies_with_messages_feel_them(name):
+    g = load_map("map_a")
+    world = parse_world({"communication": {"loss": 1.0}})
+    assert _sim(g, name, 5, seed=2, world=world).run(1500) != _sim(g, name, 5, seed=2).run(1500)
 
 
 # -- the noise ----------------------------------------------------------------------------

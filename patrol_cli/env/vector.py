@@ -211,7 +211,9 @@ class VectorPatrolEnv(OptionsView, VectorEnv):
             depart_at=z((B, r), np.int64), arrive_at=z((B, r), np.int64),
             last_visit=z((B, n), np.int64), order=z((B, r), np.int64), n_order=z(B, np.int64),
             leave_at=z((B, r), np.int64), calm_until=z((B, r), np.int64),
-            noise_rng=z((B, pcg64.STATE), np.uint64),
+            noise_rng=z((B, pcg64.STATE), np.uint64), belief=z((B, 1, 1), np.int64),
+            mail=z((B, 1, 4), np.int64), mail_ends=z((B, 2), np.int64),
+            comm_rng=z((B, pcg64.STATE), np.uint64),
         )  # fmt: skip
         self.acc = Acc(
             node_integral=z((B, n), np.int64), node_visits=z((B, n), np.int64),
@@ -470,6 +472,10 @@ def _env(st, b):
         st.leave_at[b],
         st.calm_until[b],
         st.noise_rng[b],
+        st.belief[b],
+        st.mail[b],
+        st.mail_ends[b],
+        st.comm_rng[b],
     )
 
 

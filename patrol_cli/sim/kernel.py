@@ -31,7 +31,10 @@ from numba.cpython.unsafe.numbers import trailing_zeros
 from patrol_cli.sim.pcg64 import random as pcg_random
 from patrol_cli.sim.state import (
     ACTIVE,
+    COMM,
+    DELAY,
     DWELL,
+    LOSS,
     NEAR,
     NO_NOISE,
     NOISE,
@@ -148,6 +151,68 @@ def leave(g, sim, a, k, t):
 
 
 @njit(cache=True)
+def send(g, sim, a, v, t):
+    """Agent ``a``'s visit of ``v`` at ``t`` as a message to every other agent.
+
+    A receiver out of ``g.reach`` of ``v`` (where it stands, or the node it left) gets
+    nothing; each message is lost with probability ``LOSS`` (one draw from
+    ``sim.comm_rng`` per receiver in range); the rest update the receiver's belief now,
+    or go to the mailbox to be delivered ``DELAY`` cycles later.
+    """
+    w = g.motion
+    delay = np.int64(w[DELAY])
+    loss = w[LOSS]
+    reach = g.reach
+    ranged = reach.shape[0] > 1
+    arrive_at, position, origin, belief = sim.arrive_at, sim.position, sim.origin, sim.belief
+    mail, ends = sim.mail, sim.mail_ends
+    qmask = mail.shape[0] - 1
+    for b in range(arrive_at.size):
+        if b == a or arrive_at[b] >= PARKED:
+            continue
+        if ranged:
+            at = position[b] if arrive_at[b] <= t else origin[b]
+            if not reach[v, at]:
+                continue
+        if loss > 0.0 and pcg_random(sim.comm_rng) < loss:
+            continue
+        if delay == 0:
+            if belief[b, v] < t:
+                belief[b, v] = t
+        else:
+            i = ends[1]
+            mail[i, 0] = t + delay
+            mail[i, 1] = b
+            mail[i, 2] = v
+            mail[i, 3] = t
+            ends[1] = (i + 1) & qmask
+
+
+@njit(cache=True)
+def deliver(sim, t):
+    """Every message due by cycle ``t`` into its receiver's belief (the mailbox is FIFO)."""
+    mail, ends, belief = sim.mail, sim.mail_ends, sim.belief
+    qmask = mail.shape[0] - 1
+    i = ends[0]
+    while i != ends[1] and mail[i, 0] <= t:
+        b, v, tv = mail[i, 1], mail[i, 2], mail[i, 3]
+        if belief[b, v] < tv:
+            belief[b, v] = tv
+        i = (i + 1) & qmask
+    ends[0] = i
+
+
+@njit(cache=True)
+def swap_belief(sim, a):
+    """Exchange ``sim.last_visit`` and agent ``a``'s belief: a strategy deciding reads its own."""
+    last_visit, belief = sim.last_visit, sim.belief
+    for v in range(last_visit.size):
+        x = last_visit[v]
+        last_visit[v] = belief[a, v]
+        belief[a, v] = x
+
+
+@njit(cache=True)
 def calendar(arrive_at, longest):
     """``(mask, uint64[mask + 1, words])``: every agent's bit in the bucket of its arrival.
 
@@ -255,6 +320,8 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
     node_interval_max = nacc.node_interval_max
     r = arrive_at.size
     ideal = g.motion[ACTIVE] == 0.0
+    comm = g.motion[COMM] != 0.0
+    belief = sim.belief
     # The pending arrivals as a calendar: bucket ``c & mask`` holds, one bit per agent,
     # the agents arriving at cycle c. Every pending arrival is less than ``mask + 1``
     # cycles ahead (an action takes at most g.longest cycles), so no two cycles
@@ -288,6 +355,8 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
             order[j] = tmp
         n_order[0] = m
         measured = tn > measure_from
+        if comm:
+            deliver(sim, tn)
         # Phase 1: visits.
         for i in range(m):
             a = order[i]
@@ -315,12 +384,23 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
                 node_visits[v] += 1
                 agent_node_visits[a, v] += 1
             last_visit[v] = tn
-            on_visit(g, sim, ss, a, v, phi, tn)
+            if comm:  # the idleness the agent believes it finds, then its news to the others
+                seen = tn - belief[a, v]
+                belief[a, v] = tn
+                send(g, sim, a, v, tn)
+                on_visit(g, sim, ss, a, v, seen, tn)
+            else:
+                on_visit(g, sim, ss, a, v, phi, tn)
         sim_t[0] = tn
         # Phase 2: decisions, in the same order.
         for i in range(m):
             a = order[i]
-            k = decide(g, sim, ss, rng, a, tn)
+            if comm:
+                swap_belief(sim, a)
+                k = decide(g, sim, ss, rng, a, tn)
+                swap_belief(sim, a)
+            else:
+                k = decide(g, sim, ss, rng, a, tn)
             if ideal:
                 x = tn + travel[k]
             else:
@@ -334,6 +414,8 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
         if measured:
             decisions += m
     sim_t[0] = t_end
+    if comm:
+        deliver(sim, t_end)
     acc.worst[0] = worst
     acc.interval_count[0] = n_intervals
     acc.interval_sum[0] = interval_sum

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from patrol_cli.sim.state import Acc, KGraph, NodeAcc, SimState, randint
-from patrol_cli.sim.world import leave_py
+from patrol_cli.sim.state import COMM, Acc, KGraph, NodeAcc, SimState, randint
+from patrol_cli.sim.world import deliver_py, leave_py, send_py, swap_belief_py
 
 
 def run_segment(
@@ -30,7 +30,10 @@ def run_segment(
     """Step every cycle in ``(sim.t, t_end]``; measure the cycles ``(measure_from, t_end]``."""
     n_agents = sim.position.size
     n_nodes = sim.last_visit.size
+    comm = g.motion[COMM] != 0
     for c in range(int(sim.t[0]) + 1, t_end + 1):
+        if comm:
+            deliver_py(sim, c)
         order = [a for a in range(n_agents) if sim.arrive_at[a] == c]
         for i in range(len(order) - 1, 0, -1):
             j = randint(rng, i + 1)
@@ -54,10 +57,20 @@ def run_segment(
                     nacc.node_interval_sq[v] += float(phi) ** 2
                     nacc.node_interval_max[v] = max(nacc.node_interval_max[v], phi)
             sim.last_visit[v] = c
-            on_visit(g, sim, ss, a, v, phi, c)
+            if comm:
+                seen = c - int(sim.belief[a, v])
+                sim.belief[a, v] = c
+                send_py(g, sim, a, v, c)
+                on_visit(g, sim, ss, a, v, seen, c)
+            else:
+                on_visit(g, sim, ss, a, v, phi, c)
         sim.t[0] = c
         for a in order:
+            if comm:
+                swap_belief_py(sim, a)
             k = int(decide(g, sim, ss, rng, a, c))
+            if comm:
+                swap_belief_py(sim, a)
             assert g.offsets[sim.position[a]] <= k < g.offsets[sim.position[a] + 1]
             _, arrive = leave_py(g, sim, a, k, c)
             sim.origin[a] = sim.position[a]

@@ -106,8 +106,7 @@ class Simulation:
         self.resolution = self.motion.resolution
         # The map's CSR; :attr:`g` is the open graph reactive strategies see.
         self.g_full = self.motion.kgraph(graph)
-        self.state = new_state(graph.n_nodes, starts)
-        self.state.noise_rng[:] = self.motion.noise_row(rng)
+        self.state = self.motion.prepare_state(new_state(graph.n_nodes, starts), graph.n_nodes, rng)
         # sim.edge indexes the open graph, unless the strategy decides on the map's CSR.
         self.world = World(
             graph,
@@ -357,6 +356,10 @@ class Simulation:
         """
         pairs = []
         for name, dst in self.state_arrays().items():
+            if name not in arrays and name in _WORLD_ARRAYS and not self.motion.world.ideal:
+                raise PatrolError(f"saved state has no {name!r} (it was saved in the ideal world)")
+            if name not in arrays and name in _WORLD_ARRAYS:
+                continue  # a state saved before the world's arrays: unused in the ideal world
             if name not in arrays:
                 raise PatrolError(f"saved state has no {name!r}")
             src = np.asarray(arrays[name])
@@ -480,6 +483,7 @@ class World:
             None if ideal else np.asarray(full.agent_travel)[:, keep],
             full.motion,
             None if ideal else int(full.longest[0]),
+            full.reach,
         )
         self.csr_index = keep
         if not self.edges_in_open_graph or not remap:
@@ -527,6 +531,8 @@ class World:
         t = max(int(st.t[0]), 0)
         for a, v in zip(slots, nodes, strict=True):
             self.active[a] = True
+            if st.belief.shape[0] > 1:
+                st.belief[a] = st.last_visit  # briefed as it joins
             st.position[a] = st.origin[a] = v
             st.edge[a] = -1
             st.depart_at[a] = t
@@ -542,6 +548,12 @@ def need_hook(strategy: Strategy | None, e: Event) -> None:
             "(it has no on_change hook)"
         )
 
+
+#: The state arrays of the world (:mod:`patrol_cli.sim.world`), unused in the ideal one.
+_WORLD_ARRAYS = {
+    f"sim.{k}" for k in ("leave_at", "calm_until", "noise_rng", "belief", "mail", "mail_ends",
+                         "comm_rng")
+}  # fmt: skip
 
 #: Chunk of :func:`_copy_touching_less`, bytes.
 _CHUNK = 1 << 20

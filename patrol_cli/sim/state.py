@@ -18,12 +18,13 @@ from patrol_cli.sim.pcg64 import STATE
 PARKED = np.int64(2**62)
 
 # The slots of ``KGraph.motion`` (see :mod:`patrol_cli.sim.world`): whether the world is
-# not the ideal one, the noise's kind and two parameters, and in cycles the dwell, the
-# interference stop, its refractory period and its distance (-1: no interference).
-ACTIVE, NOISE, NOISE_A, NOISE_B, DWELL, STOP, REFRACTORY, NEAR = range(8)
-MOTION = 8
+# not the ideal one, the noise's kind and two parameters, in cycles the dwell, the
+# interference stop, its refractory period and its distance (-1: no interference); and
+# whether agents share idleness by messages, their delay in cycles and loss probability.
+ACTIVE, NOISE, NOISE_A, NOISE_B, DWELL, STOP, REFRACTORY, NEAR, COMM, DELAY, LOSS = range(11)
+MOTION = 11
 NO_NOISE, UNIFORM, LOGNORMAL = 0, 1, 2
-IDEAL_MOTION = np.array([0, NO_NOISE, 0, 0, 0, 0, 0, -1], np.float64)
+IDEAL_MOTION = np.array([0, NO_NOISE, 0, 0, 0, 0, 0, -1, 0, 0, 0], np.float64)
 IDEAL_MOTION.setflags(write=False)
 
 
@@ -42,6 +43,7 @@ class KGraph(NamedTuple):
     agent_travel: np.ndarray  # int64[r, m]: each agent's own travel (int64[1, m] when ideal)
     motion: np.ndarray  # float64[MOTION]: the world's parameters (sim.world)
     longest: np.ndarray  # int64[1]: the most cycles one action can take
+    reach: np.ndarray  # bool[n, n]: a message from u reaches an agent at w (bool[1, 1]: all)
 
 
 class SimState(NamedTuple):
@@ -66,6 +68,10 @@ class SimState(NamedTuple):
     leave_at: np.ndarray  # int64[r]: cycle the agent leaves origin (a world with waits)
     calm_until: np.ndarray  # int64[r]: no interference stop before this cycle
     noise_rng: np.ndarray  # uint64[STATE]: the travel-time noise's own PCG64 generator
+    belief: np.ndarray  # int64[r, n]: each agent's last visits as it knows them (messages)
+    mail: np.ndarray  # int64[Q, 4]: messages in flight: (deliver at, to, node, visited at)
+    mail_ends: np.ndarray  # int64[2]: head and tail of the ring ``mail`` (Q a power of 2)
+    comm_rng: np.ndarray  # uint64[STATE]: the message loss's own PCG64 generator
 
 
 class Acc(NamedTuple):
@@ -112,6 +118,7 @@ def kgraph(
     agent_travel: np.ndarray | None = None,
     motion: np.ndarray | None = None,
     longest: int | None = None,
+    reach: np.ndarray | None = None,
 ) -> KGraph:
     """Pack CSR arrays as contiguous int64 for the kernel; without a world, the ideal one."""
     as64 = np.ascontiguousarray
@@ -129,11 +136,15 @@ def kgraph(
         as64(agent_travel, np.int64),
         np.array(motion, np.float64),
         np.array([longest], np.int64),
+        np.ones((1, 1), np.bool_) if reach is None else np.ascontiguousarray(reach, np.bool_),
     )
 
 
 def new_state(n_nodes: int, starts: np.ndarray) -> SimState:
-    """The state at t = 0: agents on their start nodes, about to arrive there at cycle 0."""
+    """The state at t = 0: agents on their start nodes, about to arrive there at cycle 0.
+
+    Without messages (:func:`with_mail` adds them) every agent knows every visit.
+    """
     starts = np.asarray(starts, dtype=np.int64)
     r = starts.size
     if r < 1:
@@ -151,6 +162,18 @@ def new_state(n_nodes: int, starts: np.ndarray) -> SimState:
         leave_at=np.zeros(r, np.int64),
         calm_until=np.zeros(r, np.int64),
         noise_rng=np.zeros(STATE, np.uint64),
+        belief=np.zeros((1, 1), np.int64),
+        mail=np.zeros((1, 4), np.int64),
+        mail_ends=np.zeros(2, np.int64),
+        comm_rng=np.zeros(STATE, np.uint64),
+    )
+
+
+def with_mail(sim: SimState, n_nodes: int, capacity: int) -> SimState:
+    """``sim`` with a belief per agent and a mailbox of ``capacity`` (a power of 2) messages."""
+    r = sim.position.size
+    return sim._replace(
+        belief=np.zeros((r, n_nodes), np.int64), mail=np.zeros((capacity, 4), np.int64)
     )
 
 

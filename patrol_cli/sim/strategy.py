@@ -155,6 +155,11 @@ class Strategy:
             itself (the learners: their state layout must not change); otherwise it runs
             on the open graph.
         priorities: How the strategy uses node priorities (``patrol strategies``).
+        messages: What its agents tell each other: ``idleness`` (the shared last visits,
+            which a world's communication delays, loses and limits: each agent then
+            decides on its own belief), ``intentions``, ``bids``, ``plans``, ``targets``
+            (exchanged perfectly in every world); ``()`` for a strategy whose agents
+            share nothing, which communication cannot change (tested).
         learning: What the strategy trains and saves (:class:`Learning`); None for a
             strategy that does not learn.
     """
@@ -174,6 +179,7 @@ class Strategy:
     on_change: Callable[[Change], Any] | None = None
     masks_edges: bool = False
     priorities: str = "ignored (no published priority-aware form found)"
+    messages: tuple[str, ...] = ("idleness",)
     learning: Learning | None = None
 
     def __post_init__(self) -> None:

@@ -68,9 +68,12 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.sim.pcg64 import STATE, random_py, to_row
 from patrol_cli.sim.state import (
     ACTIVE,
+    COMM,
+    DELAY,
     DWELL,
     IDEAL_MOTION,
     LOGNORMAL,
+    LOSS,
     NEAR,
     NO_NOISE,
     NOISE,
@@ -81,7 +84,9 @@ from patrol_cli.sim.state import (
     STOP,
     UNIFORM,
     KGraph,
+    SimState,
     kgraph,
+    with_mail,
 )
 
 #: Lognormal noise: the normal draw is clipped to this many standard deviations.
@@ -113,6 +118,22 @@ class Interference(_Block):
     refractory: float = Field(10.0, ge=0, description="Time units before it can stop again.")
 
 
+class Communication(_Block):
+    """The messages that share idleness: delay, loss and range (see the module docstring)."""
+
+    delay: float = Field(0, ge=0, description="Time units from a visit to its message arriving.")
+    loss: float = Field(0, ge=0, le=1, description="Probability that a message is lost.")
+    hops: int | None = Field(None, ge=0, description="Range in hops (none: unlimited).")
+    distance: float | None = Field(
+        None, ge=0, description="Range in length units between nodes (needs coordinates)."
+    )
+
+    @property
+    def perfect(self) -> bool:
+        """Every message at once, to everyone: the ideal world's sharing."""
+        return self.delay == 0 and self.loss == 0 and self.hops is None and self.distance is None
+
+
 class SpeedDistribution(_Block):
     """Every agent's speed drawn from ``uniform(low, high)`` with the run's generator."""
 
@@ -137,6 +158,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "resolution": 5,
         "dwell": 3.0,
         "interference": {"distance": 2.0, "stop": 3.0, "refractory": 10.0},
+        "communication": {"delay": 0.2},
     },
 }
 
@@ -159,6 +181,9 @@ class WorldSpec(_Block):
     noise: Noise = Field(default_factory=Noise, description="Travel-time noise.")
     dwell: float = Field(0, ge=0, description="Time units an agent waits at each goal.")
     interference: Interference | None = Field(None, description="Stop when close (or none).")
+    communication: Communication = Field(
+        default_factory=Communication, description="Messages of shared idleness."
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -200,6 +225,7 @@ class WorldSpec(_Block):
             and self.noise.cv == 0
             and self.dwell == 0
             and self.interference is None
+            and self.communication.perfect
         )
 
     def label(self) -> str:
@@ -322,42 +348,103 @@ class Motion:
             m[STOP] = to_cycles(f.stop, self.resolution)
             m[REFRACTORY] = to_cycles(f.refractory, self.resolution)
             m[NEAR] = to_cycles(f.distance * per_metre / nominal, self.resolution)
+        c = world.communication
+        if not c.perfect:
+            m[COMM], m[DELAY], m[LOSS] = 1, to_cycles(c.delay, self.resolution), c.loss
+            self.reach = reach(graph, c.hops, c.distance)
+            # Messages in flight: at most r visits a cycle, r - 1 messages each, DELAY cycles.
+            need = n_slots * n_slots * (int(m[DELAY]) + 1) + 1 if m[DELAY] > 0 else 1
+            self.mail_capacity = 1 << max(0, (need - 1).bit_length())
         self.motion = m
         worst = int(self.agent_travel.max()) if self.agent_travel.size else 1
         self.longest = int(math.floor(worst * xmax + 0.5)) + int(m[DWELL]) + int(m[STOP]) + 1
+
+    #: ``bool[n, n]``: who hears whom (``[1, 1]``: everyone everyone).
+    reach: np.ndarray = np.ones((1, 1), np.bool_)
+    #: The mailbox's size (a power of 2; 1 without a delay).
+    mail_capacity: int = 1
+
+    @property
+    def communicates(self) -> bool:
+        """Whether agents share idleness by messages (each with a belief of its own)."""
+        return bool(self.motion[COMM])
 
     def kgraph(self, graph: Any) -> KGraph:
         """The map's kernel graph in this world."""
         return kgraph(
             graph.offsets, graph.neighbors, self.travel, self.agent_travel, self.motion,
-            self.longest,
+            self.longest, self.reach,
         )  # fmt: skip
+
+    def prepare_state(self, sim: SimState, n_nodes: int, rng: np.random.Generator) -> SimState:
+        """``sim`` with this world's generators and, when agents communicate, their mail."""
+        sim.noise_rng[:] = self.noise_row(rng)
+        if not self.communicates:
+            return sim
+        sim = with_mail(sim, n_nodes, self.mail_capacity)
+        if self.motion[LOSS] > 0:
+            to_row(np.random.Generator(np.random.PCG64(child_seed(rng, COMM_KEY))), sim.comm_rng)
+        return sim
 
     def noise_row(self, rng: np.random.Generator) -> np.ndarray:
         """The noise generator's state row (zeros when the world has no noise)."""
         row = np.zeros(STATE, np.uint64)
         if self.motion[NOISE] != NO_NOISE:
-            to_row(np.random.Generator(np.random.PCG64(noise_seed(rng))), row)
+            to_row(np.random.Generator(np.random.PCG64(child_seed(rng, NOISE_KEY))), row)
         return row
 
 
-#: The spawn key that marks the noise generator's seed among a run's seeds.
+#: The spawn keys that mark the world's generators among a run's seeds.
 NOISE_KEY = 0x6E6F697365  # "noise"
+COMM_KEY = 0x6C6F7373  # "loss"
 
 
-def noise_seed(rng: np.random.Generator) -> np.random.SeedSequence:
-    """The seed of the travel-time noise: a child of the run's seed, keyed apart.
+def child_seed(rng: np.random.Generator, key: int) -> np.random.SeedSequence:
+    """The seed of one of the world's generators: a child of the run's seed, keyed apart.
 
-    ``SeedSequence(entropy, spawn_key=(*key, NOISE_KEY))`` of the run's seed sequence:
-    no draw from the run's generator and no ``spawn`` (whose children a fresh
-    evaluation uses), so the noise is the same stream however the run was started.
+    ``SeedSequence(entropy, spawn_key=(*key, KEY))`` of the run's seed sequence: no
+    draw from the run's generator and no ``spawn`` (whose children a fresh evaluation
+    uses), so the stream is the same however the run was started.
     """
     seq = getattr(rng.bit_generator, "seed_seq", None)
     if not isinstance(seq, np.random.SeedSequence):
-        raise PatrolError("world: travel-time noise needs a generator made from a seed")
+        raise PatrolError("world: travel-time noise and message loss need a seeded generator")
     return np.random.SeedSequence(
-        seq.entropy, spawn_key=(*seq.spawn_key, NOISE_KEY), pool_size=seq.pool_size
+        seq.entropy, spawn_key=(*seq.spawn_key, key), pool_size=seq.pool_size
     )
+
+
+def reach(graph: Any, hops: int | None, distance: float | None) -> np.ndarray:
+    """``bool[n, n]``: node pairs within ``hops`` edges (either way) and ``distance``.
+
+    ``distance`` is between the nodes' coordinates, in their unit (metres on the
+    patrolling_sim maps); ``[1, 1]`` of True when neither limits anything.
+    """
+    n = graph.n_nodes
+    ok = np.ones((n, n), np.bool_)
+    if hops is not None:
+        adj = [set() for _ in range(n)]
+        for u in range(n):
+            for w in graph.neighbors[graph.offsets[u] : graph.offsets[u + 1]]:
+                adj[u].add(int(w))
+                adj[int(w)].add(u)
+        for u in range(n):
+            seen = {u}
+            frontier = {u}
+            for _ in range(hops):
+                frontier = {w for x in frontier for w in adj[x]} - seen
+                seen |= frontier
+            row = np.zeros(n, np.bool_)
+            row[list(seen)] = True
+            ok[u] &= row
+    if distance is not None:
+        if graph.coords is None:
+            raise PatrolError(
+                f"world.communication.distance: map {graph.name} has no coordinates; use hops"
+            )
+        d = np.linalg.norm(graph.coords[:, None, :] - graph.coords[None, :, :], axis=2)
+        ok &= d <= distance + 1e-9
+    return ok if not ok.all() else np.ones((1, 1), np.bool_)
 
 
 # -- the plain-Python twins of the kernel's departure (patrol_cli.sim.kernel) -------------
@@ -386,6 +473,47 @@ def near_py(sim: Any, a: int, u: int, t: int, near: int, dwell: int) -> bool:
         if sim.origin[b] == u and t <= sim.leave_at[b] + near:
             return True
     return False
+
+
+def send_py(g: Any, sim: Any, a: int, v: int, t: int) -> None:
+    """Twin of :func:`patrol_cli.sim.kernel.send`."""
+    w = g.motion
+    delay, loss = int(w[DELAY]), float(w[LOSS])
+    ranged = g.reach.shape[0] > 1
+    q = sim.mail.shape[0]
+    for b in range(sim.arrive_at.size):
+        if b == a or sim.arrive_at[b] >= PARKED:
+            continue
+        if ranged:
+            at = sim.position[b] if sim.arrive_at[b] <= t else sim.origin[b]
+            if not g.reach[v, at]:
+                continue
+        if loss > 0.0 and random_py(sim.comm_rng) < loss:
+            continue
+        if delay == 0:
+            sim.belief[b, v] = max(int(sim.belief[b, v]), t)
+        else:
+            i = int(sim.mail_ends[1])
+            sim.mail[i] = (t + delay, b, v, t)
+            sim.mail_ends[1] = (i + 1) % q
+
+
+def deliver_py(sim: Any, t: int) -> None:
+    """Twin of :func:`patrol_cli.sim.kernel.deliver`."""
+    q = sim.mail.shape[0]
+    i = int(sim.mail_ends[0])
+    while i != sim.mail_ends[1] and sim.mail[i, 0] <= t:
+        _, b, v, tv = (int(x) for x in sim.mail[i])
+        sim.belief[b, v] = max(int(sim.belief[b, v]), tv)
+        i = (i + 1) % q
+    sim.mail_ends[0] = i
+
+
+def swap_belief_py(sim: Any, a: int) -> None:
+    """Twin of :func:`patrol_cli.sim.kernel.swap_belief`."""
+    row = sim.belief[a].copy()
+    sim.belief[a] = sim.last_visit
+    sim.last_visit[:] = row
 
 
 def leave_py(g: Any, sim: Any, a: int, k: int, t: int) -> tuple[int, int]:

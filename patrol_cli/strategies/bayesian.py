@@ -215,6 +215,7 @@ def extra(ss: BayesState) -> dict:
 
 GBS = Strategy(
     name="gbs",
+    messages=("idleness",),
     summary="Greedy Bayesian: neighbour of highest P(move | idleness / cost)",
     params=BayesParams,
     prepare=prepare,
@@ -225,6 +226,7 @@ GBS = Strategy(
 
 SEBS = Strategy(
     name="sebs",
+    messages=("idleness", "intentions"),
     summary="State-Exchange Bayesian: GBS times 2^(r-k)/(2^r-1) where k > 0 robots announced it",
     params=SebsParams,
     prepare=prepare,

@@ -388,6 +388,7 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 STRATEGY = Strategy(
     name="cbls",
+    messages=("idleness",),
     summary="CBLS: Bayesian prior (lookahead idleness) x learned arc likelihood, untargeted",
     params=CblsParams,
     prepare=prepare,

@@ -68,6 +68,7 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 STRATEGY = Strategy(
     name="cr",
+    messages=(),
     summary="Conscientious Reactive: neighbour of highest individual idleness",
     params=NoParams,
     prepare=prepare,

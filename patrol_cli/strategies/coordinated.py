@@ -247,6 +247,7 @@ def replan(change: Change) -> CoordinatorState:
 
 CC = Strategy(
     name="cc",
+    messages=("idleness", "plans"),
     summary="Cognitive Coordinated: coordinator sends each agent to the idlest free node",
     params=NoParams,
     prepare=prepare,
@@ -259,6 +260,7 @@ CC = Strategy(
 
 HC = Strategy(
     name="hc",
+    messages=("idleness", "plans"),
     summary="Heuristic Coordinator: coordinator's best idleness/distance free node, pathfinder",
     params=HcParams,
     prepare=prepare,

@@ -56,6 +56,7 @@ def prepare(setup: Setup) -> single_cycle.SingleCycleState:
 
 STRATEGY = Strategy(
     name="cgg",
+    messages=(),
     summary="Cyclic: every agent on Single Cycle's walk from its own start (not spaced)",
     params=NoParams,
     prepare=prepare,

@@ -172,6 +172,7 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 STRATEGY = Strategy(
     name="dtag",
+    messages=("idleness",),
     summary="DTA-Greedy: next goal of highest idleness - path cost - distance from start",
     params=DtagParams,
     prepare=prepare,

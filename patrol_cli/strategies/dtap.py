@@ -368,6 +368,7 @@ def extra(ss: DtapState) -> dict:
 
 STRATEGY = Strategy(
     name="dtap",
+    messages=("idleness", "bids"),
     summary="DTA with partitions: sequential single-item auctions, bids from partition centres",
     params=DtapParams,
     prepare=prepare,

@@ -968,6 +968,7 @@ def extra(ss: FbaState) -> dict:
 
 STRATEGY = Strategy(
     name="fba",
+    messages=("idleness", "bids"),
     summary="Flexible Bidder: patrol own nodes, swap them in auctions that shorten both tours",
     params=FbaParams,
     prepare=prepare,

@@ -252,6 +252,7 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 STRATEGY = Strategy(
     name="grav",
+    messages=("idleness", "targets"),
     summary="Gravitational: unclaimed nodes pull with mass(idleness) / distance^e",
     params=GravParams,
     prepare=prepare,

@@ -174,6 +174,7 @@ def hcr_decide_py(g, sim, ss, rng, agent, t) -> int:
 
 HCR = Strategy(
     name="hcr",
+    messages=(),
     summary="Heuristic Conscientious Reactive: neighbour of best individual idleness/distance",
     params=HcrParams,
     prepare=hcr_prepare,
@@ -353,6 +354,7 @@ def hpcc_decide_py(g, sim, ss, rng, agent, t) -> int:
 
 HPCC = Strategy(
     name="hpcc",
+    messages=(),
     summary="Heuristic Pathfinder Conscientious Cognitive: best idleness/distance goal anywhere",
     params=HpccParams,
     prepare=hpcc_prepare,

@@ -264,6 +264,7 @@ def extra(ss: MspState) -> dict:
 
 STRATEGY = Strategy(
     name="msp",
+    messages=(),
     summary="MSP: METIS partition, one connected region per agent, each cycling its route",
     params=NoParams,
     prepare=prepare,

@@ -40,6 +40,7 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 STRATEGY = Strategy(
     name="random",
+    messages=(),
     summary="Random Reactive: a uniformly random neighbour",
     params=NoParams,
     prepare=prepare,

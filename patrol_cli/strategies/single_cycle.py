@@ -227,6 +227,7 @@ def extra(ss: SingleCycleState) -> dict:
 
 STRATEGY = Strategy(
     name="sc",
+    messages=(),
     summary="Single Cycle: agents evenly spaced on one TSP closed walk",
     params=NoParams,
     prepare=prepare,

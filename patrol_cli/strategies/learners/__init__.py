@@ -81,6 +81,7 @@ _PRIORITIES = (
 
 BBLA = Strategy(
     name="bbla",
+    messages=("idleness",),
     summary="Black-Box Learner Agent: SMDP Q-learning on (node, came-from, max/min idleness)",
     params=LearnerParams,
     prepare=prepare_bbla,
@@ -99,6 +100,7 @@ BBLA = Strategy(
 
 GBLA = Strategy(
     name="gbla",
+    messages=("idleness", "intentions"),
     summary="Gray-Box Learner Agent: BBLA's state plus the neighbours others intend to visit",
     params=GBLAParams,
     prepare=prepare_gbla,
