@@ -54,6 +54,7 @@ demo: install ## Evaluate the baselines on Maps A and B and print the table
 
 bench: install ## Benchmarks: decisions/s of the loop and learners, run memory, cost scaling, Dask vs loky
 	$(BIN)/python bench/bench_core.py
+	$(BIN)/python bench/bench_world.py
 	@if [ -f bench/bench_learners.py ]; then $(BIN)/python bench/bench_learners.py; fi
 	$(BIN)/python bench/bench_memory.py
 	$(BIN)/python bench/bench_scaling.py

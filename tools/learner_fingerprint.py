@@ -39,6 +39,7 @@ from patrol_cli import strategies  # noqa: E402
 from patrol_cli.experiment import training  # noqa: E402
 from patrol_cli.maps import load_map  # noqa: E402
 from patrol_cli.sim import Simulation  # noqa: E402
+from patrol_cli.sim.simulation import _WORLD_ARRAYS  # noqa: E402
 from patrol_cli.strategies import learners  # noqa: E402
 
 LEARNER_OPTIONS: list[dict] = [
@@ -153,7 +154,13 @@ def fingerprint(
         k: (v if not isinstance(v, float) else repr(v)) for k, v in _unweighted(m.as_dict()).items()
     }
     out["extra"] = json.loads(json.dumps(sim.extra(), default=str))
-    sim_arrays = [v for k, v in sorted(sim.state_arrays().items()) if k.startswith("sim.")]
+    arrays = sorted(sim.state_arrays().items())
+    # The world's arrays (a world other than the ideal one) stay zero here: left out, so
+    # the fingerprint of the ideal world's state is what it was before they existed.
+    for k, v in arrays:
+        if k in _WORLD_ARRAYS:
+            assert not np.asarray(v).any(), f"{k} is not zero in the ideal world"
+    sim_arrays = [v for k, v in arrays if k.startswith("sim.") and k not in _WORLD_ARRAYS]
     out["sim"] = _sha(*sim_arrays)
     if s.learner:
         q, visits, prev = _tables(sim.ss)

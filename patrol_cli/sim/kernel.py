@@ -88,7 +88,7 @@ def close_window(sim, acc, t_end, measure_from):
     acc.worst[0] = worst
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def noisy(base, kind, p1, p2, row):
     """A noisy duration ``max(1, round(base · X))``, X drawn from the state row ``row``.
 
@@ -107,15 +107,14 @@ def noisy(base, kind, p1, p2, row):
     return d if d > 1 else np.int64(1)
 
 
-@njit(cache=True)
-def interferes(sim, a, u, t, near, dwell):
+@njit(cache=True, inline="always")
+def interferes(arrive_at, position, origin, leave_at, a, u, t, near, dwell):
     """Whether agent ``a`` leaving node ``u`` at ``t`` is near a lower-indexed agent.
 
     Near: heading to ``u`` and reaching it within ``near`` cycles or standing there
     (its dwell), or gone from ``u`` at most ``near`` cycles ago or still there
     (patrolling_sim's rule on the graph; :mod:`patrol_cli.sim.world`).
     """
-    arrive_at, position, origin, leave_at = sim.arrive_at, sim.position, sim.origin, sim.leave_at
     for b in range(a):
         if arrive_at[b] >= PARKED:
             continue
@@ -127,46 +126,60 @@ def interferes(sim, a, u, t, near, dwell):
 
 
 @njit(cache=True, inline="always")
-def leave(g, sim, a, k, t):
-    """``(leave cycle, arrival cycle)`` of agent ``a`` taking CSR edge ``k``, decided at ``t``.
+def arrival(
+    arrive_at, position, origin, leave_at, calm_until, agent_travel, noise_rng,
+    noise, p1, p2, dwell, stop, refractory, near, a, k, t,
+):  # fmt: skip
+    """Cycle at which agent ``a`` taking CSR edge ``k`` (decided at ``t``) arrives.
 
-    The ideal world: ``(t, t + travel[k])``. Otherwise the world of ``g.motion``: an
-    interference stop delays the leave, the agent's own travel time (with noise) and
-    the dwell at the goal make the arrival (:mod:`patrol_cli.sim.world`).
+    An interference stop delays its leave (kept in ``leave_at``), its own travel time
+    (with noise) and the dwell at the goal make the arrival (:mod:`patrol_cli.sim.world`).
+    The world's arrays and settings come as arguments, out of their records.
     """
+    start = t
+    if near >= 0 and t >= calm_until[a]:
+        if interferes(arrive_at, position, origin, leave_at, a, position[a], t, near, dwell):
+            start += stop
+            calm_until[a] = t + refractory
+    d = agent_travel[a, k]
+    if noise != NO_NOISE:
+        d = noisy(d, noise, p1, p2, noise_rng)
+    leave_at[a] = start
+    return start + d + dwell
+
+
+@njit(cache=True, inline="always")
+def leave(g, sim, a, k, t):
+    """Arrival cycle of agent ``a`` taking CSR edge ``k``, decided at ``t`` (ideal: + travel)."""
     w = g.motion
     if w[ACTIVE] == 0.0:
-        return t, t + g.travel[k]
-    start = t
-    near = np.int64(w[NEAR])
-    dwell = np.int64(w[DWELL])
-    if near >= 0 and t >= sim.calm_until[a] and interferes(sim, a, sim.position[a], t, near, dwell):
-        start += np.int64(w[STOP])
-        sim.calm_until[a] = t + np.int64(w[REFRACTORY])
-    d = g.agent_travel[a, k]
-    if w[NOISE] != NO_NOISE:
-        d = noisy(d, np.int64(w[NOISE]), w[NOISE_A], w[NOISE_B], sim.noise_rng)
-    sim.leave_at[a] = start
-    return start, start + d + dwell
+        return t + g.travel[k]
+    return arrival(
+        sim.arrive_at, sim.position, sim.origin, sim.leave_at, sim.calm_until, g.agent_travel,
+        sim.noise_rng, np.int64(w[NOISE]), w[NOISE_A], w[NOISE_B], np.int64(w[DWELL]),
+        np.int64(w[STOP]), np.int64(w[REFRACTORY]), np.int64(w[NEAR]), a, k, t,
+    )  # fmt: skip
 
 
-@njit(cache=True)
-def send(g, sim, a, v, t):
+@njit(cache=True, inline="always")
+def send(arrive_at, position, origin, belief, mail, ends, reach, comm_rng, delay, loss, a, v, t):
     """Agent ``a``'s visit of ``v`` at ``t`` as a message to every other agent.
 
-    A receiver out of ``g.reach`` of ``v`` (where it stands, or the node it left) gets
-    nothing; each message is lost with probability ``LOSS`` (one draw from
-    ``sim.comm_rng`` per receiver in range); the rest update the receiver's belief now,
-    or go to the mailbox to be delivered ``DELAY`` cycles later.
+    A receiver out of ``reach`` of ``v`` (where it stands, or the node it left) gets
+    nothing; each message is lost with probability ``loss`` (one draw from
+    ``comm_rng`` per receiver in range, in index order); the rest update the
+    receiver's belief now, or wait in the mailbox, one entry per visit
+    ``(due, node, visited at, receivers' bits...)``, for ``delay`` cycles.
     """
-    w = g.motion
-    delay = np.int64(w[DELAY])
-    loss = w[LOSS]
-    reach = g.reach
     ranged = reach.shape[0] > 1
-    arrive_at, position, origin, belief = sim.arrive_at, sim.position, sim.origin, sim.belief
-    mail, ends = sim.mail, sim.mail_ends
-    qmask = mail.shape[0] - 1
+    later = delay > 0
+    i = ends[1]
+    if later:
+        mail[i, 0] = t + delay
+        mail[i, 1] = v
+        mail[i, 2] = t
+        for c in range(3, mail.shape[1]):
+            mail[i, c] = 0
     for b in range(arrive_at.size):
         if b == a or arrive_at[b] >= PARKED:
             continue
@@ -174,38 +187,33 @@ def send(g, sim, a, v, t):
             at = position[b] if arrive_at[b] <= t else origin[b]
             if not reach[v, at]:
                 continue
-        if loss > 0.0 and pcg_random(sim.comm_rng) < loss:
+        if loss > 0.0 and pcg_random(comm_rng) < loss:
             continue
-        if delay == 0:
-            if belief[b, v] < t:
-                belief[b, v] = t
-        else:
-            i = ends[1]
-            mail[i, 0] = t + delay
-            mail[i, 1] = b
-            mail[i, 2] = v
-            mail[i, 3] = t
-            ends[1] = (i + 1) & qmask
+        if later:
+            mail[i, 3 + (b >> 6)] |= np.int64(1) << np.int64(b & 63)
+        elif belief[b, v] < t:
+            belief[b, v] = t
+    if later:
+        ends[1] = (i + 1) & (mail.shape[0] - 1)
 
 
-@njit(cache=True)
-def deliver(sim, t):
-    """Every message due by cycle ``t`` into its receiver's belief (the mailbox is FIFO)."""
-    mail, ends, belief = sim.mail, sim.mail_ends, sim.belief
-    qmask = mail.shape[0] - 1
+@njit(cache=True, inline="always")
+def deliver(mail, ends, belief, t):
+    """Every message due by cycle ``t`` into its receivers' beliefs (the mailbox is FIFO)."""
+    r = belief.shape[0]
     i = ends[0]
     while i != ends[1] and mail[i, 0] <= t:
-        b, v, tv = mail[i, 1], mail[i, 2], mail[i, 3]
-        if belief[b, v] < tv:
-            belief[b, v] = tv
-        i = (i + 1) & qmask
+        v, tv = mail[i, 1], mail[i, 2]
+        for b in range(r):
+            if (mail[i, 3 + (b >> 6)] >> np.int64(b & 63)) & 1 and belief[b, v] < tv:
+                belief[b, v] = tv
+        i = (i + 1) & (mail.shape[0] - 1)
     ends[0] = i
 
 
-@njit(cache=True)
-def swap_belief(sim, a):
-    """Exchange ``sim.last_visit`` and agent ``a``'s belief: a strategy deciding reads its own."""
-    last_visit, belief = sim.last_visit, sim.belief
+@njit(cache=True, inline="always")
+def swap_belief(last_visit, belief, a):
+    """Exchange ``last_visit`` and agent ``a``'s belief: a strategy deciding reads its own."""
     for v in range(last_visit.size):
         x = last_visit[v]
         last_visit[v] = belief[a, v]
@@ -319,9 +327,17 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
     node_interval_sq = nacc.node_interval_sq
     node_interval_max = nacc.node_interval_max
     r = arrive_at.size
-    ideal = g.motion[ACTIVE] == 0.0
-    comm = g.motion[COMM] != 0.0
-    belief = sim.belief
+    # The world (patrol_cli.sim.world): its arrays and settings, out of their records.
+    motion = g.motion
+    ideal = motion[ACTIVE] == 0.0
+    comm = motion[COMM] != 0.0
+    agent_travel, reach = g.agent_travel, g.reach
+    leave_at, calm_until, noise_rng = sim.leave_at, sim.calm_until, sim.noise_rng
+    belief, mail, mail_ends, comm_rng = sim.belief, sim.mail, sim.mail_ends, sim.comm_rng
+    noise, p1, p2 = np.int64(motion[NOISE]), motion[NOISE_A], motion[NOISE_B]
+    dwell, stop = np.int64(motion[DWELL]), np.int64(motion[STOP])
+    refractory, near = np.int64(motion[REFRACTORY]), np.int64(motion[NEAR])
+    delay, loss = np.int64(motion[DELAY]), motion[LOSS]
     # The pending arrivals as a calendar: bucket ``c & mask`` holds, one bit per agent,
     # the agents arriving at cycle c. Every pending arrival is less than ``mask + 1``
     # cycles ahead (an action takes at most g.longest cycles), so no two cycles
@@ -356,7 +372,7 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
         n_order[0] = m
         measured = tn > measure_from
         if comm:
-            deliver(sim, tn)
+            deliver(mail, mail_ends, belief, tn)
         # Phase 1: visits.
         for i in range(m):
             a = order[i]
@@ -387,7 +403,8 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
             if comm:  # the idleness the agent believes it finds, then its news to the others
                 seen = tn - belief[a, v]
                 belief[a, v] = tn
-                send(g, sim, a, v, tn)
+                send(arrive_at, position, origin, belief, mail, mail_ends, reach, comm_rng,
+                     delay, loss, a, v, tn)  # fmt: skip
                 on_visit(g, sim, ss, a, v, seen, tn)
             else:
                 on_visit(g, sim, ss, a, v, phi, tn)
@@ -396,15 +413,18 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
         for i in range(m):
             a = order[i]
             if comm:
-                swap_belief(sim, a)
+                swap_belief(last_visit, belief, a)
                 k = decide(g, sim, ss, rng, a, tn)
-                swap_belief(sim, a)
+                swap_belief(last_visit, belief, a)
             else:
                 k = decide(g, sim, ss, rng, a, tn)
             if ideal:
                 x = tn + travel[k]
             else:
-                x = leave(g, sim, a, k, tn)[1]
+                x = arrival(
+                    arrive_at, position, origin, leave_at, calm_until, agent_travel, noise_rng,
+                    noise, p1, p2, dwell, stop, refractory, near, a, k, tn,
+                )  # fmt: skip
             origin[a] = position[a]
             edge[a] = k
             position[a] = neighbors[k]
@@ -415,7 +435,7 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
             decisions += m
     sim_t[0] = t_end
     if comm:
-        deliver(sim, t_end)
+        deliver(mail, mail_ends, belief, t_end)
     acc.worst[0] = worst
     acc.interval_count[0] = n_intervals
     acc.interval_sum[0] = interval_sum

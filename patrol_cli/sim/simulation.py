@@ -47,7 +47,7 @@ from patrol_cli.sim.state import (
     start_nodes,
 )
 from patrol_cli.sim.strategy import Change, Setup, Strategy
-from patrol_cli.sim.world import IDEAL, Motion, WorldSpec
+from patrol_cli.sim.world import IDEAL, Communication, Motion, WorldSpec
 
 Backend = Literal["kernel", "reference"]
 
@@ -101,7 +101,11 @@ class Simulation:
         extra = added_agents(events)
         if extra:
             starts = np.concatenate([starts, np.zeros(extra, np.int64)])
-        self.motion = Motion(world or IDEAL, graph, weights, speed, starts.size, rng)
+        world = world or IDEAL
+        if not strategy.messages and not world.communication.perfect:
+            # Its agents tell each other nothing: messages cannot change it, and are not run.
+            world = world.model_copy(update={"communication": Communication()})
+        self.motion = Motion(world, graph, weights, speed, starts.size, rng)
         #: Cycles per time unit: the metrics divide by it.
         self.resolution = self.motion.resolution
         # The map's CSR; :attr:`g` is the open graph reactive strategies see.

@@ -20,11 +20,14 @@ PARKED = np.int64(2**62)
 # The slots of ``KGraph.motion`` (see :mod:`patrol_cli.sim.world`): whether the world is
 # not the ideal one, the noise's kind and two parameters, in cycles the dwell, the
 # interference stop, its refractory period and its distance (-1: no interference); and
-# whether agents share idleness by messages, their delay in cycles and loss probability.
-ACTIVE, NOISE, NOISE_A, NOISE_B, DWELL, STOP, REFRACTORY, NEAR, COMM, DELAY, LOSS = range(11)
-MOTION = 11
+# whether agents share idleness by messages, their delay in cycles and loss probability;
+# the cycles per time unit, and the seconds per cycle of a robot of the sources (strategies
+# whose sources set durations in seconds read them; see patrol_cli.sim.world).
+(ACTIVE, NOISE, NOISE_A, NOISE_B, DWELL, STOP, REFRACTORY, NEAR, COMM, DELAY, LOSS,
+ RESOLUTION, SECONDS) = range(13)  # fmt: skip
+MOTION = 13
 NO_NOISE, UNIFORM, LOGNORMAL = 0, 1, 2
-IDEAL_MOTION = np.array([0, NO_NOISE, 0, 0, 0, 0, 0, -1, 0, 0, 0], np.float64)
+IDEAL_MOTION = np.array([0, NO_NOISE, 0, 0, 0, 0, 0, -1, 0, 0, 0, 1, 1], np.float64)
 IDEAL_MOTION.setflags(write=False)
 
 
@@ -69,7 +72,7 @@ class SimState(NamedTuple):
     calm_until: np.ndarray  # int64[r]: no interference stop before this cycle
     noise_rng: np.ndarray  # uint64[STATE]: the travel-time noise's own PCG64 generator
     belief: np.ndarray  # int64[r, n]: each agent's last visits as it knows them (messages)
-    mail: np.ndarray  # int64[Q, 4]: messages in flight: (deliver at, to, node, visited at)
+    mail: np.ndarray  # int64[Q, 3 + words]: visits in flight: (due, node, visited at, to bits)
     mail_ends: np.ndarray  # int64[2]: head and tail of the ring ``mail`` (Q a power of 2)
     comm_rng: np.ndarray  # uint64[STATE]: the message loss's own PCG64 generator
 
@@ -170,10 +173,11 @@ def new_state(n_nodes: int, starts: np.ndarray) -> SimState:
 
 
 def with_mail(sim: SimState, n_nodes: int, capacity: int) -> SimState:
-    """``sim`` with a belief per agent and a mailbox of ``capacity`` (a power of 2) messages."""
+    """``sim`` with a belief per agent and a mailbox of ``capacity`` (a power of 2) visits."""
     r = sim.position.size
+    words = (r + 63) >> 6
     return sim._replace(
-        belief=np.zeros((r, n_nodes), np.int64), mail=np.zeros((capacity, 4), np.int64)
+        belief=np.zeros((r, n_nodes), np.int64), mail=np.zeros((capacity, 3 + words), np.int64)
     )
 
 

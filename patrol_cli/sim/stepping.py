@@ -187,7 +187,7 @@ def next_cycle(
 @njit(cache=True, inline="always")
 def depart_one(g, sim, agent, k, t):
     """Send ``agent`` along CSR edge ``k``, decided at cycle ``t`` (``run_segment``'s departure)."""
-    arrive = leave(g, sim, agent, k, t)[1]
+    arrive = leave(g, sim, agent, k, t)
     sim.origin[agent] = sim.position[agent]
     sim.edge[agent] = k
     sim.position[agent] = g.neighbors[k]

@@ -81,6 +81,8 @@ from patrol_cli.sim.state import (
     NOISE_B,
     PARKED,
     REFRACTORY,
+    RESOLUTION,
+    SECONDS,
     STOP,
     UNIFORM,
     KGraph,
@@ -287,6 +289,25 @@ def agent_speeds(world: WorldSpec, n_slots: int, speed: float, rng: np.random.Ge
     return np.array([values[a % len(values)] for a in range(n_slots)], float) * per_unit
 
 
+#: The speed of patrolling_sim's robots (``max_vel_x``, 2014-05 onward), m/s: what a
+#: world in the map's units takes a robot to walk at, to give its cycles in seconds.
+ROBOT_SPEED = 1.0
+
+
+def seconds_per_cycle(world: WorldSpec, graph: Any, speed: float) -> float:
+    """Seconds of a robot of the sources per cycle of ``world`` on ``graph``.
+
+    In ``units: metres`` a time unit is a second. In the map's units a time unit is the
+    time to walk the nominal speed's length units, of ``graph.scale`` metres each (1
+    when the map gives none), at :data:`ROBOT_SPEED`. A strategy whose source gives a duration in
+    seconds takes ``seconds / SECONDS`` cycles.
+    """
+    if world.units == "metres":
+        return 1.0 / world.resolution
+    scale = graph.scale if graph.scale is not None else 1.0
+    return nominal_speed(world, speed, scale) * scale / ROBOT_SPEED / world.resolution
+
+
 def travel_cycles(lengths: np.ndarray, speed: float, resolution: float) -> np.ndarray:
     """``max(1, ceil(L · resolution / speed))`` per edge, as the map's travel times."""
     cycles = np.ceil(np.round(lengths * resolution / speed, 9))
@@ -319,6 +340,7 @@ class Motion:
             self.speeds = np.full(n_slots, float(speed))
             self.agent_travel = self.travel.reshape(1, -1)
             self.motion = IDEAL_MOTION.copy()
+            self.motion[SECONDS] = seconds_per_cycle(world, graph, speed)
             self.longest = int(self.travel.max()) if self.travel.size else 1
             return
         scale = graph.scale if graph.scale is not None else 1.0
@@ -332,6 +354,8 @@ class Motion:
         per_metre = 1.0 / scale if world.units == "metres" else 1.0
         m = np.array(IDEAL_MOTION)
         m[ACTIVE] = 1
+        m[RESOLUTION] = self.resolution
+        m[SECONDS] = seconds_per_cycle(world, graph, speed)
         xmax = 1.0
         if world.noise.cv > 0:
             cv = world.noise.cv
@@ -352,8 +376,8 @@ class Motion:
         if not c.perfect:
             m[COMM], m[DELAY], m[LOSS] = 1, to_cycles(c.delay, self.resolution), c.loss
             self.reach = reach(graph, c.hops, c.distance)
-            # Messages in flight: at most r visits a cycle, r - 1 messages each, DELAY cycles.
-            need = n_slots * n_slots * (int(m[DELAY]) + 1) + 1 if m[DELAY] > 0 else 1
+            # Visits in flight: at most r a cycle, for DELAY + 1 cycles.
+            need = n_slots * (int(m[DELAY]) + 1) + 1 if m[DELAY] > 0 else 1
             self.mail_capacity = 1 << max(0, (need - 1).bit_length())
         self.motion = m
         worst = int(self.agent_travel.max()) if self.agent_travel.size else 1
@@ -480,7 +504,7 @@ def send_py(g: Any, sim: Any, a: int, v: int, t: int) -> None:
     w = g.motion
     delay, loss = int(w[DELAY]), float(w[LOSS])
     ranged = g.reach.shape[0] > 1
-    q = sim.mail.shape[0]
+    to = []
     for b in range(sim.arrive_at.size):
         if b == a or sim.arrive_at[b] >= PARKED:
             continue
@@ -490,12 +514,17 @@ def send_py(g: Any, sim: Any, a: int, v: int, t: int) -> None:
                 continue
         if loss > 0.0 and random_py(sim.comm_rng) < loss:
             continue
-        if delay == 0:
+        to.append(b)
+    if delay == 0:
+        for b in to:
             sim.belief[b, v] = max(int(sim.belief[b, v]), t)
-        else:
-            i = int(sim.mail_ends[1])
-            sim.mail[i] = (t + delay, b, v, t)
-            sim.mail_ends[1] = (i + 1) % q
+        return
+    i = int(sim.mail_ends[1])
+    row = [t + delay, v, t] + [0] * (sim.mail.shape[1] - 3)
+    for b in to:
+        row[3 + b // 64] |= 1 << (b % 64)
+    sim.mail[i] = np.array([x - (1 << 64) if x >= 1 << 63 else x for x in row], np.int64)
+    sim.mail_ends[1] = (i + 1) % sim.mail.shape[0]
 
 
 def deliver_py(sim: Any, t: int) -> None:
@@ -503,8 +532,10 @@ def deliver_py(sim: Any, t: int) -> None:
     q = sim.mail.shape[0]
     i = int(sim.mail_ends[0])
     while i != sim.mail_ends[1] and sim.mail[i, 0] <= t:
-        _, b, v, tv = (int(x) for x in sim.mail[i])
-        sim.belief[b, v] = max(int(sim.belief[b, v]), tv)
+        v, tv = int(sim.mail[i, 1]), int(sim.mail[i, 2])
+        for b in range(sim.belief.shape[0]):
+            if (int(sim.mail[i, 3 + b // 64]) >> (b % 64)) & 1:
+                sim.belief[b, v] = max(int(sim.belief[b, v]), tv)
         i = (i + 1) % q
     sim.mail_ends[0] = i
 
