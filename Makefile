@@ -13,7 +13,7 @@ TEST_WORKERS ?= auto
 RESUME ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help install lock test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners docs clean
+.PHONY: help install lock test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings docs clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-16s\033[0m %s\n", $$1, $$2}'
@@ -75,6 +75,9 @@ reproduce-readings: install ## The pre-registered readings of the paper at full 
 
 leaderboard: install ## Every non-learning strategy x every map x team sizes -> results/leaderboard/LEADERBOARD.md
 	$(BIN)/patrol study leaderboard --workers $(WORKERS) $(RESUME)
+
+rankings: install ## The leaderboard in each world, the published rankings judged (after make leaderboard) -> RANKINGS.md
+	$(BIN)/patrol study rankings --workers $(WORKERS) $(RESUME)
 
 leaderboard-learners: install ## BBLA, GBLA, beyond trained per map on 5 maps (after make leaderboard) -> LEARNERS.md
 	$(BIN)/patrol study leaderboard-learners --workers $(WORKERS) $(RESUME)

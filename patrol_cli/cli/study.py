@@ -297,3 +297,68 @@ def leaderboard_learners_cmd(
     runs = runs or load_spec(spec).output_dir()
     path = leaderboard_learners.write_learners(runs, board, out, _wall(report_only, wall, t0))
     typer.echo(f"learners -> {path}")
+
+
+def rankings_cmd(
+    spec: Annotated[Path, typer.Option(help="The leaderboard's spec.", dir_okay=False)] = Path(
+        "configs/leaderboard.yaml"
+    ),
+    board: Annotated[
+        Path,
+        typer.Option(
+            help="The ideal world's board: the runs of patrol study leaderboard.", file_okay=False
+        ),
+    ] = Path("results/leaderboard/runs"),
+    runs: Annotated[
+        Path,
+        typer.Option(
+            help="Where each world's board runs (one directory per world).", file_okay=False
+        ),
+    ] = Path("results/rankings"),
+    worlds: Annotated[
+        str,
+        typer.Option(
+            help="Comma-separated worlds of the ablation to run and report (default all)."
+        ),
+    ] = "",
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Where RANKINGS.md and robots/ go.")
+    ] = Path("results/leaderboard"),
+    workers: WorkersOpt = WORKERS,
+    resume: ResumeOpt = False,
+    force: ForceOpt = False,
+    report_only: ReportOnlyOpt = False,
+    wall: WallOpt = None,
+) -> None:
+    """The leaderboard in each world, the published rankings judged -> OUTPUT/RANKINGS.md."""
+    from patrol_cli.errors import did_you_mean
+    from patrol_cli.experiment.spec import load_spec
+    from patrol_cli.studies import leaderboard, rankings
+    from patrol_cli.studies.committed import run_spec
+
+    t0 = time.perf_counter()
+    _check_wall(report_only, wall, workers)
+    known = [n for n, _, _ in rankings.WORLDS]
+    chosen = [w.strip() for w in worlds.split(",") if w.strip()] or known
+    for w in chosen:
+        if w not in known:
+            raise PatrolError(f"--worlds: unknown world {w!r}{did_you_mean(w, known)}")
+    base = load_spec(spec)
+    specs = {
+        name: rankings.world_spec(base, name, world, runs)
+        for name, world, _ in rankings.WORLDS
+        if name in chosen and world is not None
+    }
+    if not report_only:
+        _prepare([s.output_dir() for s in specs.values()], workers, resume, force)
+        for name, s in specs.items():
+            typer.echo(f"world {name}: {s.output_dir()}")
+            run_spec(s, f"{spec} (world {name})", s.output_dir(), workers, resume)
+    boards = {name: board if name == "ideal" else specs[name].output_dir() for name in chosen}
+    path = rankings.write_rankings(boards, out, _wall(report_only, wall, t0))
+    typer.echo(f"rankings -> {path}")
+    if "robots" in specs:
+        robots = leaderboard.write_leaderboard(
+            specs["robots"].output_dir(), out / "robots", made_by="make rankings"
+        )
+        typer.echo(f"leaderboard in world robots -> {robots}")

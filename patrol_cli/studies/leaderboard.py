@@ -7,8 +7,9 @@ computed from the results table:
 
 * per map, three tables strategy × team size of the median over seeds of the
   normalized average idleness, the normalized worst idleness and the visit-interval
-  quadratic mean (cycles), the best strategy of each column in bold, with the
-  Single-Cycle prediction and the lower bound (:mod:`patrol_cli.experiment.bounds`) as rows;
+  quadratic mean (time units: cycles in the ideal world), the best strategy of each
+  column in bold, with the Single-Cycle prediction and the lower bound
+  (:mod:`patrol_cli.experiment.bounds`) as rows;
   a cell marked † had a node left unvisited in at least one seed's window;
 * across maps, the rank of every strategy in every (map, team size) cell by median
   normalized average idleness (1 = best, ties share the mean rank), summarised as
@@ -41,7 +42,7 @@ METRICS = (
         "lower_bound_normalized_average",
     ),
     (WORST, "median normalized worst idleness", "sc_predicted_normalized_worst", None),
-    (QMEAN, "median visit-interval quadratic mean (cycles)", "sc_period", None),
+    (QMEAN, "median visit-interval quadratic mean (time units)", "sc_period", None),
 )
 
 
@@ -56,6 +57,11 @@ def prepare(df: pd.DataFrame) -> pd.DataFrame:
     df["params"] = df["params"].fillna("").astype(str)
     df["entry"] = [label(s, p) for s, p in zip(df["strategy"], df["params"], strict=True)]
     df["sc_period"] = df["sc_tour_cycles"] / df["agents"]
+    if "world" in df.columns:  # a period in the world's time units, as the intervals are
+        from patrol_cli.sim.world import world_of
+
+        res = {w: world_of(w).resolution for w in df["world"].fillna("ideal").unique()}
+        df["sc_period"] /= df["world"].fillna("ideal").map(res)
     return df
 
 
@@ -166,8 +172,14 @@ def heatmap(rk: pd.DataFrame, order: list[str]):
     return fig
 
 
-def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Path:
-    """Read ``runs/results.csv``; write ``out/LEADERBOARD.md`` and ``out/leaderboard_ranks.png``."""
+def write_leaderboard(
+    runs: Path, out: Path, wall_s: float | None = None, made_by: str = "make leaderboard"
+) -> Path:
+    """Read ``runs/results.csv``; write ``out/LEADERBOARD.md`` and ``out/leaderboard_ranks.png``.
+
+    ``made_by`` is the command the report names (the board in another world comes from
+    ``make rankings``).
+    """
     csv = runs / "results.csv"
     if not csv.is_file():
         raise PatrolError(f"{csv}: no results table; run the leaderboard spec first")
@@ -191,7 +203,7 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
     lines = [
         "# Leaderboard: every strategy, every shipped map, every team size",
         "",
-        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by `make leaderboard` "
+        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by `{made_by}` "
         "from `configs/leaderboard.yaml` (edit it to add a strategy: one line).",
         "",
         f"- {n_runs} runs: {df['entry'].nunique()} strategies × {len(maps)} maps × team sizes "
@@ -199,23 +211,23 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
         f"least that many nodes) × {df['seed'].nunique()} seeds; "
         f"{int(df['cycles'].iloc[0])} measured cycles after {int(df['warmup'].iloc[0])} of "
         f"warm-up; weights {', '.join(sorted(df['weights'].unique()))}; random distinct starts.",
+        f"- world: {_world(df)}",
         f"- machine: {machine.describe()}",
     ]
     if wall_s is not None:
         lines.append(
-            f"- wall time of `make leaderboard` (runs and this report): {wall_s:.0f} s "
+            f"- wall time of `{made_by}` (runs and this report): {wall_s:.0f} s "
             f"({wall_s / 60:.1f} min)"
         )
     lines += [
         f"- sum of the runs' own wall times: {df['wall_s'].sum():.0f} s",
         "",
         "Values are medians over seeds. Idleness is normalized by agents / nodes (eq. 1 of "
-        "Santana et al. 2004); the interval quadratic mean is in cycles. **Bold**: best in its "
-        "column. †: a node was left unvisited in some seed's window. *SC prediction*: agents "
-        "evenly spaced on the Single-Cycle walk of C cycles; *lower bound*: no strategy can "
-        "do better (see `patrol_cli/experiment/bounds.py`); *SC period C/r*: Single Cycle's "
-        "revisit "
-        "interval. "
+        "Santana et al. 2004); the interval quadratic mean is in the world's time units "
+        "(cycles in the ideal world). **Bold**: best in its column. †: a node was left "
+        "unvisited in some seed's window. *SC prediction*: agents evenly spaced on the "
+        "Single-Cycle walk of C cycles; *lower bound*: no strategy can do better (see "
+        "`patrol_cli/experiment/bounds.py`); *SC period C/r*: Single Cycle's revisit interval. "
         + (
             "The learners, trained per map, are in [LEARNERS.md](LEARNERS.md) "
             "(`make leaderboard-learners`)."
@@ -253,6 +265,14 @@ def write_leaderboard(runs: Path, out: Path, wall_s: float | None = None) -> Pat
     path = out / "LEADERBOARD.md"
     atomic.write_text(path, "\n".join(lines) + "\n")
     return path
+
+
+def _world(df: pd.DataFrame) -> str:
+    """The runs' world (``patrol_cli.sim.world``): ideal unless the table says otherwise."""
+    if "world" not in df.columns:
+        return "ideal (one speed, integer travel times, no noise, perfect sharing)"
+    worlds = sorted(str(w) for w in df["world"].fillna("ideal").unique())
+    return ", ".join(f"`{w}`" for w in worlds) + " (see `patrol_cli/sim/world.py`)"
 
 
 __all__ = ["rank_table", "ranks", "write_leaderboard"]
