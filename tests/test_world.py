@@ -22,7 +22,7 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation, kernel
 from patrol_cli.sim.pcg64 import STATE
-from patrol_cli.sim.state import LOGNORMAL, UNIFORM
+from patrol_cli.sim.state import COMM, LOGNORMAL, UNIFORM
 from patrol_cli.sim.world import PROFILES, WorldSpec, noisy_py, parse_world, world_of
 
 NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
@@ -162,17 +162,27 @@ def test_messages_that_lose_nothing_are_the_ideal_world(name):
     # the truth, so the run is the ideal world's, through the kernel's message path.
     g = load_map("map_a")
     run = _sim(g, name, 5, seed=4, world=parse_world({"communication": {"hops": 1000}}))
-    assert run.g.motion[8] == 1 and run.state.belief.shape == (5, g.n_nodes)
+    if strategies.get(name).messages:
+        assert run.g.motion[COMM] == 1 and run.state.belief.shape == (5, g.n_nodes)
+    else:  # its agents share nothing: no messages are run at all
+        assert run.g.motion[COMM] == 0 and run.state.belief.shape == (1, 1)
     assert run.run(1500) == _sim(g, name, 5, seed=4).run(1500)
 
 
 def test_a_lost_message_never_arrives():
-    # Every message lost: an agent knows only its own visits, exactly what cr remembers.
+    # Every message lost: an agent knows only its own visits. Measured from t = 0, a node
+    # the agent never visited is still at 0 in its belief, one it visited is not.
     g = load_map("map_a")
-    run = _sim(g, "cr", 4, seed=1, world=parse_world({"communication": {"loss": 1.0}}))
+    run = _sim(g, "gbs", 4, seed=1, world=parse_world({"communication": {"loss": 1.0}}))
     run.run(2000)
-    np.testing.assert_array_equal(run.state.belief, run.ss.my_last_visit)
-    assert (run.state.belief < run.state.last_visit).any()
+    own = run.last_window.agent_node_visits > 0
+    belief = run.state.belief
+    assert ((belief > 0) == own).all()
+    assert (belief <= run.state.last_visit).all() and (belief < run.state.last_visit).any()
+    # With nothing lost the beliefs are the truth.
+    full = _sim(g, "gbs", 4, seed=1, world=parse_world({"communication": {"hops": 1000}}))
+    full.run(2000)
+    assert (full.state.belief == full.state.last_visit).all()
 
 
 @pytest.mark.parametrize("name", sorted(n for n in NON_LEARNERS if not strategies.get(n).messages))

@@ -15,7 +15,11 @@ any differing case is printed and the exit status is 1.
 before the speed-ups of ``docs/performance.md``; the faster kernel matched them, on a 2-core
 AMD EPYC on 2026-12-17 (floating-point results may differ on another CPU). On 2026-12-18
 the same 116 matched on an Intel Xeon, with node priorities and events in the code; the
-file also holds four cases of dtap and grav, written from the code of that date.
+file also holds four cases of dtap and grav, written from the code of that date. The four
+cases of sebs and cbls were written again from the code of ed1f3d4, after their defaults
+became their sources' (the state term for announced neighbours, the compiled reward rule).
+The world's state arrays (``patrol_cli.sim.world``) are left out of the state's hash: they
+stay zero in the ideal world, which the check asserts.
 
 The cases: BBLA and GBLA on Maps A, B and 1r5, unit and real weights, 1-25 agents,
 every reward model and WLU reading, both broadcasts, discount and gamma readings,
