@@ -13,7 +13,7 @@ TEST_WORKERS ?= auto
 RESUME ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help install lock test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings docs clean
+.PHONY: help install lock test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings peer docs clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-16s\033[0m %s\n", $$1, $$2}'
@@ -78,6 +78,9 @@ leaderboard: install ## Every non-learning strategy x every map x team sizes -> 
 
 rankings: install ## The leaderboard in each world, the published rankings judged (after make leaderboard) -> RANKINGS.md
 	$(BIN)/patrol study rankings --workers $(WORKERS) $(RESUME)
+
+peer: install ## M2Bench's heuristics on its Map B beside ours (M2BENCH=path of its checkout) -> PEER.md
+	$(BIN)/patrol study peer --m2bench $(M2BENCH) --workers $(WORKERS) $(RESUME)
 
 leaderboard-learners: install ## BBLA, GBLA, beyond trained per map on 5 maps (after make leaderboard) -> LEARNERS.md
 	$(BIN)/patrol study leaderboard-learners --workers $(WORKERS) $(RESUME)

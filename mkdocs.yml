@@ -34,7 +34,7 @@ nav:
       - gbs and cbls against patrolling_sim: field-check.md
   - Studies:
       - The readings study: readings.md
-      - "A world like the robots' (design)": robots-world.md
+      - "A world like the robots'": robots-world.md
       - "Notes: reproduction": reproduction-notes.md
       - "Notes: readings": readings-notes.md
       - "Notes: beyond the paper": beyond-notes.md

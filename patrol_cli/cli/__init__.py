@@ -8,7 +8,7 @@ assembles them into one typer app (and is the only one that knows them all):
 - :mod:`.maps`: ``maps list/show/import``; :mod:`.spec`: ``spec schema/example``
 - :mod:`.strategies`: ``strategies``, ``check-strategy``
 - :mod:`.animate`: ``animate``; :mod:`.study`: ``study readings/dynamics/beyond/leaderboard/
-  leaderboard-learners/rankings``
+  leaderboard-learners/rankings/peer``
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from patrol_cli.cli.study import (
     dynamics_cmd,
     leaderboard_cmd,
     leaderboard_learners_cmd,
+    peer_cmd,
     rankings_cmd,
     readings_cmd,
     study_app,
@@ -126,6 +127,7 @@ study_app.command("beyond")(user_errors(beyond_cmd))
 study_app.command("leaderboard")(user_errors(leaderboard_cmd))
 study_app.command("leaderboard-learners")(user_errors(leaderboard_learners_cmd))
 study_app.command("rankings")(user_errors(rankings_cmd))
+study_app.command("peer")(user_errors(peer_cmd))
 app.add_typer(
     study_app,
     name="study",

@@ -362,3 +362,48 @@ def rankings_cmd(
             specs["robots"].output_dir(), out / "robots", made_by="make rankings"
         )
         typer.echo(f"leaderboard in world robots -> {robots}")
+
+
+def peer_cmd(
+    m2bench: Annotated[
+        Path,
+        typer.Option(
+            help="A checkout of M2Bench (github.com/SpikeW726/M2Bench): its graphs/mapB.json "
+            "and evaluators/results/mapB.",
+            file_okay=False,
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where PEER.md goes.")] = Path(
+        "results/peer"
+    ),
+    commit: Annotated[
+        str, typer.Option(help="The checkout's commit, to name it (default: its git HEAD).")
+    ] = "",
+    workers: WorkersOpt = WORKERS,
+    resume: ResumeOpt = False,
+    force: ForceOpt = False,
+    report_only: ReportOnlyOpt = False,
+    wall: WallOpt = None,
+) -> None:
+    """M2Bench's heuristics on its Map B, its numbers beside ours -> OUTPUT/PEER.md."""
+    import subprocess
+
+    from patrol_cli.studies import peer
+    from patrol_cli.studies.committed import run_spec
+
+    t0 = time.perf_counter()
+    _check_wall(report_only, wall, workers)
+    if not m2bench.is_dir():
+        raise PatrolError(f"--m2bench: {m2bench} is not a directory")
+    runs = out / "runs"
+    peer.read_theirs(m2bench)  # its curves first: a wrong checkout stops before any run
+    if not report_only:
+        _prepare([runs], workers, resume, force)
+        run_spec(peer.spec(m2bench, runs), "M2Bench's Map B world", runs, workers, resume)
+    git = subprocess.run(
+        ["git", "-C", str(m2bench), "rev-parse", "--short", "HEAD"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    commit = commit or (git.stdout.strip() if git.returncode == 0 else "")
+    path = peer.write_peer(runs, m2bench, out, commit, _wall(report_only, wall, t0))
+    typer.echo(f"peer -> {path}")
