@@ -172,3 +172,30 @@ def test_partition_stays_consistent(map_name):
         ]
         assert len(pending) == len(set(pending))
         assert ss.counts[0] > 0 and s.extra()["dtap_auctions"] == ss.counts[0]
+
+
+def test_utility_in_the_sources_seconds_by_hand(tmp_path):
+    # patrolling_sim SSIPatrolAgent.cpp:283: U = θ_idl · idleness (s) + θ_hop · hops · |V|.
+    # A line of 5 units of 0.5 m: in the ideal world a cycle is 0.5 s, in world: robots
+    # 0.2 s. Agent 0 on node 0 at t = 20, idleness 0, 0, 20, 20, 0 cycles; hops 1..4.
+    import yaml
+
+    from patrol_cli.sim.world import parse_world
+
+    path = tmp_path / "line5.yaml"
+    nodes = {str(i): [float(i), 0.0] for i in range(5)}
+    edges = [[str(i), str(i + 1), 1.0] for i in range(4)]
+    path.write_text(yaml.safe_dump({"name": "line5", "scale": 0.5, "nodes": nodes, "edges": edges}))
+    g = load_map(path)
+    for world, seconds, params in (
+        (None, 0.5, None),
+        ("robots", 0.2, None),
+        (None, 1.0, {"units": "cycles"}),
+        ("robots", 1.0, {"units": "cycles"}),
+    ):
+        s = sim(g, 2, params=params, start=["0", "4"], world=parse_world(world))
+        s.state.last_visit[:] = [20, 20, 0, 0, 20]
+        est, values = dtap.utilities_py(s.state, s.ss, 0, 20)
+        assert est == [0.0, 0.0, 20.0, 20.0, 0.0]  # the greedy test's mean and std: cycles
+        want = [seconds * e - 2.0 * h * 5 for e, h in zip(est, range(5), strict=True)]
+        assert values[1:] == pytest.approx(want[1:]), (world, params)

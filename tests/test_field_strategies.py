@@ -14,6 +14,7 @@ import pytest
 from patrol_cli import strategies
 from patrol_cli.maps import MAPS_DIR, load_map
 from patrol_cli.sim import Simulation
+from patrol_cli.sim.state import SECONDS
 from patrol_cli.strategies import msp, paths
 
 SHIPPED = sorted(p.stem for p in MAPS_DIR.glob("*.yaml"))
@@ -208,20 +209,111 @@ def test_gbs_saturated_gains_tie_at_random(write_map):
     assert _decisions(s, 0, 10) == {"b", "d"}
 
 
-def test_bayes_default_g2_and_a_ring():
+def test_bayes_derived_g2_and_a_ring():
     # ring:12, 3 agents: C = 12, shortest edge 1 cycle -> G2 = (12 / 3) / 1 = 4.
-    assert sim(load_map("ring:12"), "gbs", 3).extra() == {"bayes_g2": 4.0}
+    derived = {"g2": "derived"}
+    assert sim(load_map("ring:12"), "gbs", 3, params=derived).extra() == {"bayes_g2": 4.0}
     # One agent on a ring never turns back (the node behind it has idleness 1 or 0).
     for name in ("gbs", "sebs"):
         for n in (5, 9):
-            m = sim(load_map(f"ring:{n}"), name, 1, seed=3).run(cycles=20 * n, warmup=2 * n)
-            assert m.average_idleness == (n - 1) / 2
+            for params in (None, derived):
+                m = sim(load_map(f"ring:{n}"), name, 1, seed=3, params=params).run(
+                    cycles=20 * n, warmup=2 * n
+                )
+                assert m.average_idleness == (n - 1) / 2
+
+
+def _consts(name, map_name, agents, params=None, world=None):
+    from patrol_cli.sim.world import parse_world
+
+    s = sim(load_map(map_name), name, agents, params=params, world=parse_world(world))
+    g1, g2, edge_min, _ = (float(x) for x in s.ss.consts)
+    return g2, edge_min, s
+
+
+@pytest.mark.parametrize("name", ["gbs", "sebs"])
+def test_bayes_source_g2_from_the_table_in_cycles(name):
+    # patrolling_sim src/GBS_Agent.cpp:82-112: G2 in seconds of idleness per pixel of cost.
+    # Ours is cycles per pixel: G2 / SECONDS. The ideal world at speed 1 walks a pixel a
+    # cycle and a robot 1 m/s, so a cycle on cumberland (0.075 m/px) is 0.075 s; in
+    # world: robots a cycle is 1/5 s.
+    g2, edge_min, s = _consts(name, "cumberland", 4)
+    assert s.g.motion[SECONDS] == 0.075
+    assert g2 == pytest.approx(80.74 / 0.075) and g2 == pytest.approx(1076.5333, abs=1e-4)
+    assert edge_min == 50.0
+    np.testing.assert_array_equal(s.ss.cost, s.graph.lengths)  # costs in pixels, as the source
+    g2, edge_min, s = _consts(name, "cumberland", 4, world="robots")
+    assert s.g.motion[SECONDS] == pytest.approx(0.2)
+    assert g2 == pytest.approx(403.7) and edge_min == 50.0
+    np.testing.assert_array_equal(s.ss.cost, s.graph.lengths)  # not the travel in cycles
+    # Other rows, a team size off the table (100) and a map off it (100, edge_min 1).
+    assert _consts(name, "example", 8)[:2] == pytest.approx((126.1 / 0.15, 20.0))
+    assert _consts(name, "grid", 12)[:2] == pytest.approx((9.13 / 0.075, 1.0))
+    assert _consts(name, "cumberland", 3)[:2] == pytest.approx((100 / 0.075, 50.0))
+    assert _consts(name, "1r5", 4)[:2] == pytest.approx((100 / 0.05, 1.0))
+    assert _consts(name, "map_b", 4)[:2] == pytest.approx((100.0, 1.0))  # no scale: 1 s a cycle
+    # An edge_min given is the user's (in the map's units).
+    assert _consts(name, "cumberland", 4, params={"edge_min": 5.0})[1] == 5.0
+
+
+def test_sebs_head_g2_is_100_everywhere():
+    # patrolling_sim HEAD src/SEBS_Agent.cpp:86-90 (the table is under #if 0 since 2016-01-21).
+    for map_name, seconds in (("cumberland", 0.075), ("example", 0.15), ("map_b", 1.0)):
+        g2, edge_min, _ = _consts("sebs", map_name, 4, params={"g2": "head"})
+        assert (g2, edge_min) == pytest.approx((100 / seconds, 1.0))
+    with pytest.raises(ValueError, match="g2"):
+        strategies.get("gbs").make_params({"g2": "head"})  # GBS's source has its table only
+    for bad in ("table", -1.0, 0):
+        with pytest.raises(ValueError, match="g2"):
+            strategies.get("sebs").make_params({"g2": bad})
+
+
+def test_gbs_source_likelihood_is_the_sources_in_seconds_and_pixels():
+    # Hand-worked: a neighbour of idleness 400 cycles behind an edge of 100 px, cumberland,
+    # 4 robots. Ideal world: 400 cycles = 30 s, gain 30 / 100 = 0.3 s/px, and the source's
+    # P = 0.1 · exp(ln 10 / 80.74 · 0.3). world: robots: 400 cycles = 80 s, gain 0.8.
+    from patrol_cli.strategies.bayesian import likelihood, likelihood_py
+
+    for world, seconds in ((None, 30.0), ("robots", 80.0)):
+        g2, edge_min, _ = _consts("gbs", "cumberland", 4, world=world)
+        for cost, c_src in ((100.0, 100.0), (22.0, 50.0)):  # 22 px < edge_min: 50
+            want = 0.1 * math.exp(math.log(10) / 80.74 * (seconds / c_src))
+            for f in (likelihood, likelihood_py):
+                assert f(400, cost, 0.1, g2, edge_min) == pytest.approx(want, rel=1e-12)
+
+
+# Today's default runs (G2 derived), cumberland, 4 agents, seed 1, 20 000 cycles after
+# 2 000: the option reproduces them exactly, in both worlds.
+OLD_DEFAULT = {
+    ("gbs", None): (1014.73139875, 6650, 58.64772727272727),
+    ("gbs", "robots"): (106.53917375, 793.8, 54.52777777777778),
+    ("sebs", None): (631.362205, 3762, 58.64772727272727),
+    ("sebs", "robots"): (74.3724795, 556.8, 54.52777777777778),
+    ("dtag", None): (957.26811, 3206, None),
+    ("dtag", "robots"): (130.071033, 361.8, None),
+    ("dtap", None): (616.01552375, 2689, None),
+    ("dtap", "robots"): (67.28692075000001, 238.8, None),
+}
+
+
+def run_cumberland(name, params, world):
+    from patrol_cli.sim.world import parse_world
+
+    s = sim(load_map("cumberland"), name, 4, seed=1, params=params, world=parse_world(world))
+    m = s.run(20000, warmup=2000)
+    return m.average_idleness, m.worst_idleness, s.extra().get("bayes_g2")
+
+
+@pytest.mark.parametrize(("name", "world"), list(OLD_DEFAULT), ids=lambda x: str(x))
+def test_the_old_reading_is_an_option_and_reproduces_the_old_default(name, world):
+    option = {"g2": "derived"} if name in ("gbs", "sebs") else {"units": "cycles"}
+    assert run_cumberland(name, option, world) == OLD_DEFAULT[name, world]
 
 
 # --- dtag --------------------------------------------------------------------------------------
 
 
-def _line_with_coords(tmp_path):
+def _line_with_coords(tmp_path, scale=None):
     import yaml
 
     path = tmp_path / "line4.yaml"
@@ -230,6 +322,7 @@ def _line_with_coords(tmp_path):
             {
                 "name": "line4",
                 "directed": False,
+                **({"scale": scale} if scale is not None else {}),
                 "nodes": {"0": [0.0, 0.0], "1": [1.0, 0.0], "2": [2.0, 0.0], "3": [3.0, 0.0]},
                 "edges": [["0", "1", 1.0], ["1", "2", 1.0], ["2", "3", 1.0]],
             }
@@ -238,11 +331,15 @@ def _line_with_coords(tmp_path):
     return load_map(path)
 
 
-def _dtag_goal(g, params, setup, t=20):
+def _dtag_goal(g, params, setup, t=20, world=None):
     """Both loops' first goal for agent 0 after ``setup(sim)``; both states must agree."""
+    from patrol_cli.sim.world import parse_world
+
     out = []
     for backend in ("kernel", "reference"):
-        s = sim(g, "dtag", 2, params=params, start=["1", "2"], backend=backend)
+        s = sim(
+            g, "dtag", 2, params=params, start=["1", "2"], backend=backend, world=parse_world(world)
+        )
         setup(s)
         st = s.strategy
         f = st.decide if backend == "kernel" else st.decide_py
@@ -287,6 +384,54 @@ def test_dtag_announced_goals_look_visited_and_conflicts_replan(tmp_path):
     goal, s = _dtag_goal(g, None, conflict)
     assert goal == 3
     assert s.ss.path_len[1] == s.ss.cursor[1] == 0  # agent 1 picks again at its next node
+
+
+def test_dtag_utility_in_the_sources_seconds_by_hand(tmp_path):
+    # patrolling_sim DTAGreedy_Agent.cpp:141: U = θ_idl · idleness (s) + θ_nav · path cost
+    # (the map's units: pixels) + θ_odist · distance from the start (metres). The line's
+    # unit is 0.5 m: in the ideal world (a unit a cycle, a robot 1 m/s) a cycle is 0.5 s.
+    from patrol_cli.strategies.dtag import utilities_py
+
+    g = _line_with_coords(tmp_path, scale=0.5)
+
+    def lv(s):
+        s.state.last_visit[:] = [10, 20, 14, 0]
+        s.ss.claimed_at[:] = 0  # (again after a decision, which announces its goal)
+
+    # Agent 0 on node 1 at t = 20: idleness 10, -, 6, 20 cycles = 5, -, 3, 10 s; path 1, -,
+    # 1, 2 units; from its start 1, -, 1, 2. U = 5 - 0.75 - 5, 3 - 0.75 - 5, 10 - 1.5 - 10
+    # = -0.75, -2.75, -1.5: node 0 (in cycles node 3, U = 4.25, 0.25, 8.5).
+    goal, s = _dtag_goal(g, None, lv)
+    assert goal == 0
+    lv(s)
+    u = utilities_py(s.state, s.ss, 0, 20)
+    assert [u[0], u[2], u[3]] == pytest.approx([-0.75, -2.75, -1.5])
+    assert _dtag_goal(g, {"units": "cycles"}, lv)[0] == 3
+    # world: robots: a cycle is 0.2 s, an edge of 0.5 m takes ceil(2.5) = 3 cycles but costs
+    # 1 unit still: U = 2 - 0.75 - 5, 1.2 - 0.75 - 5, 4 - 1.5 - 10 = -3.75, -4.55, -7.5.
+    goal, s = _dtag_goal(g, None, lv, world="robots")
+    assert goal == 0 and int(s.g.travel[0]) == 3
+    lv(s)
+    u = utilities_py(s.state, s.ss, 0, 20)
+    assert [u[0], u[2], u[3]] == pytest.approx([-3.75, -4.55, -7.5])
+    # In cycles: 10 - 0.75·3 - 5, 6 - 2.25 - 5, 20 - 0.75·6 - 10 = 2.75, -1.25, 5.5: node 3.
+    goal, s = _dtag_goal(g, {"units": "cycles"}, lv, world="robots")
+    assert goal == 3
+    lv(s)
+    u = utilities_py(s.state, s.ss, 0, 20)
+    assert [u[0], u[2], u[3]] == pytest.approx([2.75, -1.25, 5.5])
+
+
+def test_dtag_path_costs_are_lengths_without_coordinates(write_map):
+    # No coordinates: the distance from the start is the shortest path's length too; a
+    # path of two edges of 1.5 (3 cycles) beats the direct edge of 3.2 (4 cycles).
+    g = load_map(write_map(["a", "b", "c"], [("a", "b", 1.5), ("b", "c", 1.5), ("a", "c", 3.2)]))
+    s = sim(g, "dtag", 1, start=["a"])
+    assert s.ss.cost[0].tolist() == [0.0, 1.5, 3.0]
+    assert s.ss.odist[0].tolist() == [0.0, 1.5, 3.0]
+    s = sim(g, "dtag", 1, start=["a"], params={"units": "cycles"})
+    assert s.ss.cost[0].tolist() == [0.0, 2.0, 4.0]  # ceil(1.5) + ceil(1.5); ceil(3.2) = 4
+    assert s.ss.odist[0].tolist() == [0.0, 2.0, 4.0]
 
 
 # --- cbls --------------------------------------------------------------------------------------

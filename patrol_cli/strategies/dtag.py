@@ -15,55 +15,80 @@ another announce its own goal stops and picks again. Weights: patrolling_sim's
 ``params/DTA/DTAGreedy.params`` default profile, θ_idl = 1, θ_nav = −0.75,
 θ_odist = −5 (its per-map profiles differ; all are parameters here).
 
+Units. The source weighs quantities of three units against each other
+(``DTAGreedy_Agent.cpp``, patrolling_sim ``davidbsp/patrolling_sim`` read at HEAD
+``560839a``): the idleness in seconds of simulated time (``ros::Time``, lines 146-157;
+advanced by elapsed time, merged by minimum from the peers' tables, 254-255), the path's
+cost as the sum of the ``.graph`` file's integer costs, pixels (Dijkstra, 111-128), and
+the distance from the start in metres (the vertices' coordinates converted by the map's
+resolution, ``getgraph.cpp:103-108``; 131-134). The parameter ``units``:
+
+* ``source`` (the default): the same three. The idleness is counted in cycles and
+  multiplied by the seconds a cycle lasts for a robot of the sources
+  (``g.motion[SECONDS]``, :mod:`patrol_cli.sim.world`: 0.075 s on cumberland in the
+  ideal world, 0.2 s in ``world: robots``); d is the shortest path's length in the
+  map's units (a patrolling_sim map's lengths are its pixel costs); o is the Euclidean
+  distance in the map's coordinates (patrolling_sim maps: metres), or the shortest
+  path's length from the start on maps without coordinates. So the weights have the
+  source's relative strength in every world.
+* ``cycles``: the earlier reading, every term in cycles where it can be (Î in cycles,
+  d the shortest travel time in cycles, o as above but the travel time without
+  coordinates). Against the same θ the idleness then weighs 1 / SECONDS times more
+  than in the source: 13× on cumberland and grid, 6.7× on example, 20× on the
+  0.05 m/px maps, in the ideal world at 1 m/s.
+
 The discrete-cycle version:
 
 * Communication is instantaneous and lossless, so every estimate is the shared
   idleness with every announced goal reset: ``Î_v = t − max(last_visit[v],
   claimed_at[v])``, ``claimed_at[v]`` the last cycle any agent chose v as its goal.
-* d is in cycles (shortest-path travel time); o is the Euclidean distance in the
-  map's coordinates (patrolling_sim: metres) from the agent's start node, or the
-  shortest-path travel time from it on maps without coordinates. patrolling_sim
-  measures idleness in seconds; here it is in cycles, so with the same θ the
-  idleness weighs more against the two distances on maps whose edges take many
-  cycles.
+  The source starts every estimate at 100 s (line 90); here they start at 0.
+* Every vertex an agent passes counts as a visit (resets ``last_visit``); in the
+  source only a robot's own goals and the goals its peers announce reset the estimate.
 * An agent whose goal is announced by another stops at its next node (it cannot
   turn inside an edge) and picks again there; the source re-plans at once, as if
-  its goal had been reached.
+  its goal had been reached (264-273).
 * Ties go uniformly at random with the run's generator (the source takes the
-  lowest vertex index).
+  lowest vertex index, 169-175).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.sim.kernel import argmax_random_tie
+from patrol_cli.sim.state import SECONDS
 from patrol_cli.sim.state import randint as randint_py
 from patrol_cli.sim.strategy import Setup, Strategy
 from patrol_cli.strategies import paths
 
 
 class DtagParams(BaseModel):
-    """The utility's weights (patrolling_sim's DTAGreedy default profile)."""
+    """The utility's weights (patrolling_sim's DTAGreedy default profile) and their units."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    theta_idl: float = Field(1.0, description="Weight of the estimated idleness (cycles).")
-    theta_nav: float = Field(-0.75, description="Weight of the path's travel time (cycles).")
+    theta_idl: float = Field(1.0, description="Weight of the estimated idleness.")
+    theta_nav: float = Field(-0.75, description="Weight of the path's cost.")
     theta_odist: float = Field(
         -5.0, description="Weight of the distance from the agent's start (map coordinates)."
+    )
+    units: Literal["source", "cycles"] = Field(
+        "source",
+        description="source: idleness in seconds, path cost in map units (pixels), as "
+        "patrolling_sim; cycles: idleness and path cost in cycles.",
     )
 
 
 class DtagState(NamedTuple):
     """Announced goals, every agent's path, the cost tables and work space."""
 
-    weights: np.ndarray  # float64[3]: theta_idl, theta_nav, theta_odist
-    dist: np.ndarray  # int64[n, n]: shortest travel times
+    weights: np.ndarray  # float64[3]: theta_idl (times seconds a cycle), theta_nav, theta_odist
+    cost: np.ndarray  # float64[n, n]: shortest path cost (map units, or cycles)
     first: np.ndarray  # int64[n, n]: first CSR edge of a shortest path
     odist: np.ndarray  # float64[r, n]: distance of every node from the agent's start
     claimed_at: np.ndarray  # int64[n]: last cycle a node was announced as a goal
@@ -74,24 +99,60 @@ class DtagState(NamedTuple):
     scratch: np.ndarray  # float64[n]: utilities
 
 
-def origin_distances(graph, dist: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """Euclidean distance from each start node (shortest travel time without coordinates)."""
+def origin_distances(graph, cost: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Euclidean distance from each start node (the path cost without coordinates)."""
     if graph.coords is None:
-        return dist[starts].astype(np.float64)
+        return cost[starts].astype(np.float64)
     xy = np.asarray(graph.coords, np.float64)
     return np.sqrt(((xy[None, :, :] - xy[starts][:, None, :]) ** 2).sum(axis=2))
+
+
+def path_lengths(offsets: np.ndarray, neighbors: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """``out[u, v]``: the length of a shortest path from u to v (unreachable: ``UNREACHABLE``)."""
+    return _path_lengths(offsets, neighbors, lengths, float(paths.UNREACHABLE))
+
+
+@njit(cache=True)
+def _path_lengths(offsets, neighbors, lengths, far):
+    # Floyd–Warshall as paths.all_pairs, on the lengths; a finite "unreachable" keeps
+    # theta_nav = 0 from making 0 * inf = nan.
+    n = offsets.size - 1
+    out = np.full((n, n), far)
+    for u in range(n):
+        out[u, u] = 0.0
+        for k in range(offsets[u], offsets[u + 1]):
+            v = neighbors[k]
+            if v != u and lengths[k] < out[u, v]:
+                out[u, v] = lengths[k]
+    for m in range(n):
+        for u in range(n):
+            dum = out[u, m]
+            if dum >= far:
+                continue
+            for v in range(n):
+                if dum + out[m, v] < out[u, v]:
+                    out[u, v] = dum + out[m, v]
+    return out
 
 
 def prepare(setup: Setup) -> DtagState:
     """APSP tables and the distances from every agent's start; no goals yet."""
     p = setup.params
     n, r = setup.graph.n_nodes, setup.n_agents
-    dist, first = paths.all_pairs(setup.g.offsets, setup.g.neighbors, setup.g.travel)
+    g = setup.g
+    dist, first = paths.all_pairs(g.offsets, g.neighbors, g.travel)
+    if p.units == "source":
+        theta_idl = p.theta_idl * float(g.motion[SECONDS])  # idleness in seconds
+        lengths = np.asarray(setup.graph.lengths, np.float64)
+        cost = path_lengths(g.offsets, g.neighbors, lengths)
+    else:
+        theta_idl = p.theta_idl
+        cost = dist.astype(np.float64)
     return DtagState(
-        weights=np.array([p.theta_idl, p.theta_nav, p.theta_odist], np.float64),
-        dist=dist,
+        weights=np.array([theta_idl, p.theta_nav, p.theta_odist], np.float64),
+        cost=cost,
         first=first,
-        odist=origin_distances(setup.graph, dist, setup.sim.position),
+        odist=origin_distances(setup.graph, cost, setup.sim.position),
         claimed_at=np.zeros(n, np.int64),
         goal=np.full(r, -1, np.int64),
         path=np.zeros((r, n), np.int64),
@@ -106,7 +167,7 @@ def _new_path(g, sim, ss, rng, agent, t):
     """The vertex of highest utility, announced, and the shortest path to it (its edges)."""
     last_visit = sim.last_visit
     claimed_at = ss.claimed_at
-    dist = ss.dist
+    cost = ss.cost
     odist = ss.odist
     goals = ss.goal
     path_len = ss.path_len
@@ -120,7 +181,7 @@ def _new_path(g, sim, ss, rng, agent, t):
     n = last_visit.size
     for x in range(n):
         seen = last_visit[x] if last_visit[x] > claimed_at[x] else claimed_at[x]
-        values[x] = th_i * (t - seen) + th_n * dist[v, x] + th_o * odist[agent, x]
+        values[x] = th_i * (t - seen) + th_n * cost[v, x] + th_o * odist[agent, x]
     values[v] = -np.inf
     goal = argmax_random_tie(values, n, rng)
     # Announce: the goal looks freshly visited to all; a robot heading there re-plans.
@@ -145,7 +206,9 @@ def utilities_py(sim, ss, agent: int, t: int) -> list[float]:
     out = []
     for x in range(len(sim.last_visit)):
         seen = max(int(sim.last_visit[x]), int(ss.claimed_at[x]))
-        out.append(th_i * (t - seen) + th_n * int(ss.dist[v, x]) + th_o * float(ss.odist[agent, x]))
+        out.append(
+            th_i * (t - seen) + th_n * float(ss.cost[v, x]) + th_o * float(ss.odist[agent, x])
+        )
     out[v] = -np.inf
     return out
 

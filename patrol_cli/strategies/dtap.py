@@ -40,9 +40,21 @@ The discrete-cycle version:
   at random with the run's generator (the source takes the lowest index).
 * Î_v = t − max(last_visit[v], claimed_at[v]), ``claimed_at[v]`` the last cycle any
   agent chose v as its goal (the source resets a goal's idleness to 0 when a robot
-  leaves for it and merges the robots' tables by minimum). Idleness is in cycles,
-  not seconds, so against the same θ_hop the idleness weighs more on maps whose
-  edges take many cycles.
+  leaves for it and merges the robots' tables by minimum). The source starts every
+  estimate at 2|V| s (``SSIPatrolAgent.cpp:162``); here they start at 0. Every vertex
+  an agent passes counts as a visit; in the source only goals do.
+* Units (``units``). The source's idleness is in seconds of simulated time
+  (``ros::Time``, ``SSIPatrolAgent.cpp:295-309``; the utility at 283), so a hop
+  weighs θ_hop · |V| seconds (−80 s on cumberland). ``units: source`` (the default)
+  multiplies the idleness in cycles by the seconds a cycle lasts for a robot of the
+  sources (``g.motion[SECONDS]``, :mod:`patrol_cli.sim.world`: 0.075 s on cumberland
+  in the ideal world, 0.2 s in ``world: robots``), which gives the weights the
+  source's relative strength. ``units: cycles`` is the earlier reading, the idleness
+  in cycles: against the same θ_hop it then weighs 1 / SECONDS times more (13× on
+  cumberland in the ideal world). The greedy exception's test (above the mean by two
+  standard deviations) does not depend on the unit, and bids are compared only with
+  each other (the source's are pixels, ours cycles: the same in the ideal world on a
+  patrolling_sim map).
 * A robot decides its next goal when it reaches the current one; the source keeps
   one more goal in reserve (``next_next_vertex``, chosen when it leaves for the
   current goal, to hide the auction's waiting time) and bids 0 for both. With
@@ -58,13 +70,14 @@ The discrete-cycle version:
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numba import njit
 from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.sim.kernel import argmax_random_tie
+from patrol_cli.sim.state import SECONDS
 from patrol_cli.sim.state import randint as randint_py
 from patrol_cli.sim.strategy import Setup, Strategy
 from patrol_cli.strategies import paths
@@ -75,9 +88,13 @@ class DtapParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    theta_idl: float = Field(1.0, description="Weight of the estimated idleness (cycles).")
+    theta_idl: float = Field(1.0, description="Weight of the estimated idleness.")
     theta_hop: float = Field(
         -2.0, description="Weight of the hop count times the number of vertices."
+    )
+    units: Literal["source", "cycles"] = Field(
+        "source",
+        description="source: the idleness in seconds, as patrolling_sim; cycles: in cycles.",
     )
     greedy: bool = Field(
         True, description="Take a lost adjacent task whose idleness is 2 std above the mean."
@@ -87,7 +104,7 @@ class DtapParams(BaseModel):
 class DtapState(NamedTuple):
     """The shared bid table, every agent's partition, its path and the cost tables."""
 
-    weights: np.ndarray  # float64[3]: theta_idl, theta_hop, greedy (0/1)
+    weights: np.ndarray  # float64[3]: theta_idl (times seconds a cycle), theta_hop, greedy (0/1)
     dist: np.ndarray  # int64[n, n]: shortest travel times
     first: np.ndarray  # int64[n, n]: first CSR edge of a shortest path
     hops: np.ndarray  # int64[n, n]: edges of that shortest path
@@ -125,8 +142,10 @@ def prepare(setup: Setup) -> DtapState:
     g = setup.g
     dist, first = paths.all_pairs(g.offsets, g.neighbors, g.travel)
     starts = setup.sim.position.astype(np.int64)
+    # units: source: the idleness in seconds (its estimates, for the greedy test, stay cycles).
+    theta_idl = p.theta_idl * float(g.motion[SECONDS]) if p.units == "source" else p.theta_idl
     return DtapState(
-        weights=np.array([p.theta_idl, p.theta_hop, 1.0 if p.greedy else 0.0], np.float64),
+        weights=np.array([theta_idl, p.theta_hop, 1.0 if p.greedy else 0.0], np.float64),
         dist=dist,
         first=first,
         hops=hop_table(dist, first, g.neighbors),
