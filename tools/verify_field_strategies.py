@@ -4,8 +4,9 @@ Design (fixed before the first run): maps 1r5, grid, cumberland, example, map_a,
 team sizes 1, 2, 4, 8; seeds 0, 1, 2; 23,000 measured cycles after 2,000 of warm-up,
 real weights, random distinct starts (the leaderboard's scale). Arms:
 
-* gbs and sebs with the default G2 = (C/r)/c_min, with 4 x that G2, and with G2 = 1e12
-  (the likelihood never saturates: gbs is then the argmax of I/c); cr for reference;
+* gbs and sebs with the derived G2 = (C/r)/c_min (``g2: derived``, their default when
+  this was run), with 4 x that G2, and with G2 = 1e12 (the likelihood never saturates:
+  gbs is then the argmax of I/c); cr for reference;
 * cbls with the count rule (``reward_rule: counts``), with the source's rule as compiled
   (``reward_rule: source``, the default) and without learning (histogram fixed at 1: the
   prior alone).
@@ -54,9 +55,13 @@ def run(
     return sim, sim.run(cycles=cycles, warmup=warmup)
 
 
+DERIVED = {"g2": "derived"}
+
+
 def default_g2(graph, agents):
     """The G2 gbs and sebs derive for this map and team size."""
-    sim = Simulation(graph, strategies.get("gbs"), agents, np.random.default_rng(0))
+    s = strategies.get("gbs")
+    sim = Simulation(graph, s, agents, np.random.default_rng(0), params=s.make_params(DERIVED))
     return float(sim.ss.consts[1])
 
 
@@ -65,10 +70,10 @@ def arms(graph, agents):
     g2 = default_g2(graph, agents)
     return [
         ("cr", "cr", None),
-        ("gbs", "gbs", None),
+        ("gbs", "gbs", DERIVED),
         ("gbs G2x4", "gbs", {"g2": 4 * g2}),
         ("gbs G2=1e12", "gbs", {"g2": 1e12}),
-        ("sebs", "sebs", None),
+        ("sebs", "sebs", DERIVED),
         ("sebs G2x4", "sebs", {"g2": 4 * g2}),
         ("sebs G2=1e12", "sebs", {"g2": 1e12}),
         ("cbls count rule", "cbls", {"reward_rule": "counts"}),
@@ -97,7 +102,7 @@ def saturated_share(graph, agents):
         decide_py=counting_decide,
         extra=base.extra,
     )
-    run(graph, "gbs", agents, 0, strategy=counting, backend="reference", cycles=5000, warmup=WARMUP)
+    run(graph, "gbs", agents, 0, DERIVED, counting, backend="reference", cycles=5000, warmup=WARMUP)
     return tally[1] / max(tally[0], 1)
 
 
