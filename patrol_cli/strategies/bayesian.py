@@ -32,7 +32,8 @@ idleness in seconds of simulated time over the edge's cost in pixels, the ``.gra
 file's integer cost (``src/algorithms.cpp:246-250``). SEBS at HEAD has the same table
 under ``#if 0`` (``src/SEBS_Agent.cpp:92-117``, since commit ``0b6a4e1`` of 2016-01-21)
 and runs G2 = 100, ``edge_min`` = 1 on every map (``SEBS_Agent.cpp:86-90``); every
-earlier version, which produced the 2013 figures, ran the table. The parameter ``g2``:
+earlier version in the public history (from 2014-04-29) ran the table, and so, most
+likely, did the code of the 2013 figures. The parameter ``g2``:
 
 * ``source`` (the default of both): the table, G2 = 100 off it. The gain here is the
   idleness in cycles over the edge's length in the map's units (a patrolling_sim map's
@@ -41,7 +42,7 @@ earlier version, which produced the 2013 figures, ran the table. The parameter `
   on cumberland at 4 robots G2 = 80.74 / 0.075 = 1076.5 in the ideal world (a pixel a
   cycle at 1 m/s, 0.075 m/px) and 80.74 × 5 = 403.7 in ``world: robots`` (5 cycles a
   second); ``edge_min`` is the table's, in the map's units. The likelihood is then the
-  source's exactly, whatever the world. The table was fitted to one speed in one world,
+  source's, whatever the world (up to rounding). The table was fitted to one speed in one world,
   which the code does not record (the 2013 runs most likely at 0.2 m/s, HEAD at 1 m/s;
   ``SECONDS`` takes 1 m/s), and covers three maps: elsewhere its 100 is a default,
   not a fit.
@@ -76,8 +77,6 @@ The discrete-cycle version:
   announcements against one with none then weighs 2^−k in both, apart from the source's
   factor 2^r / (2^r − 1): at r = 2 a neighbour with k = 1 and P = 1 beats any
   unannounced one with P < 2/3 (1/2 with ``all``). With one robot SEBS is GBS.
-* The table is read with the team's slots (agents added later by events included),
-  as the source reads its launch's team size.
 * ``weights: unit`` makes every travel time one cycle but leaves the map's lengths:
   use ``g2: derived`` there, the table is for the map's real costs.
 """

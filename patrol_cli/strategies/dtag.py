@@ -39,9 +39,10 @@ resolution, ``getgraph.cpp:103-108``; 131-134). The parameter ``units``:
 
 The discrete-cycle version:
 
-* Communication is instantaneous and lossless, so every estimate is the shared
-  idleness with every announced goal reset: ``Î_v = t − max(last_visit[v],
-  claimed_at[v])``, ``claimed_at[v]`` the last cycle any agent chose v as its goal.
+* Every estimate is the shared idleness (an agent's own view of it in a world with
+  communication) with every announced goal reset: ``Î_v = t − max(last_visit[v],
+  claimed_at[v])``, ``claimed_at[v]`` the last cycle any agent chose v as its goal
+  (announcements reach everyone at once).
   The source starts every estimate at 100 s (line 90); here they start at 0.
 * Every vertex an agent passes counts as a visit (resets ``last_visit``); in the
   source only a robot's own goals and the goals its peers announce reset the estimate.
