@@ -263,8 +263,8 @@ def test_sebs_head_g2_is_100_everywhere():
         assert (g2, edge_min) == pytest.approx((100 / seconds, 1.0))
     with pytest.raises(ValueError, match="g2"):
         strategies.get("gbs").make_params({"g2": "head"})  # GBS's source has its table only
-    for bad in ("table", -1.0, 0):
-        with pytest.raises(ValueError, match="g2"):
+    for bad in ("table", -1.0, 0, float("nan"), True):
+        with pytest.raises(ValueError, match="g2\n.*expected source, head, derived or a posit"):
             strategies.get("sebs").make_params({"g2": bad})
 
 

@@ -84,11 +84,11 @@ The discrete-cycle version:
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, NamedTuple
+from typing import Annotated, Any, Literal, NamedTuple
 
 import numpy as np
 from numba import njit
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from patrol_cli.sim.kernel import argmax_random_tie
 from patrol_cli.sim.state import SECONDS
@@ -107,6 +107,15 @@ SOURCE_EDGE_MIN: dict[str, float] = {"example": 20.0, "cumberland": 50.0}
 SOURCE_DEFAULT_G2 = 100.0
 
 PositiveFloat = Annotated[float, Field(gt=0)]
+
+
+def _check_g2(v: Any, names: tuple[str, ...]) -> Any:
+    """One error naming the choices, rather than one per member of the union."""
+    if isinstance(v, str) and v in names:
+        return v
+    if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0:
+        return v
+    raise ValueError(f"expected {', '.join(names)} or a positive number, not {v!r}")
 
 
 class _Constants(BaseModel):
@@ -131,6 +140,11 @@ class BayesParams(_Constants):
         "cycles), derived ((C/r)/max(c_min, edge_min)) or a number (as derived's units).",
     )
 
+    @field_validator("g2", mode="before")
+    @classmethod
+    def _g2(cls, v: Any) -> Any:
+        return _check_g2(v, ("source", "derived"))
+
 
 class SebsParams(_Constants):
     """SEBS's constants (GBS's, or its G2 at patrolling_sim HEAD) and its state term."""
@@ -140,6 +154,12 @@ class SebsParams(_Constants):
         description="G2: source (GBS's table, as SEBS before 2016), head (100 everywhere, "
         "edge_min 1: SEBS at patrolling_sim HEAD), derived, or a number (derived's units).",
     )
+
+    @field_validator("g2", mode="before")
+    @classmethod
+    def _g2(cls, v: Any) -> Any:
+        return _check_g2(v, ("source", "head", "derived"))
+
     state_factor: Literal["announced", "all"] = Field(
         "announced",
         description="announced: only neighbours another robot announced (k > 0), as "
