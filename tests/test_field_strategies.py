@@ -282,8 +282,18 @@ def test_gbs_source_likelihood_is_the_sources_in_seconds_and_pixels():
                 assert f(400, cost, 0.1, g2, edge_min) == pytest.approx(want, rel=1e-12)
 
 
-# Today's default runs (G2 derived), cumberland, 4 agents, seed 1, 20 000 cycles after
-# 2 000: the option reproduces them exactly, in both worlds.
+# The earlier defaults' runs (G2 derived; DTA* in cycles), cumberland, 4 agents, seed 1,
+# 20 000 cycles after 2 000, written before the defaults changed: the options reproduce
+# them exactly, in the ideal world and in the robots world of that day (ROBOTS, spelt out
+# so that a later change of the profile does not move it).
+ROBOTS = {
+    "units": "metres",
+    "speeds": 1.0,
+    "resolution": 5,
+    "dwell": 3.0,
+    "interference": {"distance": 2.0, "stop": 3.0, "refractory": 10.0},
+    "communication": {"delay": 0.2},
+}
 OLD_DEFAULT = {
     ("gbs", None): (1014.73139875, 6650, 58.64772727272727),
     ("gbs", "robots"): (106.53917375, 793.8, 54.52777777777778),
@@ -299,6 +309,7 @@ OLD_DEFAULT = {
 def run_cumberland(name, params, world):
     from patrol_cli.sim.world import parse_world
 
+    world = ROBOTS if world == "robots" else world
     s = sim(load_map("cumberland"), name, 4, seed=1, params=params, world=parse_world(world))
     m = s.run(20000, warmup=2000)
     return m.average_idleness, m.worst_idleness, s.extra().get("bayes_g2")
