@@ -118,17 +118,20 @@ def _check_g2(v: Any, names: tuple[str, ...]) -> Any:
     raise ValueError(f"expected {', '.join(names)} or a positive number, not {v!r}")
 
 
-class _Constants(BaseModel):
-    """G1 and ``edge_min``, which GBS and SEBS share."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    g1: float = Field(0.1, gt=0, lt=1, description="G1: the likelihood at zero gain.")
-    edge_min: PositiveFloat | None = Field(
+def _edge_min() -> Any:
+    return Field(
         None,
         description="Edge costs below this count as this; default the source's (map units: "
         "50 on cumberland, 20 on example, else 1) or 1 cycle for derived or a number.",
     )
+
+
+class _Constants(BaseModel):
+    """G1, which GBS and SEBS share."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    g1: float = Field(0.1, gt=0, lt=1, description="G1: the likelihood at zero gain.")
 
 
 class BayesParams(_Constants):
@@ -139,6 +142,7 @@ class BayesParams(_Constants):
         description="G2: source (patrolling_sim's table per map and team, 100 elsewhere, in "
         "cycles), derived ((C/r)/max(c_min, edge_min)) or a number (as derived's units).",
     )
+    edge_min: PositiveFloat | None = _edge_min()
 
     @field_validator("g2", mode="before")
     @classmethod
@@ -154,6 +158,7 @@ class SebsParams(_Constants):
         description="G2: source (GBS's table, as SEBS before 2016), head (100 everywhere, "
         "edge_min 1: SEBS at patrolling_sim HEAD), derived, or a number (derived's units).",
     )
+    edge_min: PositiveFloat | None = _edge_min()
 
     @field_validator("g2", mode="before")
     @classmethod
