@@ -447,7 +447,7 @@ def reach(graph: Any, hops: int | None, distance: float | None) -> np.ndarray:
     n = graph.n_nodes
     ok = np.ones((n, n), np.bool_)
     if hops is not None:
-        adj = [set() for _ in range(n)]
+        adj: list[set[int]] = [set() for _ in range(n)]
         for u in range(n):
             for w in graph.neighbors[graph.offsets[u] : graph.offsets[u + 1]]:
                 adj[u].add(int(w))
