@@ -66,7 +66,8 @@ def main() -> None:
             }
             rows.append(row)
             print(json.dumps(row), flush=True)
-    print(f"\n{'strategy':8} {'map':11} {'agents':>6} {'world':7} {'ns/decision':>11} {'x ideal':>8}")
+    head = f"{'strategy':8} {'map':11} {'agents':>6} {'world':7} {'ns/decision':>11} {'x ideal':>8}"
+    print("\n" + head)
     for r in rows:
         print(
             f"{r['strategy']:8} {r['map']:11} {r['agents']:6d} {r['world']:7} "
