@@ -88,8 +88,9 @@ leaderboard-learners: install ## BBLA, GBLA, beyond trained per map on 5 maps (a
 reproduce-beyond: install ## The learners beyond the paper: preset, ablation, other maps -> results/beyond/BEYOND.md
 	$(BIN)/patrol study beyond --workers $(WORKERS) $(RESUME)
 
-reproduce-dynamic: install ## Recovery after scripted events on Map B -> results/dynamic/DYNAMIC.md
+reproduce-dynamic: install ## Recovery after scripted events on Map B, ideal world and robots' -> results/dynamic/DYNAMIC.md
 	$(BIN)/patrol study dynamics --config configs/dynamic.yaml --workers $(WORKERS) $(RESUME)
+	$(BIN)/patrol study dynamics --config configs/dynamic-robots.yaml --notes docs/dynamic-robots-notes.md --workers $(WORKERS) $(RESUME)
 
 docs: install ## The documentation site, API reference included, into site/ (strict: broken links fail)
 	$(BIN)/mkdocs build --strict --site-dir site
