@@ -112,3 +112,26 @@ def test_every_world_but_the_ideal_one_is_a_spec_in_seconds(tmp_path):
         assert (s.eval.cycles, s.eval.warmup) == (115_000, 10_000)
         assert s.output_dir() == tmp_path / name / "runs"
         assert s.strategies == base.strategies and s.maps == base.maps
+
+
+def test_the_follow_share_table_is_a_mean_over_seeds():
+    df = pd.DataFrame(
+        [
+            {
+                "world": w,
+                "map": "cumberland",
+                "agents": 4,
+                "strategy": "gbs",
+                "seed": s,
+                "follow_share": x,
+            }  # fmt: skip
+            for w, s, x in [
+                ("ideal", 0, 0.5),
+                ("ideal", 1, 0.7),
+                ("robots", 0, 0.1),
+                ("robots", 1, 0.2),
+            ]  # fmt: skip
+        ]
+    )
+    lines = rankings._following_lines(df)
+    assert "| cumberland | 4 | gbs | 60% | 15% |" in lines

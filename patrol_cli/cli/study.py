@@ -354,8 +354,12 @@ def rankings_cmd(
         for name, s in specs.items():
             typer.echo(f"world {name}: {s.output_dir()}")
             run_spec(s, f"{spec} (world {name})", s.output_dir(), workers, resume)
+        typer.echo(f"platoons: the follow share -> {runs / 'following.csv'}")
+        rankings.measure_following(runs / "following.csv")
     boards = {name: board if name == "ideal" else specs[name].output_dir() for name in chosen}
-    path = rankings.write_rankings(boards, out, _wall(report_only, wall, t0))
+    path = rankings.write_rankings(
+        boards, out, _wall(report_only, wall, t0), following=runs / "following.csv"
+    )
     typer.echo(f"rankings -> {path}")
     if "robots" in specs:
         robots = leaderboard.write_leaderboard(

@@ -244,8 +244,32 @@ def world_spec(base: Any, name: str, world: dict[str, Any] | None, out: Path) ->
     )
 
 
-def write_rankings(boards: dict[str, Path], out: Path, wall_s: float | None = None) -> Path:
-    """Judge every claim on every board (``{world: runs directory}``); write RANKINGS.md."""
+def measure_following(path: Path) -> Path:
+    """The follow share (:mod:`patrol_cli.studies.following`) in the ideal and robots worlds."""
+    from patrol_cli.studies import following
+
+    robots = parse_world("robots")
+    rows = following.measure(
+        {
+            "ideal": (parse_world(None), 23_000, 2_000),
+            "robots": (robots, SECONDS_EVAL["cycles"], SECONDS_EVAL["warmup"]),
+        }
+    )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic.write_text(path, pd.DataFrame(rows).to_csv(index=False))
+    return path
+
+
+def write_rankings(
+    boards: dict[str, Path],
+    out: Path,
+    wall_s: float | None = None,
+    following: Path | None = None,
+) -> Path:
+    """Judge every claim on every board (``{world: runs directory}``); write RANKINGS.md.
+
+    ``following``: the follow share's table (:func:`measure_following`), when measured.
+    """
     from patrol_cli.maps import load_map
 
     frames = {}
@@ -294,9 +318,33 @@ def write_rankings(boards: dict[str, Path], out: Path, wall_s: float | None = No
         lines.append(f"| {c.id} | {c.text} | {c.source} ({c.where}) | {c.scope} | {cells} |")
     lines += ["", "## Mean rank per world", ""]
     lines += _rank_lines(frames)
+    if following is not None and following.is_file():
+        lines += ["", *_following_lines(pd.read_csv(following))]
     path = out / "RANKINGS.md"
     atomic.write_text(path, "\n".join(lines) + "\n")
     return path
+
+
+def _following_lines(df: pd.DataFrame) -> list[str]:
+    from patrol_cli.studies.following import WINDOW
+
+    worlds = list(dict.fromkeys(df["world"]))
+    med = df.groupby(["map", "agents", "strategy", "world"])["follow_share"].mean()
+    out = [
+        "## Platoons: the follow share",
+        "",
+        "The share of a strategy's moves u -> v that another agent made within the "
+        f"{WINDOW} cycles of the ideal world before (the same seconds in a world in seconds), "
+        f"mean over seeds {', '.join(str(s) for s in sorted(df['seed'].unique()))} "
+        "(`patrol_cli/studies/following.py`).",
+        "",
+        "| map | agents | strategy | " + " | ".join(worlds) + " |",
+        "|---|---|---|" + "---|" * len(worlds),
+    ]
+    for (m, r, s), _ in df.groupby(["map", "agents", "strategy"], sort=True):
+        cells = " | ".join(f"{med[(m, r, s, w)]:.0%}" for w in worlds)
+        out.append(f"| {m} | {r} | {s} | {cells} |")
+    return out
 
 
 def _rank_lines(frames: dict[str, pd.DataFrame]) -> list[str]:
