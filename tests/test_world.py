@@ -299,6 +299,69 @@ def test_the_environments_reject_a_bad_world():
     with pytest.raises(PatrolError, match="distribution"):
         vector_env(map="ring:6", agents=2, num_envs=2,
                    world={"speeds": {"dist": "uniform", "low": 1, "high": 2}})  # fmt: skip
+    with pytest.raises(PatrolError, match="communication"):
+        vector_env(map="ring:6", agents=2, num_envs=2, world={"communication": {"loss": 0.5}})
+
+
+def _episode(env, seed, steps=400):
+    """Observations, rewards and infos of an episode with seeded random legal actions."""
+    pick = np.random.default_rng(seed)
+    obs, infos = env.reset(seed=seed)
+    out = [(obs, infos)]
+    for _ in range(steps):
+        if not env.agents:
+            break
+        actions = {}
+        for name in env.agents:
+            legal = np.flatnonzero(obs[name]["action_mask"])
+            actions[name] = int(legal[pick.integers(len(legal))])
+        obs, rewards, _, _, infos = env.step(actions)
+        out.append((obs, rewards, infos))
+    return out
+
+
+def _same(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        for dx, dy in zip(x, y, strict=True):
+            assert dx.keys() == dy.keys()
+            for k in dx:
+                if isinstance(dx[k], dict):
+                    for kk in dx[k]:
+                        np.testing.assert_array_equal(dx[k][kk], dy[k][kk])
+                else:
+                    assert dx[k] == dy[k]
+
+
+@pytest.mark.parametrize("observation", ["gbla", "full"])
+def test_the_environment_with_messages_that_lose_nothing_is_the_ideal_one(observation):
+    kw = dict(map="map_a", agents=4, observation=observation, max_cycles=600, reward="team")
+    ideal = _episode(parallel_env(**kw), 3)
+    lossless = _episode(parallel_env(**kw, world={"communication": {"hops": 1000}}), 3)
+    _same(ideal, lossless)
+
+
+@pytest.mark.parametrize("observation", ["gbla", "full"])
+def test_the_environment_with_messages_kernel_equals_reference(observation):
+    world = {**EVERYTHING, "communication": {"delay": 3, "loss": 0.4, "hops": 2}}
+    kw = dict(map="map_a", agents=4, observation=observation, max_cycles=600, world=world)
+    kernel_run = _episode(parallel_env(**kw), 5)
+    reference_run = _episode(parallel_env(**kw, backend="reference"), 5)
+    _same(kernel_run, reference_run)
+
+
+def test_an_agent_observes_its_own_belief():
+    env = parallel_env(map="map_a", agents=3, observation="full", max_cycles=2000,
+                       world={"communication": {"loss": 1.0}})  # fmt: skip
+    steps = _episode(env, 1, steps=300)
+    obs = steps[-1][0]
+    t, sim = env.t, env.sim
+    for name in env.agents:
+        a = env.agent_name_mapping[name]
+        n = sim.last_visit.size
+        expected = np.minimum((t - sim.belief[a]) * env.idleness_scale, env.idleness_cap)
+        np.testing.assert_allclose(obs[name]["observation"][:n], expected.astype(np.float32))
+    assert (sim.belief < sim.last_visit).any()
 
 
 # -- the environments ---------------------------------------------------------------------

@@ -481,10 +481,12 @@ class PatrolEnv(OptionsView, ParallelEnv):
             o = self.options
             self.motion = Motion(world, self.graph, o.weights, o.speed, self.n_agents, rng)
             self.g = self.motion.kgraph(self.graph)
-        noise = self.sim.noise_rng  # an episode without reseeding continues its stream
-        self.sim = new_state(n, starts)
+        # An episode without reseeding continues the world's streams (noise, message loss).
+        noise, loss = self.sim.noise_rng.copy(), self.sim.comm_rng.copy()
+        self.sim = self.motion.prepare_state(new_state(n, starts), n, rng)
         self.sim.arrive_at[r0:] = PARKED
-        self.sim.noise_rng[:] = self.motion.noise_row(rng) if seeded else noise
+        if not seeded:
+            self.sim.noise_rng[:], self.sim.comm_rng[:] = noise, loss
         self.acc = new_acc(n, self.n_agents)
         self.world = World(
             self.graph, self.g, self.sim, r0, self.allow_disconnect, edges_in_open_graph=False
@@ -797,15 +799,18 @@ class PatrolEnv(OptionsView, ParallelEnv):
     def _observations(self, names: list[str] | None = None) -> dict[str, dict]:
         names = self.agents if names is None else names
         sim, t = self.sim, self.t
+        known = self._known()
         if self.observation == "full":
-            idleness = (t - sim.last_visit) * self.idleness_scale
+            idleness = (t - known) * self.idleness_scale
             high = self._obs_space["observation"].high
             idleness = np.minimum(idleness, high[0]).astype(np.float32)
             at = np.where(sim.arrive_at > t, sim.origin, sim.position).astype(np.float32)
             target = sim.position.astype(np.float32)
             table = np.stack(
                 [
-                    np.concatenate([idleness, np.roll(at, -a), np.roll(target, -a)])
+                    np.concatenate(
+                        [idleness[a % idleness.shape[0]], np.roll(at, -a), np.roll(target, -a)]
+                    )
                     for a in range(self.n_agents)
                 ]
             )
@@ -815,7 +820,7 @@ class PatrolEnv(OptionsView, ParallelEnv):
             features = np.zeros((self.n_agents, 5), np.int64)
             _paper_features(
                 self.g.offsets, self.g.neighbors, sim.position, sim.origin, sim.edge,
-                sim.arrive_at, sim.last_visit, t, self.max_degree, features,
+                sim.arrive_at, known, t, self.max_degree, features,
             )  # fmt: skip
             width = 5 if self.observation == "gbla" else 4
             rows = {a: features[a, :width].copy() for a in range(self.n_agents)}
@@ -823,6 +828,11 @@ class PatrolEnv(OptionsView, ParallelEnv):
             name: {"observation": rows[i], "action_mask": self._mask(i)}
             for name, i in ((name, self.agent_name_mapping[name]) for name in names)
         }
+
+    def _known(self) -> np.ndarray:
+        """The last visits the agents know: shared (``[1, n]``), or each one's belief."""
+        sim = self.sim
+        return sim.belief if sim.belief.shape[0] > 1 else sim.last_visit.reshape(1, -1)
 
     def _infos(self, names: list[str] | None = None) -> dict[str, dict]:
         names = self.agents if names is None else names
@@ -861,15 +871,17 @@ class PatrolEnv(OptionsView, ParallelEnv):
 
 
 @njit(cache=True)
-def _paper_features(offsets, neighbors, position, origin, edge, arrive_at, last_visit, t, d, out):
+def _paper_features(offsets, neighbors, position, origin, edge, arrive_at, known, t, d, out):
     """Santana et al. §4.4 features (i)-(v) of every agent, relative to ``position``.
 
     The ``reference`` backend's direct scan (every other agent for every
     neighbour); the compiled step counts the agents heading to each node once
-    (:func:`patrol_cli.sim.stepping.paper_features`).
+    (:func:`patrol_cli.sim.stepping.paper_features`). ``known``: the shared last visits
+    (``int64[1, n]``) or each agent's belief (``int64[r, n]``).
     """
     r = position.size
     for a in range(r):
+        last_visit = known[a if known.shape[0] > 1 else 0]
         v = position[a]
         lo = offsets[v]
         deg = offsets[v + 1] - lo

@@ -173,6 +173,11 @@ class VectorPatrolEnv(OptionsView, VectorEnv):
             wlu_penalty=wlu_penalty, illegal_action=illegal_action, world=world,
         )  # fmt: skip
         one = self.single
+        if one.motion.communicates:
+            raise PatrolError(
+                "vector_env: world.communication: the batch shares idleness perfectly; "
+                "parallel_env runs a delay, a loss or a range"
+            )
         if isinstance(one.options.world_spec.speeds, SpeedDistribution):
             raise PatrolError(
                 "vector_env: world.speeds: a distribution draws each episode's speeds; "

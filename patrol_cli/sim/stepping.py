@@ -42,9 +42,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from patrol_cli.sim.kernel import close_window, leave, series
+from patrol_cli.sim.kernel import close_window, deliver, leave, send, series
 from patrol_cli.sim.pcg64 import randint
-from patrol_cli.sim.state import PARKED
+from patrol_cli.sim.state import COMM, DELAY, LOSS, PARKED
 
 SELFISH, WONDERFUL_LIFE, TEAM = 0, 1, 2
 
@@ -132,6 +132,11 @@ def next_cycle(
         return 0
     sim.n_order[0] = m
     measured = tn > measure_from
+    # A world with messages (patrol_cli.sim.world): the mail due, then each visit's news.
+    comm = g.motion[COMM] != 0.0
+    belief, mail, mail_ends = sim.belief, sim.mail, sim.mail_ends
+    if comm:
+        deliver(mail, mail_ends, belief, tn)
     cycle_phi = 0.0
     # The tallies in registers (as in kernel.run_segment): an int64[4]
     # array for them costs an allocation per cycle, the batch's largest overhead.
@@ -156,6 +161,11 @@ def next_cycle(
             node_visits[v] += 1
             agent_node_visits[a, v] += 1
         last_visit[v] = tn
+        if comm:  # the idleness the agent believes it finds, then its news to the others
+            phi = tn - belief[a, v]
+            belief[a, v] = tn
+            send(sim.arrive_at, position, sim.origin, belief, mail, mail_ends, g.reach,
+                 sim.comm_rng, np.int64(g.motion[DELAY]), g.motion[LOSS], a, v, tn)  # fmt: skip
         if on_visit is not None:  # pruned when compiled for None
             on_visit(g, sim, ss, a, v, phi, tn)
         found[a] = phi
@@ -290,15 +300,18 @@ def advance(
 
 
 @njit(cache=True, inline="always")
-def paper_features(offsets, neighbors, position, origin, edge, arrive_at, last_visit, t, d, out):
+def paper_features(offsets, neighbors, position, origin, edge, arrive_at, known, t, d, out):
     """Santana et al. §4.4 features (i)-(v) of every agent, relative to ``position``.
 
     ``out`` is ``int64[r, 4]`` (BBLA, (i)-(iv)) or ``int64[r, 5]`` (GBLA, with (v)
-    the bitmask of neighbours another agent in transit is heading to).
+    the bitmask of neighbours another agent in transit is heading to). ``known`` is
+    the last visits the agents know: ``int64[1, n]``, the shared ones, or ``int64[r,
+    n]``, each agent's own belief (a world with messages, :mod:`patrol_cli.sim.world`).
     """
     r = position.size
     with_intentions = out.shape[1] > 4
-    heading = np.zeros(last_visit.size, np.int64)  # agents in transit to each node
+    own = known.shape[0] > 1
+    heading = np.zeros(known.shape[1], np.int64)  # agents in transit to each node
     if with_intentions:
         for b in range(r):
             if t < arrive_at[b] < PARKED:  # a parked agent is heading nowhere
@@ -316,9 +329,10 @@ def paper_features(offsets, neighbors, position, origin, edge, arrive_at, last_v
         best = 0
         worst = 0
         # Idleness t - last_visit is highest where last_visit is lowest.
-        best_last = worst_last = last_visit[neighbors[lo]]
+        row = a if own else 0
+        best_last = worst_last = known[row, neighbors[lo]]
         for i in range(1, deg):
-            last = last_visit[neighbors[lo + i]]
+            last = known[row, neighbors[lo + i]]
             if last < best_last:
                 best, best_last = i, last
             if last > worst_last:
@@ -341,14 +355,17 @@ def paper_features(offsets, neighbors, position, origin, edge, arrive_at, last_v
 def full_observation(sim, t, scale, high, out):
     """Every agent's ``full`` observation: idleness x ``scale`` (capped), positions, targets.
 
-    Row ``a``: every node's ``min((t - last_visit) * scale, high)``, then every
-    agent's node (where it stands, or the node it left) and target, from ``a`` on.
+    Row ``a``: every node's ``min((t - last_visit) * scale, high)`` (of its own belief
+    in a world with messages), then every agent's node (where it stands, or the node
+    it left) and target, from ``a`` on.
     """
     n = sim.last_visit.size
     r = sim.position.size
+    known = sim.belief if sim.belief.shape[0] > 1 else sim.last_visit.reshape(1, n)
     for a in range(r):
+        row = a if known.shape[0] > 1 else 0
         for v in range(n):
-            x = (t - sim.last_visit[v]) * scale
+            x = (t - known[row, v]) * scale
             out[a, v] = np.float32(x if x < high else high)
         for j in range(r):
             b = (a + j) % r
@@ -403,6 +420,7 @@ def observe(
     if mode == FULL:
         full_observation(sim, t, scale, high, full)
     else:
+        n = sim.last_visit.size
         paper_features(
             g.offsets,
             g.neighbors,
@@ -410,7 +428,7 @@ def observe(
             sim.origin,
             sim.edge,
             sim.arrive_at,
-            sim.last_visit,
+            sim.belief if sim.belief.shape[0] > 1 else sim.last_visit.reshape(1, n),
             t,
             d,
             features,
