@@ -1,18 +1,20 @@
-r"""The world agents move in: speeds, time resolution, travel-time noise, dwell, interference.
+r"""The world agents move in: speeds, time, noise, dwell, interference and messages.
 
 The ideal world of :mod:`patrol_cli.sim.semantics` (one speed, integer travel times, no
 noise, no interference) is the default; a spec's ``world:`` block changes it. Every
-option is applied when an agent leaves a node, in one function,
-:func:`patrol_cli.sim.kernel.leave` (its plain-Python twin is :func:`leave_py`), so
-the compiled loop, the reference loop and the environments share it.
+motion is applied when an agent leaves a node, in one function,
+:func:`patrol_cli.sim.kernel.leave` (its plain-Python twin is :func:`leave_py`), and
+every message when a node is visited (:func:`patrol_cli.sim.kernel.send`), so the
+compiled loop, the reference loop and the environments share them.
 
 Time
     ``resolution`` cycles make one *time unit* of the map (today 1). An agent of speed
     ``s`` takes ``max(1, ceil(L · resolution / s))`` cycles on an edge of length ``L``
     (``weights: unit`` makes every ``L`` the spec's speed, one time unit at nominal
-    speed). Strategies plan with the nominal travel times (the spec's ``speed``); each
-    agent walks at its own. Every idleness figure is reported in time units (cycles /
-    resolution); ``eval.cycles``, ``warmup`` and an event's ``at`` stay in cycles.
+    speed). Strategies plan with the nominal travel times (the mean of the agents'
+    speeds, else the spec's ``speed``); each agent walks at its own. Every idleness
+    figure is reported in time units (cycles / resolution); ``eval.cycles``, ``warmup``
+    and an event's ``at`` stay in cycles.
 
 Noise
     Each traversal's duration is ``max(1, round(base · X))``, drawn when the agent
@@ -22,8 +24,9 @@ Noise
     ``cv <= 1/sqrt(3)``); ``lognormal`` is ``exp(mu + sigma·z)``, ``sigma² = ln(1 + cv²)``,
     ``mu = −sigma²/2``, ``z`` one Box–Muller normal (two draws) clipped to ±6. Rounding to
     the nearest cycle, not up, keeps the mean and makes ``cv → 0`` the ideal world. The
-    draws come from a generator of their own, spawned from the run's seed, so noise never
-    shifts the run's other draws (the arrival order, a strategy's choices).
+    draws come from a generator of their own, keyed off the run's seed
+    (:func:`child_seed`), so noise never shifts the run's other draws (the arrival
+    order, a strategy's choices).
 
 Dwell
     An agent reaching its goal waits ``dwell`` time units there, then visits and decides:
@@ -44,11 +47,25 @@ Interference
     source measures straight-line distance continuously; here proximity is measured
     at nodes only: two agents crossing mid-edge do not interfere.
 
+Communication
+    Every visit is news to every other agent: lost with probability ``loss`` (a generator
+    of its own), out of range beyond ``hops`` edges or ``distance`` between the nodes'
+    coordinates (where the receiver stands, or the node it left), and delivered
+    ``delay`` time units later. Each agent then holds its own belief of the last visits
+    (``SimState.belief``), updated by its own visits at once; while it decides, the
+    kernel swaps it in for ``sim.last_visit``, so a strategy that reads the shared
+    idleness decides on what reached it, and the idleness it finds at a visit is its
+    belief's. The metrics stay those of the true visits. A strategy whose agents share
+    nothing (``Strategy.messages == ()``) runs without messages. Intentions, bids, plans
+    and targets are still exchanged perfectly. The sources' messages are lossless and
+    global (patrolling_sim's one topic); ``loss`` and a range are extensions.
+
 Profiles
     ``ideal`` (today), ``noisy`` (M2Bench's uniform jitter at the middle of its 5–25 %
     sweep, ``frac = 0.15``) and ``robots`` (patrolling_sim as of 2014-05 onward, the world
-    of the CBLS and DTA papers: 1 m/s, the 2 m / 3 s / 10 s interference, a 3 s goal wait as
-    in its ``run_exp.sh``, five cycles per second as its 5 Hz local planner). ``robots``
+    of the CBLS and DTA papers: 1 m/s, the 2 m / 3 s / 10 s interference, a 3 s goal wait
+    and messages 0.2 s late as in its ``run_exp.sh`` (there the sender sleeps the delay
+    before it publishes), five cycles per second as its 5 Hz local planner). ``robots``
     is given in metres and seconds and converted with the map's ``scale`` (metres per
     length unit; one when the map gives none). No source sets a travel-time noise for
     its robots (Stage executes velocities exactly; the variation comes from navigation),
@@ -127,7 +144,10 @@ class Communication(_Block):
     loss: float = Field(0, ge=0, le=1, description="Probability that a message is lost.")
     hops: int | None = Field(None, ge=0, description="Range in hops (none: unlimited).")
     distance: float | None = Field(
-        None, ge=0, description="Range in length units between nodes (needs coordinates)."
+        None,
+        ge=0,
+        description="Range between the nodes' coordinates, in their unit (metres on the "
+        "patrolling_sim maps).",
     )
 
     @property
