@@ -17,7 +17,9 @@ AMD EPYC on 2026-12-17 (floating-point results may differ on another CPU). On 20
 the same 116 matched on an Intel Xeon, with node priorities and events in the code; the
 file also holds four cases of dtap and grav, written from the code of that date. The four
 cases of sebs and cbls were written again from the code of ed1f3d4, after their defaults
-became their sources' (the state term for announced neighbours, the compiled reward rule).
+became their sources' (the state term for announced neighbours, the compiled reward rule);
+the six of gbs, sebs and dtag again after G2 and DTAG's idleness took their sources' units
+(``g2: derived`` and ``units: cycles`` reproduce the earlier entries).
 The world's state arrays (``patrol_cli.sim.world``) are left out of the state's hash: they
 stay zero in the ideal world, which the check asserts.
 
