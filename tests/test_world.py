@@ -387,3 +387,15 @@ def test_the_environment_in_a_world_equals_patrol_eval():
         observations, *_ = env.step(strategy.actions(observations))
     metrics = env.metrics()
     assert metrics.as_dict().items() <= record.items()
+
+
+def test_the_series_is_in_time_units_as_the_metrics():
+    # One agent on a ring of 6 at resolution 4, speed 1.5 (tau = 18 cycles): every
+    # 100-cycle block after the warm-up averages about (tau - 1) / 2 / 4 time units.
+    w = parse_world({"speeds": 1.5, "resolution": 4})
+    run = _sim(load_map("ring:6"), "sc", 1, world=w)
+    m = run.run(1800, warmup=36, series_every=180)
+    blocks = [row["average_idleness"] for row in run.series]
+    assert blocks == pytest.approx([m.average_idleness] * 10)
+    assert m.average_idleness == pytest.approx(17 / 2 / 4)
+    assert max(row["worst_idleness"] for row in run.series) == m.worst_idleness

@@ -312,7 +312,7 @@ class Simulation:
 
     def _series_row(self, t0: int, t1: int, origin: int, acc: Acc, w: WeightedSums) -> dict:
         n, cycles = self.graph.n_nodes, t1 - t0
-        return {
+        row = {
             "cycle": t1 - origin,  # cycles after the window's origin, as an event's ``at``
             "average_idleness": float(acc.node_integral.sum()) / (n * cycles),
             "worst_idleness": int(acc.worst[0]),
@@ -320,6 +320,11 @@ class Simulation:
             "weighted_worst_idleness": w.worst,
             "agents": self.last_active,
         }
+        if self.resolution != 1:  # idleness in time units, as the run's metrics
+            for k in ("average_idleness", "worst_idleness", "weighted_average_idleness",
+                      "weighted_worst_idleness"):  # fmt: skip
+                row[k] = row[k] / self.resolution
+        return row
 
     # -- events ------------------------------------------------------------------------
 
