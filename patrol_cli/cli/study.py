@@ -324,6 +324,9 @@ def rankings_cmd(
     out: Annotated[
         Path, typer.Option("--out", "-o", help="Where RANKINGS.md and robots/ go.")
     ] = Path("results/leaderboard"),
+    notes: Annotated[
+        Path, typer.Option(help="Markdown appended as 'What the numbers say'.")
+    ] = Path("docs/rankings-notes.md"),
     workers: WorkersOpt = WORKERS,
     resume: ResumeOpt = False,
     force: ForceOpt = False,
@@ -358,7 +361,7 @@ def rankings_cmd(
         rankings.measure_following(runs / "following.csv")
     boards = {name: board if name == "ideal" else specs[name].output_dir() for name in chosen}
     path = rankings.write_rankings(
-        boards, out, _wall(report_only, wall, t0), following=runs / "following.csv"
+        boards, out, _wall(report_only, wall, t0), following=runs / "following.csv", notes=notes
     )
     typer.echo(f"rankings -> {path}")
     if "robots" in specs:

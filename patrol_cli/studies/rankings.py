@@ -265,10 +265,12 @@ def write_rankings(
     out: Path,
     wall_s: float | None = None,
     following: Path | None = None,
+    notes: Path | None = None,
 ) -> Path:
     """Judge every claim on every board (``{world: runs directory}``); write RANKINGS.md.
 
-    ``following``: the follow share's table (:func:`measure_following`), when measured.
+    ``following``: the follow share's table (:func:`measure_following`), when measured;
+    ``notes``: Markdown appended as "What the numbers say", when the file exists.
     """
     from patrol_cli.maps import load_map
 
@@ -320,6 +322,8 @@ def write_rankings(
     lines += _rank_lines(frames)
     if following is not None and following.is_file():
         lines += ["", *_following_lines(pd.read_csv(following))]
+    if notes is not None and notes.is_file():
+        lines += ["", "## What the numbers say", "", notes.read_text().strip()]
     path = out / "RANKINGS.md"
     atomic.write_text(path, "\n".join(lines) + "\n")
     return path
