@@ -140,6 +140,34 @@ def test_kernel_equals_reference_in_every_world(name, world):
             np.testing.assert_array_equal(x, y)
 
 
+@pytest.mark.parametrize("name", ["bbla", "gbla"])
+@pytest.mark.parametrize("world", [EVERYTHING, "robots"], ids=["everything", "robots"])
+def test_learners_equal_their_reference_in_every_world(name, world):
+    # Learning on: every action's discount is read at its whole duration, waits and
+    # noise included, in both twins.
+    w = parse_world(world)
+    runs = [
+        _sim(load_map("map_a"), name, 4, seed=5, world=w, backend=b)
+        for b in ("kernel", "reference")
+    ]
+    ms = [r.run(1500, warmup=31) for r in runs]
+    assert ms[0] == ms[1]
+    for x, y in zip(runs[0].state, runs[1].state, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_a_learners_discount_covers_its_longest_action():
+    # world: robots adds a 3 s wait and a 3 s stop (30 cycles) to the longest edge:
+    # an action can last g.longest cycles, and its reward is discounted gamma^d.
+    run = _sim(load_map("map_a"), "bbla", 3, world=parse_world("robots"))
+    longest = int(run.g.longest[0])
+    assert longest > int(run.g.travel.max()) + 30
+    table = run.ss.discount
+    assert table.size == longest + 1
+    gamma = 0.9  # the paper's, per cycle (gamma_per: cycle)
+    assert table[longest] == math.pow(gamma, longest) and table[0] == 1.0
+
+
 def test_a_world_with_events_matches_its_reference():
     w = parse_world(EVERYTHING)
     events = [{"at": 100, "remove_agents": 1}, {"at": 200, "add_agents": 2}]
@@ -367,21 +395,22 @@ def test_an_agent_observes_its_own_belief():
 # -- the environments ---------------------------------------------------------------------
 
 
-def test_the_environment_in_a_world_equals_patrol_eval():
+@pytest.mark.parametrize("name", ["cr", "gbs"])  # without messages, and with them
+def test_the_environment_in_a_world_equals_patrol_eval(name):
     from patrol_cli.env.policies import policy
     from patrol_cli.experiment.runs import record_of, simulate
     from patrol_cli.experiment.tasks import RunTask
 
     world = parse_world({**EVERYTHING, "speeds": {"dist": "uniform", "low": 0.8, "high": 1.2}})
     task = RunTask(
-        spec="t", map="map_b", weights="real", strategy="cr", params=(), agents=6, seed=5,
+        spec="t", map="map_b", weights="real", strategy=name, params=(), agents=6, seed=5,
         base_seed=2004, speed=1.0, start="random", eval_cycles=3000, eval_warmup=0,
         world=world.label(),
     )  # fmt: skip
     record, _ = simulate(task)
     assert record_of(task, record, 0.0)["world"] == world.label()
     env = parallel_env(map="map_b", agents=6, max_cycles=3000, world=world)
-    strategy = policy(env, "cr")
+    strategy = policy(env, name)
     observations, _ = env.reset(options={"rng": task.rng()})
     while env.agents:
         observations, *_ = env.step(strategy.actions(observations))

@@ -547,7 +547,10 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
     sizes = [s.size for s in segments]
     starts_at = _HEADER + np.concatenate([[0], np.cumsum(sizes)[:-1]])
     gamma = cycle_gamma(p.gamma, p.gamma_per, np.asarray(g.travel))
-    discount = discount_table(gamma, p.discount, int(np.max(g.travel)))
+    # An action lasts from the decision to the next one: in a world with waits, noise or
+    # slower agents up to g.longest cycles, beyond the longest nominal edge.
+    longest = max(int(np.max(g.travel)), int(g.longest[0]))
+    discount = discount_table(gamma, p.discount, longest)
     if p.objective == "average":
         discount = np.ones_like(discount)  # R-learning: undiscounted returns and max Q(s')
     # DISCOUNT (where the table starts in floats) sits between the segments' starts.
