@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pettingzoo import ParallelEnv
@@ -37,8 +38,9 @@ from patrol_cli.env.parallel import PatrolEnv
 from patrol_cli.env.vector import LIVE, VectorPatrolEnv
 from patrol_cli.errors import PatrolError
 from patrol_cli.sim import pcg64, stepping
-from patrol_cli.sim.state import copy_tuple
+from patrol_cli.sim.state import COMM, copy_tuple
 from patrol_cli.sim.strategy import Setup
+from patrol_cli.sim.world import swap_belief_py
 from patrol_cli.strategies.learners import state_q
 
 
@@ -87,7 +89,7 @@ class StrategyPolicy:
         g, t = env.decision_graph, env.t
         for name in env.deciding_agents:
             a = env.agent_name_mapping[name]
-            k = int(self.strategy.decide(g, scratch, ss, env.np_random, a, t))
+            k = self._decide(g, scratch, ss, a, t)
             out[name] = env.action_of(a, k)
             stepping.depart(g, scratch, a, k)
         return out
@@ -103,8 +105,23 @@ class StrategyPolicy:
         a = env.agent_name_mapping[agent]
         if not observation["action_mask"][: env.noop].any():
             return env.noop
-        k = int(self.strategy.decide(env.decision_graph, env.sim, ss, env.np_random, a, env.t))
+        k = self._decide(env.decision_graph, env.sim, ss, a, env.t)
         return env.action_of(a, k)
+
+    def _decide(self, g: Any, sim: Any, ss: Any, a: int, t: int) -> int:
+        """The strategy's decision for agent ``a`` on what reached it, as in the compiled loop.
+
+        In a world with communication the agent decides on its own belief of the last
+        visits (:func:`patrol_cli.sim.world.swap_belief_py`), swapped back after.
+        """
+        comm = g.motion[COMM] != 0
+        if comm:
+            swap_belief_py(sim, a)
+        try:
+            return int(self.strategy.decide(g, sim, ss, self.env.np_random, a, t))
+        finally:
+            if comm:
+                swap_belief_py(sim, a)
 
     def for_agent(self, agent: str) -> AgentPolicy:
         """A controller for one agent, with PettingZoo's ``act(observation) -> action``."""
