@@ -22,7 +22,7 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation, kernel
 from patrol_cli.sim.pcg64 import STATE
-from patrol_cli.sim.state import COMM, LOGNORMAL, UNIFORM
+from patrol_cli.sim.state import COMM, LOGNORMAL, SECONDS, UNIFORM
 from patrol_cli.sim.world import PROFILES, WorldSpec, noisy_py, parse_world, world_of
 
 NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
@@ -86,6 +86,19 @@ def test_metres_use_the_maps_scale(write_map):
                                                   "lengths")}, "scale": 0.05})  # fmt: skip
     m = _sim(g, "cr", 1, world=parse_world("robots")).run(500, warmup=100)
     assert m.worst_idleness == pytest.approx(49 / 5)
+
+
+def test_metres_alone_walk_the_maps_scale(write_map):
+    # units: metres and nothing else: 1 m/s over 0.05 m per unit, one cycle per second:
+    # 40 units are 2 m, 2 cycles; one agent visits each node every 4 s (worst 3).
+    g = load_map(write_map(["a", "b"], [("a", "b", 40.0)], name="line40"))
+    g = type(g)(**{**{f: getattr(g, f) for f in ("name", "node_ids", "offsets", "neighbors",
+                                                  "lengths")}, "scale": 0.05})  # fmt: skip
+    world = parse_world({"units": "metres"})
+    assert not world.ideal
+    run = _sim(g, "cr", 1, world=world)
+    assert run.run(40, warmup=8).worst_idleness == 3
+    assert run.g.motion[SECONDS] == 1.0
 
 
 # -- the ideal world, exactly ------------------------------------------------------------

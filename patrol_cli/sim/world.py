@@ -240,9 +240,10 @@ class WorldSpec(_Block):
 
     @property
     def ideal(self) -> bool:
-        """Whether this is today's world exactly (nothing for the kernel to do)."""
+        """Whether this is the ideal world exactly (nothing for the kernel to do)."""
         return (
-            self.speeds is None
+            self.units == "map"
+            and self.speeds is None
             and self.resolution == 1
             and self.noise.cv == 0
             and self.dwell == 0
