@@ -21,9 +21,19 @@ from patrol_cli.env import parallel_env, vector_env
 from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation, kernel
-from patrol_cli.sim.pcg64 import STATE
+from patrol_cli.sim.pcg64 import STATE, to_row
 from patrol_cli.sim.state import COMM, LOGNORMAL, UNIFORM
-from patrol_cli.sim.world import PROFILES, WorldSpec, noisy_py, parse_world, world_of
+from patrol_cli.sim.world import (
+    MAX_CYCLES,
+    NOISE_KEY,
+    PROFILES,
+    WorldSpec,
+    child_seed,
+    noisy_py,
+    parse_world,
+    send_py,
+    world_of,
+)
 
 NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
 
@@ -199,6 +209,40 @@ def test_strategies_with_messages_feel_them(name):
     assert _sim(g, name, 5, seed=2, world=world).run(1500) != _sim(g, name, 5, seed=2).run(1500)
 
 
+MESSAGES = sorted(n for n in NON_LEARNERS if strategies.get(n).messages)
+
+
+@pytest.mark.parametrize("twin", ["kernel", "reference"])
+def test_a_message_reaches_only_the_receivers_within_its_distance(twin):
+    # line:4 has its nodes at x = 0, 1, 2, 3. Agent 0 visits node 0 at cycle 5 with a
+    # range of 1.5: agent 1, standing on node 1 (1 away), hears it; agent 2, on node 3
+    # (3 away), does not.
+    g = load_map("line:4")
+    world = parse_world({"communication": {"distance": 1.5}})
+    run = _sim(g, "gbs", 3, start=["0", "1", "3"], world=world)
+    st = run.state
+    assert run.g.reach.shape == (4, 4) and list(st.position) == [0, 1, 3]
+    if twin == "kernel":
+        kernel.send(st.arrive_at, st.position, st.origin, st.belief, st.mail, st.mail_ends,
+                    run.g.reach, st.comm_rng, 0, 0.0, 0, 0, 5)  # fmt: skip
+    else:
+        send_py(run.g, st, 0, 0, 5)
+    assert list(st.belief[:, 0]) == [0, 5, 0]
+
+
+@pytest.mark.parametrize("name", MESSAGES)
+def test_kernel_equals_reference_with_a_distance(name):
+    # A range in coordinates (grid:3x3's nodes are 1 apart), with a delay and a loss.
+    w = parse_world({**EVERYTHING, "communication": {"delay": 2, "loss": 0.2, "distance": 1.5}})
+    graph = load_map("grid:3x3")
+    runs = [_sim(graph, name, 3, seed=5, world=w, backend=b) for b in ("kernel", "reference")]
+    assert runs[0].g.reach.shape == (9, 9) and not runs[0].g.reach.all()
+    ms = [r.run(600, warmup=31) for r in runs]
+    assert ms[0] == ms[1]
+    for x, y in zip(runs[0].state, runs[1].state, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
 # -- the noise ----------------------------------------------------------------------------
 
 
@@ -216,17 +260,26 @@ def test_noise_draws_match_their_twin_and_have_the_cv(kind, p1, p2):
     assert x.std() / x.mean() == pytest.approx(0.2 if kind == UNIFORM else 0.3, rel=0.05)
 
 
-def test_noise_has_its_own_generator():
-    # The run's generator draws the same with and without noise (start, order, choices).
+@pytest.mark.parametrize("name", ["cr", "random"])
+def test_noise_has_its_own_generator(name):
+    # Building a noisy run draws from the run's generator exactly what the ideal run
+    # draws (the starts, the strategy's setup); its noise generator is the child of the
+    # run's seed keyed NOISE_KEY, not a draw from the run's generator.
     g = load_map("map_a")
-    runs = [_sim(g, "random", 4, seed=1, world=parse_world(w)) for w in (None, "noisy")]
-    for r in runs:
-        r.run(300)
-    assert runs[0].rng.random() != runs[1].rng.random()  # the runs differ ...
-    fresh = [np.random.default_rng(1) for _ in range(2)]
-    assert fresh[0].random() == fresh[1].random()
-    noisy = runs[1]
-    assert noisy.state.noise_rng.any() and not runs[0].state.noise_rng.any()
+    runs = [_sim(g, name, 4, seed=1, world=parse_world(w)) for w in (None, "noisy")]
+    assert runs[0].rng.bit_generator.state == runs[1].rng.bit_generator.state
+    expected = np.zeros(STATE, np.uint64)
+    to_row(np.random.Generator(np.random.PCG64(child_seed(np.random.default_rng(1), NOISE_KEY))),
+           expected)  # fmt: skip
+    np.testing.assert_array_equal(runs[1].state.noise_rng, expected)
+    assert not runs[0].state.noise_rng.any()
+    if name == "cr":
+        # cr's decisions draw alike in both worlds: 300 noisy cycles draw noise from
+        # its own generator and leave the run's generator where the ideal run leaves it.
+        for r in runs:
+            r.run(300)
+        assert runs[0].rng.bit_generator.state == runs[1].rng.bit_generator.state
+        assert (runs[1].state.noise_rng != expected).any()  # the noise was drawn
 
 
 # -- labels and bad values ----------------------------------------------------------------
@@ -264,6 +317,33 @@ BAD = {
     "dist": ({"noise": {"dist": "gamma", "cv": 0.1}}, ["world.noise.dist"]),
     "dwell": ({"dwell": -1}, ["world.dwell"]),
     "stop": ({"interference": {"stop": 0}}, ["world.interference.stop"]),
+    "inf-dwell": ({"dwell": math.inf}, ["world.dwell", "finite"]),
+    "nan-resolution": ({"resolution": math.nan}, ["world.resolution", "finite"]),
+    "inf-cv": ({"noise": {"dist": "lognormal", "cv": math.inf}}, ["world.noise.cv", "finite"]),
+    "inf-delay": ({"communication": {"delay": math.inf}}, ["world.communication.delay"]),
+    "inf-speed": ({"speeds": {"low": 1, "high": math.inf}}, ["world.speeds.high", "finite"]),
+    "inf-refractory": (
+        {"interference": {"refractory": math.inf}},
+        ["world.interference.refractory", "finite"],
+    ),  # fmt: skip
+    "speeds-low": (
+        {"speeds": {"dist": "uniform", "low": -1, "high": 2}},
+        ["world.speeds.low", "greater than 0"],
+    ),  # fmt: skip
+    "speeds-dist": ({"speeds": {"dist": "normal", "low": 1, "high": 2}}, ["world.speeds.dist"]),
+    "speeds-word": ({"speeds": "fast"}, ["world.speeds", "'fast'"]),
+    "speeds-bool": ({"speeds": True}, ["world.speeds", "True"]),
+    "speeds-bool-item": ({"speeds": [1, True]}, ["world.speeds", "True"]),
+    "huge-delay": (
+        {"resolution": 1e9, "communication": {"delay": 1000}},
+        ["world.communication.delay", "1e+12 cycles", "1e+08"],
+    ),  # fmt: skip
+    "huge-dwell": ({"profile": "robots", "dwell": 1e8}, ["world.dwell", "1e+08"]),
+    "huge-action": ({"resolution": 1e9}, ["world.resolution", "ring:6", "1e+09 cycles", "1e+08"]),
+    "huge-mailbox": (
+        {"communication": {"delay": 6e7}},
+        ["world.communication.delay", "mailbox", "1e+08"],
+    ),  # fmt: skip
 }
 
 
@@ -289,6 +369,37 @@ def test_bad_world_values_are_one_line(tmp_path, case):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1, res.stderr
     for w in [str(spec), *words]:
+        assert w in lines[0], (w, lines[0])
+    assert not out.exists()
+
+
+def test_the_limit_is_generous():
+    # A second of the robots world at 1000 cycles per second is far inside the limit.
+    assert parse_world({"profile": "robots", "resolution": 1000}).resolution == 1000
+    assert MAX_CYCLES == 10**8
+
+
+def test_a_distance_needs_coordinates_before_any_run(tmp_path):
+    # map_a has no coordinates: the spec is rejected when it is checked, naming its file.
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "name": "bad",
+                "maps": ["grid:3x3", "map_a"],
+                "strategies": ["gbs"],
+                "agents": [2],
+                "eval": {"cycles": 50},
+                "world": {"communication": {"distance": 2.0}},
+            }  # fmt: skip
+        )
+    )
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["eval", str(spec), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    for w in [str(spec), "world.communication.distance", "map_a", "no coordinates"]:
         assert w in lines[0], (w, lines[0])
     assert not out.exists()
 

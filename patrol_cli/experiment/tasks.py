@@ -23,7 +23,16 @@ from patrol_cli import strategies
 from patrol_cli.errors import PatrolError
 from patrol_cli.experiment.spec import Spec, format_params
 from patrol_cli.maps import Graph, load_map
-from patrol_cli.sim.events import check_events, events_of
+from patrol_cli.sim.events import added_agents, check_events, events_of
+from patrol_cli.sim.world import (
+    MAX_CYCLES,
+    Z_CLIP,
+    SpeedDistribution,
+    WorldSpec,
+    nominal_speed,
+    to_cycles,
+    world_of,
+)
 
 COMPLETED, RUNNING, FAILED, INTERRUPTED = "COMPLETED", "RUNNING", "FAILED", "INTERRUPTED"
 
@@ -234,9 +243,11 @@ def check_tasks(tasks: Iterable[RunTask]) -> None:
     """Fail fast, before anything is written, on bad maps, populations or parameters.
 
     Parameters are checked per run: a sweep can combine values that are valid alone.
-    Events are checked against every map they meet (edges, connectivity, nodes, agents).
+    Events are checked against every map they meet (edges, connectivity, nodes, agents),
+    and the world against every map it meets (:func:`check_world`).
     """
     checked: set[tuple[str, int]] = set()
+    worlds: set[tuple[Any, ...]] = set()
     for t in tasks:
         t.model  # noqa: B018 (merged and validated here, once: PatrolError naming the run)
         graph = cached_map(t.map_source)
@@ -251,6 +262,66 @@ def check_tasks(tasks: Iterable[RunTask]) -> None:
                 check_events(graph, events_of(t.events), t.agents, t.allow_disconnect)
             except PatrolError as e:
                 raise PatrolError(f"{t.map}: {e}") from None
+        slots = t.agents + added_agents(events_of(t.events)) if t.events else t.agents
+        key = (t.map, t.map_source, t.weights, t.speed, t.world, slots)
+        if key not in worlds:
+            worlds.add(key)
+            check_world(world_of(t.world), graph, t.map, t.weights, t.speed, slots)
+
+
+def check_world(world: WorldSpec, graph: Graph, name: str, weights: str, speed: float,
+                slots: int) -> None:  # fmt: skip
+    """What a world needs of a map, and the sizes it allocates there, as one PatrolError.
+
+    A ``communication.distance`` needs the map's coordinates. One action (the longest
+    edge at the slowest speed, stretched by the largest noise, with the dwell and a
+    stop) and the mailbox (``slots`` agents times the delay's cycles, plus one) may span
+    at most :data:`~patrol_cli.sim.world.MAX_CYCLES` cycles.
+    """
+    c = world.communication
+    if c.distance is not None and graph.coords is None:
+        raise PatrolError(f"world.communication.distance: map {name} has no coordinates; use hops")
+    scale = graph.scale if graph.scale is not None and world.units == "metres" else 1.0
+    per_unit = 1.0 / scale
+    v = world.speeds
+    if v is None:
+        slowest = nominal_speed(world, speed, scale)
+    elif isinstance(v, SpeedDistribution):
+        slowest = v.low * per_unit
+    else:
+        slowest = min(v[:slots] if isinstance(v, list) else [v]) * per_unit
+    if weights == "unit":
+        edge = nominal_speed(world, speed, scale)
+    else:
+        edge = float(graph.lengths.max()) if graph.lengths.size else 1.0
+    xmax = 1.0
+    if world.noise.cv > 0:
+        cv = world.noise.cv
+        if world.noise.dist == "uniform":
+            xmax = 1 + 3**0.5 * cv
+        else:
+            sigma2 = float(np.log1p(cv * cv))
+            xmax = float(np.exp(-sigma2 / 2 + Z_CLIP * sigma2**0.5))
+    stop = world.interference.stop if world.interference is not None else 0.0
+    waits = to_cycles(world.dwell, world.resolution) + to_cycles(stop, world.resolution)
+    longest = edge * world.resolution / slowest * xmax + waits + 1
+    if longest > MAX_CYCLES:
+        field = (
+            "world.resolution" if world.resolution != 1
+            else "world.speeds" if v is not None else "speed"
+        )  # fmt: skip
+        raise PatrolError(
+            f"{field}: one action on {name} can take {longest:.3g} cycles (its longest "
+            f"edge at the slowest speed, with noise, dwell and stop), beyond the limit of "
+            f"{MAX_CYCLES:.0e}; lower the resolution or raise the speeds"
+        )
+    if not c.perfect:
+        mail = slots * (to_cycles(c.delay, world.resolution) + 1) + 1
+        if mail > MAX_CYCLES:
+            raise PatrolError(
+                f"world.communication.delay: {slots} agents need a mailbox of {mail:.3g} "
+                f"visits at this delay and resolution, beyond the limit of {MAX_CYCLES:.0e}"
+            )
 
 
 def eval_rng(task: RunTask) -> np.random.Generator:

@@ -79,7 +79,15 @@ import math
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.sim.pcg64 import STATE, random_py, to_row
@@ -112,8 +120,33 @@ from patrol_cli.sim.state import (
 Z_CLIP = 6.0
 
 
+#: The most cycles a world may make one duration (``dwell``, ``interference.stop`` and
+#: ``refractory``, ``communication.delay``: checked by :class:`WorldSpec`), one action
+#: (the longest edge at the slowest speed, with noise, dwell and stop) or its mailbox
+#: (agents x (delay + 1) visits) span (checked per map by
+#: :func:`patrol_cli.experiment.tasks.check_world`): the kernel allocates a calendar
+#: of the longest action and the mailbox whole.
+MAX_CYCLES = 10**8
+
+
 class _Block(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def _field_error(model: str, loc: tuple[str, ...], message: str, value: Any) -> ValidationError:
+    """A validation error at ``loc`` inside ``model`` (its path joins the caller's)."""
+    kind = PydanticCustomError("world_value", "{message}", {"message": message})
+    return ValidationError.from_exception_data(
+        model, [InitErrorDetails(type=kind, loc=loc, input=value)]
+    )
+
+
+def _positive_speed(x: Any) -> float:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        raise ValueError(f"every speed must be a positive number, not {x!r}")
+    if not (x > 0 and math.isfinite(x)):
+        raise ValueError(f"every speed must be a positive number, not {x}")
+    return float(x)
 
 
 class Noise(_Block):
@@ -227,16 +260,45 @@ class WorldSpec(_Block):
             )
         return merged
 
-    @field_validator("speeds")
+    @field_validator("speeds", mode="before")
     @classmethod
-    def _positive(cls, v: Any) -> Any:
-        values = v if isinstance(v, list) else [v] if isinstance(v, int | float) else []
-        if isinstance(v, list) and not v:
-            raise ValueError("give at least one speed")
-        for x in values:
-            if not (x > 0 and math.isfinite(x)):
-                raise ValueError(f"every speed must be a positive number, not {x}")
-        return v
+    def _speeds(cls, v: Any) -> Any:
+        """One error for the shape given: a distribution's field, a list's item, a number."""
+        if v is None or isinstance(v, SpeedDistribution):
+            return v
+        if isinstance(v, dict):
+            return SpeedDistribution.model_validate(v)
+        if isinstance(v, list):
+            if not v:
+                raise ValueError("give at least one speed")
+            return [_positive_speed(x) for x in v]
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            return _positive_speed(v)
+        raise ValueError(
+            "expected a speed, a list of speeds or {dist: uniform, low: ..., high: ...}, "
+            f"not {v!r}"
+        )
+
+    @model_validator(mode="after")
+    def _bounded(self) -> WorldSpec:
+        """No duration beyond :data:`MAX_CYCLES` cycles (the kernel allocates by them)."""
+        durations: list[tuple[tuple[str, ...], float]] = [(("dwell",), self.dwell)]
+        if self.interference is not None:
+            f = self.interference
+            durations += [(("interference", "stop"), f.stop),
+                          (("interference", "refractory"), f.refractory)]  # fmt: skip
+        durations.append((("communication", "delay"), self.communication.delay))
+        for loc, value in durations:
+            cycles = value * self.resolution
+            if cycles > MAX_CYCLES:
+                raise _field_error(
+                    "WorldSpec",
+                    loc,
+                    f"{value:g} time units at resolution {self.resolution:g} are {cycles:.3g} "
+                    f"cycles, beyond the limit of {MAX_CYCLES:.0e}",
+                    value,
+                )
+        return self
 
     @property
     def ideal(self) -> bool:
