@@ -237,7 +237,7 @@ class Spec(_Model):
     world: WorldSpec = Field(
         default_factory=WorldSpec,
         description="The world agents move in: a profile (ideal, noisy, robots) or its fields "
-        "(speeds, resolution, noise, dwell, interference).",
+        "(units, speeds, resolution, noise, dwell, interference, communication).",
     )
 
     @field_validator("sweep")

@@ -8,13 +8,15 @@ every message when a node is visited (:func:`patrol_cli.sim.kernel.send`), so th
 compiled loop, the reference loop and the environments share them.
 
 Time
-    ``resolution`` cycles make one *time unit* of the map (today 1). An agent of speed
+    ``resolution`` cycles make one *time unit* of the map (default 1). An agent of speed
     ``s`` takes ``max(1, ceil(L · resolution / s))`` cycles on an edge of length ``L``
-    (``weights: unit`` makes every ``L`` the spec's speed, one time unit at nominal
-    speed). Strategies plan with the nominal travel times (the mean of the agents'
-    speeds, else the spec's ``speed``); each agent walks at its own. Every idleness
-    figure is reported in time units (cycles / resolution); ``eval.cycles``, ``warmup``
-    and an event's ``at`` stay in cycles.
+    (``weights: unit`` makes every ``L`` the nominal speed: one time unit at the nominal
+    speed). Strategies plan with the nominal travel times, at the nominal speed: the
+    mean of the ``speeds`` list's items (of the whole list, whichever items the agents
+    take: ``[1, 2, 3]`` is 2.0 for two agents walking at 1 and 2), a distribution's
+    ``(low + high) / 2``, the one speed given, else the spec's ``speed``; each agent
+    walks at its own. Every idleness figure is reported in time units (cycles /
+    resolution); ``eval.cycles``, ``warmup`` and an event's ``at`` stay in cycles.
 
 Noise
     Each traversal's duration is ``max(1, round(base · X))``, drawn when the agent
@@ -57,19 +59,32 @@ Communication
     idleness decides on what reached it, and the idleness it finds at a visit is its
     belief's. The metrics stay those of the true visits. A strategy whose agents share
     nothing (``Strategy.messages == ()``) runs without messages. Intentions, bids, plans
-    and targets are still exchanged perfectly. The sources' messages are lossless and
-    global (patrolling_sim's one topic); ``loss`` and a range are extensions.
+    and targets are still exchanged perfectly. An agent that joins (``add_agents``)
+    starts with the true last visits as its belief. The sources' messages are lossless
+    and global (patrolling_sim's one topic); ``loss`` and a range are extensions.
+
+Limits
+    Every field is finite (no ``.inf``, no ``.nan``). A duration (``dwell``,
+    ``interference.stop`` and ``refractory``, ``communication.delay``), one action (the
+    longest edge at the slowest speed, with the largest noise, the dwell and a stop) and
+    the mailbox (agents × (delay + 1) visits) span at most :data:`MAX_CYCLES` (10^8)
+    cycles: the kernel allocates the calendar of an action and the mailbox whole. The
+    durations are checked here, the action, the mailbox and a ``distance`` on a map
+    without coordinates by :func:`patrol_cli.experiment.tasks.check_world`, before any
+    run.
 
 Profiles
-    ``ideal`` (today), ``noisy`` (M2Bench's uniform jitter at the middle of its 5–25 %
-    sweep, ``frac = 0.15``) and ``robots`` (patrolling_sim as of 2014-05 onward, the world
-    of the CBLS and DTA papers: 1 m/s, the 2 m / 3 s / 10 s interference, a 3 s goal wait
-    and messages 0.2 s late as in its ``run_exp.sh`` (there the sender sleeps the delay
-    before it publishes), five cycles per second as its 5 Hz local planner). ``robots``
-    is given in metres and seconds and converted with the map's ``scale`` (metres per
-    length unit; one when the map gives none). No source sets a travel-time noise for
-    its robots (Stage executes velocities exactly; the variation comes from navigation),
-    so ``robots`` has none: add ``noise:`` to it to study one.
+    ``ideal`` (the default), ``noisy`` (M2Bench's uniform jitter at the middle of its
+    5–25 % sweep, ``frac = 0.15``) and ``robots`` (patrolling_sim as of 2014-05 onward,
+    the world of the CBLS and DTA papers: 1 m/s, the 2 m / 3 s / 10 s interference, a
+    3 s goal wait and messages 0.2 s late as in its ``run_exp.sh``, five cycles per
+    second as its 5 Hz local planner). There the sender sleeps the delay before it
+    publishes, and so stands still for it; that stand-still is not modelled (the
+    message is late, the sender walks on). ``robots`` is given in metres and seconds
+    and converted with the map's ``scale`` (metres per length unit; one when the map
+    gives none). No source sets a travel-time noise for its robots (Stage executes
+    velocities exactly; the variation comes from navigation), so ``robots`` has none:
+    add ``noise:`` to it to study one.
 """
 
 from __future__ import annotations
@@ -343,9 +358,10 @@ def world_of(label: str) -> WorldSpec:
 def nominal_speed(world: WorldSpec, speed: float, scale: float = 1.0) -> float:
     """The speed strategies plan with, in length units per time unit.
 
-    The mean of the agents' speeds when the world gives them (a distribution's mean),
-    else the spec's ``speed``; in ``units: metres`` both are m/s, divided by the map's
-    ``scale`` (metres per length unit).
+    The mean of the ``speeds`` list's items (the whole list's, whichever items the
+    agents take), a distribution's ``(low + high) / 2`` or the one speed the world
+    gives, else the spec's ``speed``; in ``units: metres`` each is m/s, divided by the
+    map's ``scale`` (metres per length unit).
     """
     per_unit = 1.0 / scale if world.units == "metres" else 1.0
     v = world.speeds
@@ -417,7 +433,7 @@ class Motion:
                  n_slots: int, rng: np.random.Generator) -> None:  # fmt: skip
         self.world = world
         self.resolution = float(world.resolution)
-        if world.ideal:  # today's world, from the very same arrays
+        if world.ideal:  # the ideal world, from the very same arrays
             self.travel = graph.travel_time(weights, speed)
             self.speeds = np.full(n_slots, float(speed))
             self.agent_travel = self.travel.reshape(1, -1)

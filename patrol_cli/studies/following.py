@@ -3,7 +3,8 @@ r"""How often an agent repeats another agent's move: the measure of a platoon.
 Robots that share idleness and announce nothing can fall into platoons: one walks the
 edge another walked a moment before, and the pair revisits what was just visited. The
 *follow share* of a run is the share of its moves ``u -> v`` that another agent made,
-``u -> v`` too, within the ``window`` time units before it. Measured from the moves the
+``u -> v`` too, within a window before it: :data:`WINDOW` cycles of the ideal world, and
+in a world in seconds the same seconds (:func:`window_cycles`). Measured from the moves the
 strategy decides, recorded through the reference loop (the same run as the compiled
 one, tested equal), over the evaluation window after warm-up.
 """
@@ -22,7 +23,8 @@ from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.world import WorldSpec
 
-#: The window of a follow, in time units (cycles in the ideal world).
+#: The window of a follow, in cycles of the ideal world; another world takes the same
+#: seconds (:func:`window_cycles`).
 WINDOW = 60
 
 
