@@ -282,10 +282,10 @@ def test_gbs_source_likelihood_is_the_sources_in_seconds_and_pixels():
                 assert f(400, cost, 0.1, g2, edge_min) == pytest.approx(want, rel=1e-12)
 
 
-# The earlier defaults' runs (G2 derived; DTA* in cycles), cumberland, 4 agents, seed 1,
-# 20 000 cycles after 2 000, written before the defaults changed: the options reproduce
-# them exactly, in the ideal world and in the robots world of that day (ROBOTS, spelt out
-# so that a later change of the profile does not move it).
+# The runs of the options GBS and SEBS g2: derived and DTAG and DTAP units: cycles,
+# pinned exactly: cumberland, 4 agents, seed 1, 20 000 cycles after 2 000, in the ideal
+# world and in a robots world spelt out field by field (ROBOTS, so that a change of the
+# profile does not move them). The last item is the G2 a GBS or SEBS run used.
 ROBOTS = {
     "units": "metres",
     "speeds": 1.0,
@@ -294,7 +294,7 @@ ROBOTS = {
     "interference": {"distance": 2.0, "stop": 3.0, "refractory": 10.0},
     "communication": {"delay": 0.2},
 }
-OLD_DEFAULT = {
+OPTION_RUNS = {
     ("gbs", None): (1014.73139875, 6650, 58.64772727272727),
     ("gbs", "robots"): (106.53917375, 793.8, 54.52777777777778),
     ("sebs", None): (631.362205, 3762, 58.64772727272727),
@@ -315,10 +315,10 @@ def run_cumberland(name, params, world):
     return m.average_idleness, m.worst_idleness, s.extra().get("bayes_g2")
 
 
-@pytest.mark.parametrize(("name", "world"), list(OLD_DEFAULT), ids=lambda x: str(x))
-def test_the_old_reading_is_an_option_and_reproduces_the_old_default(name, world):
+@pytest.mark.parametrize(("name", "world"), list(OPTION_RUNS), ids=lambda x: str(x))
+def test_the_derived_and_cycles_options_give_their_pinned_runs(name, world):
     option = {"g2": "derived"} if name in ("gbs", "sebs") else {"units": "cycles"}
-    assert run_cumberland(name, option, world) == OLD_DEFAULT[name, world]
+    assert run_cumberland(name, option, world) == OPTION_RUNS[name, world]
 
 
 # --- dtag --------------------------------------------------------------------------------------

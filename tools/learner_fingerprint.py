@@ -11,15 +11,14 @@ any differing case is printed and the exit status is 1.
     .venv/bin/python tools/learner_fingerprint.py --write /tmp/before.json
     .venv/bin/python tools/learner_fingerprint.py --check /tmp/before.json
 
-``tools/learner_fingerprint.json`` holds the fingerprints of 569d929, the learner kernel
-before the speed-ups of ``docs/performance.md``; the faster kernel matched them, on a 2-core
-AMD EPYC on 2026-12-17 (floating-point results may differ on another CPU). On 2026-12-18
-the same 116 matched on an Intel Xeon, with node priorities and events in the code; the
-file also holds four cases of dtap and grav, written from the code of that date. The four
-cases of sebs and cbls were written again from the code of ed1f3d4, after their defaults
-became their sources' (the state term for announced neighbours, the compiled reward rule);
-the six of gbs, sebs and dtag again after G2 and DTAG's idleness took their sources' units
-(``g2: derived`` and ``units: cycles`` reproduce the earlier entries).
+``tools/learner_fingerprint.json`` holds the fingerprints of the 122 cases below (90 of
+BBLA and GBLA, two of each baseline), every strategy at its default: GBS, SEBS, CBLS and
+DTAG as their sources run them (G2 from the source's table in the source's units, SEBS's
+state term for announced neighbours only, CBLS's reward rule as compiled, DTAG's
+idleness in seconds); ``g2: derived`` and ``units: cycles`` are pinned by
+``tests/test_field_strategies.py`` instead. The fingerprints were computed on a 2-core
+AMD EPYC; floating-point results may differ on another CPU.
+
 The world's state arrays (``patrol_cli.sim.world``) are left out of the state's hash: they
 stay zero in the ideal world, which the check asserts.
 

@@ -48,8 +48,8 @@ likely, did the code of the 2013 figures. The parameter ``g2``:
   not a fit.
 * ``head`` (SEBS only): G2 = 100 and ``edge_min`` = 1 on every map, converted the same
   way: SEBS at patrolling_sim HEAD.
-* ``derived``: our reading before the table was read, ``G2 = (C / r) / max(c_min,
-  edge_min)`` with C the Single-Cycle walk in cycles
+* ``derived``: G2 derived from the map and the team rather than read from the source,
+  ``G2 = (C / r) / max(c_min, edge_min)`` with C the Single-Cycle walk in cycles
   (:func:`patrol_cli.strategies.paths.single_cycle_walk`) and c_min the shortest travel
   time: the gain of a neighbour behind the shortest edge that has waited a whole
   Single-Cycle revisit period C/r. Here the gain is idleness over the edge's travel

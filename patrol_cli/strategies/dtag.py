@@ -31,7 +31,7 @@ resolution, ``getgraph.cpp:103-108``; 131-134). The parameter ``units``:
   distance in the map's coordinates (patrolling_sim maps: metres), or the shortest
   path's length from the start on maps without coordinates. So the weights have the
   source's relative strength in every world.
-* ``cycles``: the earlier reading, every term in cycles where it can be (Î in cycles,
+* ``cycles``: every term in cycles where it can be (Î in cycles,
   d the shortest travel time in cycles, o as above but the travel time without
   coordinates). Against the same θ the idleness then weighs 1 / SECONDS times more
   than in the source: 13× on cumberland and grid, 6.7× on example, 20× on the

@@ -49,8 +49,8 @@ The discrete-cycle version:
   multiplies the idleness in cycles by the seconds a cycle lasts for a robot of the
   sources (``g.motion[SECONDS]``, :mod:`patrol_cli.sim.world`: 0.075 s on cumberland
   in the ideal world, 0.2 s in ``world: robots``), which gives the weights the
-  source's relative strength. ``units: cycles`` is the earlier reading, the idleness
-  in cycles: against the same θ_hop it then weighs 1 / SECONDS times more (13× on
+  source's relative strength. ``units: cycles`` counts the idleness in cycles:
+  against the same θ_hop it then weighs 1 / SECONDS times more (13× on
   cumberland in the ideal world). The greedy exception's test (above the mean by two
   standard deviations) does not depend on the unit, and bids are compared only with
   each other (the source's are pixels, ours cycles: the same in the ideal world on a
