@@ -11,7 +11,7 @@ spec gives it now, field by field (``train.cycles``, ``learning.gamma``,
 ``eval.cycles`` ...):
 
 * a field absent from the saved file (written before the field existed) has the
-  value a spec without it gives today: its default. So a field added with a
+  value a spec without it gives: its default. So a field added with a
   default leaves old output directories resumable.
 * :data:`NO_EFFECT` lists, once, the fields that cannot change any result and are
   never compared.

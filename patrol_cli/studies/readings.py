@@ -2,7 +2,7 @@
 
 The paper leaves choices open (the discount, the weights of Fig. 4, how evaluation
 starts, what the wonderful-life penalty is). Each *reading* changes one choice from
-the literal one (today's defaults); its runs are *arms* of a few committed specs
+the literal one (the defaults); its runs are *arms* of a few committed specs
 (``configs/readings/*.yaml``), grouped by cost, and identical arms are shared between
 readings instead of being recomputed (e.g. the C5 runs of the readings that only touch
 real weights are the literal ones: Fig. 3 is on unit weights). Every reading is judged
