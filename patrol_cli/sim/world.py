@@ -8,13 +8,15 @@ every message when a node is visited (:func:`patrol_cli.sim.kernel.send`), so th
 compiled loop, the reference loop and the environments share them.
 
 Time
-    ``resolution`` cycles make one *time unit* of the map (today 1). An agent of speed
+    ``resolution`` cycles make one *time unit* of the map (default 1). An agent of speed
     ``s`` takes ``max(1, ceil(L · resolution / s))`` cycles on an edge of length ``L``
-    (``weights: unit`` makes every ``L`` the spec's speed, one time unit at nominal
-    speed). Strategies plan with the nominal travel times (the mean of the agents'
-    speeds, else the spec's ``speed``); each agent walks at its own. Every idleness
-    figure is reported in time units (cycles / resolution); ``eval.cycles``, ``warmup``
-    and an event's ``at`` stay in cycles.
+    (``weights: unit`` makes every ``L`` the nominal speed: one time unit at the nominal
+    speed). Strategies plan with the nominal travel times, at the nominal speed: the
+    mean of the ``speeds`` list's items (of the whole list, whichever items the agents
+    take: ``[1, 2, 3]`` is 2.0 for two agents walking at 1 and 2), a distribution's
+    ``(low + high) / 2``, the one speed given, else the spec's ``speed``; each agent
+    walks at its own. Every idleness figure is reported in time units (cycles /
+    resolution); ``eval.cycles``, ``warmup`` and an event's ``at`` stay in cycles.
 
 Noise
     Each traversal's duration is ``max(1, round(base · X))``, drawn when the agent
@@ -57,19 +59,32 @@ Communication
     idleness decides on what reached it, and the idleness it finds at a visit is its
     belief's. The metrics stay those of the true visits. A strategy whose agents share
     nothing (``Strategy.messages == ()``) runs without messages. Intentions, bids, plans
-    and targets are still exchanged perfectly. The sources' messages are lossless and
-    global (patrolling_sim's one topic); ``loss`` and a range are extensions.
+    and targets are still exchanged perfectly. An agent that joins (``add_agents``)
+    starts with the true last visits as its belief. The sources' messages are lossless
+    and global (patrolling_sim's one topic); ``loss`` and a range are extensions.
+
+Limits
+    Every field is finite (no ``.inf``, no ``.nan``). A duration (``dwell``,
+    ``interference.stop`` and ``refractory``, ``communication.delay``), one action (the
+    longest edge at the slowest speed, with the largest noise, the dwell and a stop) and
+    the mailbox (agents × (delay + 1) visits) span at most :data:`MAX_CYCLES` (10^8)
+    cycles: the kernel allocates the calendar of an action and the mailbox whole. The
+    durations are checked here, the action, the mailbox and a ``distance`` on a map
+    without coordinates by :func:`patrol_cli.experiment.tasks.check_world`, before any
+    run.
 
 Profiles
-    ``ideal`` (today), ``noisy`` (M2Bench's uniform jitter at the middle of its 5–25 %
-    sweep, ``frac = 0.15``) and ``robots`` (patrolling_sim as of 2014-05 onward, the world
-    of the CBLS and DTA papers: 1 m/s, the 2 m / 3 s / 10 s interference, a 3 s goal wait
-    and messages 0.2 s late as in its ``run_exp.sh`` (there the sender sleeps the delay
-    before it publishes), five cycles per second as its 5 Hz local planner). ``robots``
-    is given in metres and seconds and converted with the map's ``scale`` (metres per
-    length unit; one when the map gives none). No source sets a travel-time noise for
-    its robots (Stage executes velocities exactly; the variation comes from navigation),
-    so ``robots`` has none: add ``noise:`` to it to study one.
+    ``ideal`` (the default), ``noisy`` (M2Bench's uniform jitter at the middle of its
+    5–25 % sweep, ``frac = 0.15``) and ``robots`` (patrolling_sim as of 2014-05 onward,
+    the world of the CBLS and DTA papers: 1 m/s, the 2 m / 3 s / 10 s interference, a
+    3 s goal wait and messages 0.2 s late as in its ``run_exp.sh``, five cycles per
+    second as its 5 Hz local planner). There the sender sleeps the delay before it
+    publishes, and so stands still for it; that stand-still is not modelled (the
+    message is late, the sender walks on). ``robots`` is given in metres and seconds
+    and converted with the map's ``scale`` (metres per length unit; one when the map
+    gives none). No source sets a travel-time noise for its robots (Stage executes
+    velocities exactly; the variation comes from navigation), so ``robots`` has none:
+    add ``noise:`` to it to study one.
 """
 
 from __future__ import annotations
@@ -79,7 +94,15 @@ import math
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.sim.pcg64 import STATE, random_py, to_row
@@ -112,8 +135,33 @@ from patrol_cli.sim.state import (
 Z_CLIP = 6.0
 
 
+#: The most cycles a world may make one duration (``dwell``, ``interference.stop`` and
+#: ``refractory``, ``communication.delay``: checked by :class:`WorldSpec`), one action
+#: (the longest edge at the slowest speed, with noise, dwell and stop) or its mailbox
+#: (agents x (delay + 1) visits) span (checked per map by
+#: :func:`patrol_cli.experiment.tasks.check_world`): the kernel allocates a calendar
+#: of the longest action and the mailbox whole.
+MAX_CYCLES = 10**8
+
+
 class _Block(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def _field_error(model: str, loc: tuple[str, ...], message: str, value: Any) -> ValidationError:
+    """A validation error at ``loc`` inside ``model`` (its path joins the caller's)."""
+    kind = PydanticCustomError("world_value", "{message}", {"message": message})
+    return ValidationError.from_exception_data(
+        model, [InitErrorDetails(type=kind, loc=loc, input=value)]
+    )
+
+
+def _positive_speed(x: Any) -> float:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        raise ValueError(f"every speed must be a positive number, not {x!r}")
+    if not (x > 0 and math.isfinite(x)):
+        raise ValueError(f"every speed must be a positive number, not {x}")
+    return float(x)
 
 
 class Noise(_Block):
@@ -227,16 +275,45 @@ class WorldSpec(_Block):
             )
         return merged
 
-    @field_validator("speeds")
+    @field_validator("speeds", mode="before")
     @classmethod
-    def _positive(cls, v: Any) -> Any:
-        values = v if isinstance(v, list) else [v] if isinstance(v, int | float) else []
-        if isinstance(v, list) and not v:
-            raise ValueError("give at least one speed")
-        for x in values:
-            if not (x > 0 and math.isfinite(x)):
-                raise ValueError(f"every speed must be a positive number, not {x}")
-        return v
+    def _speeds(cls, v: Any) -> Any:
+        """One error for the shape given: a distribution's field, a list's item, a number."""
+        if v is None or isinstance(v, SpeedDistribution):
+            return v
+        if isinstance(v, dict):
+            return SpeedDistribution.model_validate(v)
+        if isinstance(v, list):
+            if not v:
+                raise ValueError("give at least one speed")
+            return [_positive_speed(x) for x in v]
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            return _positive_speed(v)
+        raise ValueError(
+            "expected a speed, a list of speeds or {dist: uniform, low: ..., high: ...}, "
+            f"not {v!r}"
+        )
+
+    @model_validator(mode="after")
+    def _bounded(self) -> WorldSpec:
+        """No duration beyond :data:`MAX_CYCLES` cycles (the kernel allocates by them)."""
+        durations: list[tuple[tuple[str, ...], float]] = [(("dwell",), self.dwell)]
+        if self.interference is not None:
+            f = self.interference
+            durations += [(("interference", "stop"), f.stop),
+                          (("interference", "refractory"), f.refractory)]  # fmt: skip
+        durations.append((("communication", "delay"), self.communication.delay))
+        for loc, value in durations:
+            cycles = value * self.resolution
+            if cycles > MAX_CYCLES:
+                raise _field_error(
+                    "WorldSpec",
+                    loc,
+                    f"{value:g} time units at resolution {self.resolution:g} are {cycles:.3g} "
+                    f"cycles, beyond the limit of {MAX_CYCLES:.0e}",
+                    value,
+                )
+        return self
 
     @property
     def ideal(self) -> bool:
@@ -282,9 +359,10 @@ def world_of(label: str) -> WorldSpec:
 def nominal_speed(world: WorldSpec, speed: float, scale: float = 1.0) -> float:
     """The speed strategies plan with, in length units per time unit.
 
-    The mean of the agents' speeds when the world gives them (a distribution's mean),
-    else the spec's ``speed``; in ``units: metres`` both are m/s, divided by the map's
-    ``scale`` (metres per length unit).
+    The mean of the ``speeds`` list's items (the whole list's, whichever items the
+    agents take), a distribution's ``(low + high) / 2`` or the one speed the world
+    gives, else the spec's ``speed``; in ``units: metres`` each is m/s, divided by the
+    map's ``scale`` (metres per length unit).
     """
     per_unit = 1.0 / scale if world.units == "metres" else 1.0
     v = world.speeds
@@ -356,7 +434,7 @@ class Motion:
                  n_slots: int, rng: np.random.Generator) -> None:  # fmt: skip
         self.world = world
         self.resolution = float(world.resolution)
-        if world.ideal:  # today's world, from the very same arrays
+        if world.ideal:  # the ideal world, from the very same arrays
             self.travel = graph.travel_time(weights, speed)
             self.speeds = np.full(n_slots, float(speed))
             self.agent_travel = self.travel.reshape(1, -1)
