@@ -552,3 +552,22 @@ def test_the_series_is_in_time_units_as_the_metrics():
     assert blocks == pytest.approx([m.average_idleness] * 10)
     assert m.average_idleness == pytest.approx(17 / 2 / 4)
     assert max(row["worst_idleness"] for row in run.series) == m.worst_idleness
+
+
+def test_the_training_curve_is_in_time_units(tmp_path):
+    # Speed 2 at 2 cycles per unit: every edge takes the ideal world's cycles, so the
+    # learner walks the same run, and its curve (in time units) is the ideal one halved.
+    from patrol_cli.experiment import training
+
+    train = {"cycles": 4000, "log_every": 1000}
+    curves = []
+    for world, out in ((None, "ideal"), ({"speeds": 2.0, "resolution": 2}, "fine")):
+        sim = _sim(load_map("map_a"), "bbla", 3, seed=7, world=parse_world(world))
+        extra = training.train(sim, train, tmp_path / out)
+        curves.append((np.loadtxt(tmp_path / out / "curve.csv", delimiter=",", skiprows=1), extra))
+    (ideal, ideal_extra), (fine, fine_extra) = curves
+    np.testing.assert_array_equal(fine[:, 0], ideal[:, 0])  # the windows' cycles
+    np.testing.assert_allclose(fine[:, 1:], ideal[:, 1:] / 2, rtol=1e-12)
+    assert fine_extra["train_final_normalized_average"] == pytest.approx(
+        ideal_extra["train_final_normalized_average"] / 2, rel=1e-12
+    )

@@ -126,7 +126,9 @@ def train(
     while t < cycles:
         # Windows end on multiples of log_every, so a resumed run sees the same windows.
         t_next = min((t // log_every + 1) * log_every, cycles)
-        m = window_metrics(sim.advance(t_next, measure_from=t), t_next - t)
+        m = window_metrics(
+            sim.advance(t_next, measure_from=t), t_next - t, resolution=sim.resolution
+        )
         curve.append((t_next, m.average_idleness, m.normalized_average_idleness))
         decisions += m.decisions
         if progress is not None:
