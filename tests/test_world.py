@@ -571,3 +571,33 @@ def test_the_training_curve_is_in_time_units(tmp_path):
     assert fine_extra["train_final_normalized_average"] == pytest.approx(
         ideal_extra["train_final_normalized_average"] / 2, rel=1e-12
     )
+
+
+@pytest.mark.parametrize(
+    ("world", "bound"),
+    [
+        # ring:6, unit edges, 2 agents. Speeds 1 and 2 at 2 cycles per unit: the nominal
+        # 1.5 takes 2 cycles an edge, the fast agent 1; the bound on d = 1, in time units:
+        # ((6 sqrt 1)^2 / (2 * 36) - 2 / 12) / 2 = 1/6 (on the nominal 2 cycles: 5/12).
+        ({"speeds": [1.0, 2.0], "resolution": 2}, 1 / 6),
+        # A wait of one cycle at each goal: every action takes at least 2 cycles:
+        # (6 sqrt 2)^2 / 72 - 2 / 12 = 5/6.
+        ({"dwell": 1}, 5 / 6),
+        # Uniform noise down to 1 - 0.5: an edge of 2 cycles may take round(1.0) = 1.
+        ({"noise": {"dist": "uniform", "cv": 0.5 / math.sqrt(3)}, "resolution": 2}, 1 / 6),
+    ],
+    ids=["fast-agent", "dwell", "noise"],
+)
+def test_the_lower_bound_holds_for_the_fastest_action(world, bound):
+    from patrol_cli.experiment.runs import simulate
+    from patrol_cli.experiment.tasks import RunTask
+
+    w = parse_world(world)
+    task = RunTask(
+        spec="t", map="ring:6", weights="real", strategy="sc", params=(), agents=2, seed=0,
+        base_seed=1, speed=1.0, start="random", eval_cycles=600, eval_warmup=60,
+        world=w.label(),
+    )  # fmt: skip
+    record, _ = simulate(task)
+    assert record["lower_bound_normalized_average"] == pytest.approx(bound, abs=1e-12)
+    assert record["normalized_average_idleness"] >= bound

@@ -73,12 +73,16 @@ def reference_columns(
     agents: int,
     travel: np.ndarray | None = None,
     resolution: float = 1,
+    fastest: np.ndarray | None = None,
 ) -> dict:
     """The reference columns of one (map, weights, speed, agents) row.
 
     In a world other than the ideal one, ``travel`` is its nominal travel time in
-    cycles and ``resolution`` its cycles per time unit: the columns are the ideal
-    world's at that travel time, in time units (``sc_tour_cycles`` stays in cycles).
+    cycles, ``fastest`` the fewest cycles an action along each edge can take there
+    (the fastest agent, the noise's smallest factor, the dwell) and ``resolution``
+    its cycles per time unit: the Single-Cycle columns are the ideal world's at the
+    nominal travel time, the bound is taken on ``fastest``, all in time units
+    (``sc_tour_cycles`` stays in cycles).
 
     Returns:
         ``sc_tour_cycles``, ``sc_predicted_normalized_average``,
@@ -86,7 +90,8 @@ def reference_columns(
     """
     c = sc_tour_cycles(graph, weights, speed, travel)
     n, r = graph.n_nodes, agents
-    bound = lower_bound_normalized_average(graph, weights, speed, r, travel)
+    quickest = travel if fastest is None else fastest
+    bound = lower_bound_normalized_average(graph, weights, speed, r, quickest)
     if resolution == 1:
         return {
             "sc_tour_cycles": c,

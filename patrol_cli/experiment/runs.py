@@ -111,7 +111,7 @@ def simulate(
     else:
         refs = bounds.reference_columns(
             graph, task.weights, task.speed, task.agents,  # type: ignore[arg-type]
-            travel=sim.g_full.travel, resolution=sim.resolution,
+            travel=sim.g_full.travel, resolution=sim.resolution, fastest=sim.motion.fastest,
         )  # fmt: skip
     return {**metrics.as_dict(), **sim.extra(), **extra, **refs}, sim
 

@@ -441,6 +441,7 @@ class Motion:
             self.motion = IDEAL_MOTION.copy()
             self.motion[SECONDS] = seconds_per_cycle(world, graph, speed)
             self.longest = int(self.travel.max()) if self.travel.size else 1
+            self.fastest = self.travel
             return
         scale = graph.scale if graph.scale is not None else 1.0
         nominal = nominal_speed(world, speed, scale)
@@ -455,15 +456,16 @@ class Motion:
         m[ACTIVE] = 1
         m[RESOLUTION] = self.resolution
         m[SECONDS] = seconds_per_cycle(world, graph, speed)
-        xmax = 1.0
+        xmin = xmax = 1.0
         if world.noise.cv > 0:
             cv = world.noise.cv
             if world.noise.dist == "uniform":
                 m[NOISE], m[NOISE_A] = UNIFORM, math.sqrt(3) * cv
-                xmax = 1 + m[NOISE_A]
+                xmin, xmax = 1 - m[NOISE_A], 1 + m[NOISE_A]
             else:
                 sigma = math.sqrt(math.log1p(cv * cv))
                 m[NOISE], m[NOISE_A], m[NOISE_B] = LOGNORMAL, -sigma * sigma / 2, sigma
+                xmin = math.exp(m[NOISE_A] - Z_CLIP * sigma)
                 xmax = math.exp(m[NOISE_A] + Z_CLIP * sigma)
         m[DWELL] = to_cycles(world.dwell, self.resolution)
         if world.interference is not None:
@@ -481,6 +483,12 @@ class Motion:
         self.motion = m
         worst = int(self.agent_travel.max()) if self.agent_travel.size else 1
         self.longest = int(math.floor(worst * xmax + 0.5)) + int(m[DWELL]) + int(m[STOP]) + 1
+        # The fewest cycles an action along each edge can take: the fastest agent, the
+        # noise's smallest factor, the dwell (what a lower bound on idleness may assume).
+        quickest = self.agent_travel.min(axis=0) if self.agent_travel.size else self.travel
+        self.fastest = np.maximum(1, np.floor(quickest * xmin + 0.5)).astype(np.int64) + int(
+            m[DWELL]
+        )
 
     #: ``bool[n, n]``: who hears whom (``[1, 1]``: everyone everyone).
     reach: np.ndarray = np.ones((1, 1), np.bool_)
