@@ -22,7 +22,7 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation, kernel
 from patrol_cli.sim.pcg64 import STATE, to_row
-from patrol_cli.sim.state import COMM, LOGNORMAL, SECONDS, UNIFORM
+from patrol_cli.sim.state import COMM, DWELL, LOGNORMAL, SECONDS, UNIFORM
 from patrol_cli.sim.world import (
     MAX_CYCLES,
     NOISE_KEY,
@@ -265,10 +265,31 @@ def test_a_message_reaches_only_the_receivers_within_its_distance(twin):
     assert run.g.reach.shape == (4, 4) and list(st.position) == [0, 1, 3]
     if twin == "kernel":
         kernel.send(st.arrive_at, st.position, st.origin, st.belief, st.mail, st.mail_ends,
-                    run.g.reach, st.comm_rng, 0, 0.0, 0, 0, 5)  # fmt: skip
+                    run.g.reach, st.comm_rng, 0, 0.0, 0, 0, 0, 5)  # fmt: skip
     else:
         send_py(run.g, st, 0, 0, 5)
     assert list(st.belief[:, 0]) == [0, 5, 0]
+
+
+@pytest.mark.parametrize("twin", ["kernel", "reference"])
+def test_a_receiver_waiting_at_its_goal_hears_from_there(twin):
+    # Agent 1 walks 3 -> 1, reaches node 1 at cycle 6 and waits there 4 cycles (to 10).
+    # Agent 0's visits of node 0 (range 1.5): at 5 agent 1 is still on its way, counted at
+    # node 3, and hears nothing; at 7 it stands on node 1, 1 away, and hears.
+    g = load_map("line:4")
+    world = parse_world({"communication": {"distance": 1.5}, "dwell": 4})
+    run = _sim(g, "gbs", 3, start=["0", "1", "3"], world=world)
+    st = run.state
+    dwell = int(run.g.motion[DWELL])
+    assert dwell == 4
+    st.origin[1], st.position[1], st.arrive_at[1] = 3, 1, 10
+    for t in (5, 7):
+        if twin == "kernel":
+            kernel.send(st.arrive_at, st.position, st.origin, st.belief, st.mail, st.mail_ends,
+                        run.g.reach, st.comm_rng, 0, 0.0, dwell, 0, 0, t)  # fmt: skip
+        else:
+            send_py(run.g, st, 0, 0, t)
+        assert st.belief[1, 0] == (0 if t == 5 else 7)
 
 
 @pytest.mark.parametrize("name", MESSAGES)

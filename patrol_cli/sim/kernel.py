@@ -162,10 +162,13 @@ def leave(g, sim, a, k, t):
 
 
 @njit(cache=True, inline="always")
-def send(arrive_at, position, origin, belief, mail, ends, reach, comm_rng, delay, loss, a, v, t):
+def send(
+    arrive_at, position, origin, belief, mail, ends, reach, comm_rng, delay, loss, dwell, a, v, t
+):
     """Agent ``a``'s visit of ``v`` at ``t`` as a message to every other agent.
 
-    A receiver out of ``reach`` of ``v`` (where it stands, or the node it left) gets
+    A receiver out of ``reach`` of ``v`` (where it stands, at its goal once it reached
+    it, ``dwell`` cycles before its arrival, or else the node it left) gets
     nothing; each message is lost with probability ``loss`` (one draw from
     ``comm_rng`` per receiver in range, in index order); the rest update the
     receiver's belief now, or wait in the mailbox, one entry per visit
@@ -184,7 +187,7 @@ def send(arrive_at, position, origin, belief, mail, ends, reach, comm_rng, delay
         if b == a or arrive_at[b] >= PARKED:
             continue
         if ranged:
-            at = position[b] if arrive_at[b] <= t else origin[b]
+            at = position[b] if arrive_at[b] - dwell <= t else origin[b]
             if not reach[v, at]:
                 continue
         if loss > 0.0 and pcg_random(comm_rng) < loss:
@@ -404,7 +407,7 @@ def event_loop(on_visit, decide, g, sim, ss, rng, acc, t_end, measure_from, nacc
                 seen = tn - belief[a, v]
                 belief[a, v] = tn
                 send(arrive_at, position, origin, belief, mail, mail_ends, reach, comm_rng,
-                     delay, loss, a, v, tn)  # fmt: skip
+                     delay, loss, dwell, a, v, tn)  # fmt: skip
                 on_visit(g, sim, ss, a, v, seen, tn)
             else:
                 on_visit(g, sim, ss, a, v, phi, tn)

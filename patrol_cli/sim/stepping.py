@@ -44,7 +44,7 @@ from numba import njit
 
 from patrol_cli.sim.kernel import close_window, deliver, leave, send, series
 from patrol_cli.sim.pcg64 import randint
-from patrol_cli.sim.state import COMM, DELAY, LOSS, PARKED
+from patrol_cli.sim.state import COMM, DELAY, DWELL, LOSS, PARKED
 
 SELFISH, WONDERFUL_LIFE, TEAM = 0, 1, 2
 
@@ -165,7 +165,8 @@ def next_cycle(
             phi = tn - belief[a, v]
             belief[a, v] = tn
             send(sim.arrive_at, position, sim.origin, belief, mail, mail_ends, g.reach,
-                 sim.comm_rng, np.int64(g.motion[DELAY]), g.motion[LOSS], a, v, tn)  # fmt: skip
+                 sim.comm_rng, np.int64(g.motion[DELAY]), g.motion[LOSS],
+                 np.int64(g.motion[DWELL]), a, v, tn)  # fmt: skip
         if on_visit is not None:  # pruned when compiled for None
             on_visit(g, sim, ss, a, v, phi, tn)
         found[a] = phi

@@ -616,7 +616,7 @@ def send_py(g: Any, sim: Any, a: int, v: int, t: int) -> None:
         if b == a or sim.arrive_at[b] >= PARKED:
             continue
         if ranged:
-            at = sim.position[b] if sim.arrive_at[b] <= t else sim.origin[b]
+            at = sim.position[b] if sim.arrive_at[b] - int(w[DWELL]) <= t else sim.origin[b]
             if not g.reach[v, at]:
                 continue
         if loss > 0.0 and random_py(sim.comm_rng) < loss:
