@@ -52,16 +52,17 @@ Interference
 Communication
     Every visit is news to every other agent: lost with probability ``loss`` (a generator
     of its own), out of range beyond ``hops`` edges or ``distance`` between the nodes'
-    coordinates (where the receiver stands, or the node it left), and delivered
-    ``delay`` time units later. Each agent then holds its own belief of the last visits
-    (``SimState.belief``), updated by its own visits at once; while it decides, the
-    kernel swaps it in for ``sim.last_visit``, so a strategy that reads the shared
-    idleness decides on what reached it, and the idleness it finds at a visit is its
-    belief's. The metrics stay those of the true visits. A strategy whose agents share
-    nothing (``Strategy.messages == ()``) runs without messages. Intentions, bids, plans
-    and targets are still exchanged perfectly. An agent that joins (``add_agents``)
-    starts with the true last visits as its belief. The sources' messages are lossless
-    and global (patrolling_sim's one topic); ``loss`` and a range are extensions.
+    coordinates (where the receiver stands, at its goal from its arrival there, or the
+    node it left), and delivered ``delay`` time units later. Each agent then holds its
+    own belief of the last visits (``SimState.belief``), updated by its own visits at
+    once; while it decides, the kernel swaps it in for ``sim.last_visit``, so a strategy
+    that reads the shared idleness decides on what reached it, and the idleness it finds
+    at a visit is its belief's. The metrics stay those of the true visits. A strategy
+    whose agents share nothing (``Strategy.messages == ()``) runs without messages.
+    Intentions, bids, plans, targets and CBLS's team-wide visit counts and mean idleness
+    are still exchanged perfectly. An agent that joins (``add_agents``) starts with the
+    true last visits as its belief. The sources' messages are lossless and global
+    (patrolling_sim's one topic); ``loss`` and a range are extensions.
 
 Limits
     Every field is finite (no ``.inf``, no ``.nan``). A duration (``dwell``,
