@@ -183,3 +183,30 @@ def test_bad_runs_and_envs_are_user_errors(trained, tmp_path):
         PatrolError, match="reads gbla observations" if name == "gbla" else "reads bbla or gbla"
     ):
         policy(parallel_env(map="map_b", agents=5, observation="full"), str(run_dir))
+
+
+def test_a_policy_trained_in_a_world_drives_the_env_in_that_world(tmp_path):
+    # Trained at 2 cycles per unit, evaluated by patrol eval --policy and in the env of
+    # the same world: the same run. An env of the ideal world is refused, naming both.
+    spec = {**_spec("bbla", {}), "train": {"cycles": 20_000, "log_every": 10_000},
+            "world": {"resolution": 2}}  # fmt: skip
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    for cmd, out, extra in (("train", "train", []), ("eval", "eval", ["--policy"])):
+        args = [cmd, str(path), "--out", str(tmp_path / out)]
+        res = CliRunner().invoke(app, args + extra + ([str(tmp_path / "train")] if extra else []))
+        assert res.exit_code == 0, res.output
+    (task,) = expand(load_spec(path))
+    row = json.loads((tmp_path / "eval" / task.run_id / "metrics.json").read_text())
+    run_dir = str(tmp_path / "train" / task.run_id)
+    env = parallel_env(
+        map="map_b", agents=5, observation="gbla", max_cycles=CYCLES,
+        decisions="sequential", world={"resolution": 2},
+    )  # fmt: skip
+    metrics, _ = _drive(env, policy(env, run_dir), task.rng())
+    assert metrics.as_dict().items() <= row.items()
+    ideal = parallel_env(map="map_b", agents=5, observation="gbla", max_cycles=CYCLES)
+    with pytest.raises(
+        PatrolError, match=r'world ideal\{"resolution":2.0\}\); .* in world ideal differs'
+    ):
+        policy(ideal, run_dir)

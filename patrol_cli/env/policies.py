@@ -40,7 +40,7 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.sim import pcg64, stepping
 from patrol_cli.sim.state import COMM, copy_tuple
 from patrol_cli.sim.strategy import Setup
-from patrol_cli.sim.world import swap_belief_py
+from patrol_cli.sim.world import swap_belief_py, world_of
 from patrol_cli.strategies.learners import state_q
 
 
@@ -201,21 +201,25 @@ class LearnerPolicy:
                 f"environment gives {base.observation}"
             )
         graph = cached_map(str(task.get("map_file") or task["map"]))
-        travel = graph.travel_time(task["weights"], float(task["speed"]))
-        if graph.n_nodes != base.graph.n_nodes or not np.array_equal(travel, base.g.travel):
-            raise PatrolError(
-                f"{where}: map: trained on {task['map']} ({task['weights']} weights, speed "
-                f"{task['speed']}); the environment's map {base.graph.name} differs"
-            )
         if int(task["agents"]) != base.n_agents:
             raise PatrolError(
                 f"{where}: agents: trained with {task['agents']}, the environment has "
                 f"{base.n_agents}"
             )
+        label = str(task.get("world", "ideal"))
         start = task.get("start", "random")
         sim = Simulation(graph, strategy, base.n_agents, np.random.default_rng(0), params=params,
                          weights=task["weights"], speed=float(task["speed"]),
-                         start=start if isinstance(start, str) else list(start))  # fmt: skip
+                         start=start if isinstance(start, str) else list(start),
+                         world=world_of(label))  # fmt: skip
+        if graph.n_nodes != base.graph.n_nodes or not np.array_equal(
+            sim.g_full.travel, base.g.travel
+        ):
+            raise PatrolError(
+                f"{where}: map: trained on {task['map']} ({task['weights']} weights, speed "
+                f"{task['speed']}, world {label}); the environment's map {base.graph.name} "
+                f"in world {base.options.world_spec.label()} differs"
+            )
         training.load_policy(sim, path)
         self.env = base
         self.strategy = strategy
