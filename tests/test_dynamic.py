@@ -483,10 +483,11 @@ def test_a_strategy_without_on_change_refuses_structural_events():
 
 def test_recovery_figures_by_hand():
     # Blocks of 10 cycles, event at 60. Before it 9, 11, ...: the last 3 (11, 9, 11) have
-    # mean 10.33 and SD 1.155, so h = 3 * 1.155 / sqrt(5) = 1.549. After it 30, 20, 10, 11,
-    # 9, 10, 11, 9, 10, 11: steady 10 (the last 3); the 5-block moving averages are 30, 25,
-    # 20, 17.75, 16, 12, 10.2, 10, 9.8, 10.2, in control (within 10 +- 1.549) from the
-    # seventh block on, which ends at cycle 130: recovered 70 cycles after the event.
+    # mean 10.33 and SD 1.155, so h = 3 * 1.155 / sqrt(5) = 1.549 for a mean of 5 blocks
+    # (3.46, 2.45, 2.0, 1.73 for 1 to 4). After it 30, 20, 10, 11, 9, 10, 11, 9, 10, 11:
+    # steady 10 (the last 3); the moving averages are 30, 25, 20, 17.75, 16, 12, 10.2, 10,
+    # 9.8, 10.2, in control from the seventh block on, which ends at cycle 130: recovered
+    # 70 cycles after the event.
     values = [9, 11, 9, 11, 9, 11, 30, 20, 10, 11, 9, 10, 11, 9, 10, 11]
     ends = [10 * (j + 1) for j in range(len(values))]
     f = recovery.figures(values, ends, 10, at=60, prev=0, nxt=160, steady=3)
@@ -495,6 +496,18 @@ def test_recovery_figures_by_hand():
     assert recovery.control_limit([11, 9, 11], 10) == pytest.approx(3 * (4 / 3) ** 0.5 / 5**0.5)
     assert f["recovery_cycles"] == 130 - 60 and f["recovered"] == 1
     assert f["followed_cycles"] == 100
+
+
+def test_recovery_just_after_the_event_is_judged_on_the_blocks_there_are():
+    # Before: 9, 11, 9 (SD 1.155). Just after the event the moving average holds one
+    # block, so its limit is that of one block: 3 * 1.155 = 3.46, and the first block
+    # (12.5, off by 2.5 from the steady 10) is in control: recovered after one block.
+    # (The limit of a mean of 5, 1.549, would have put it out.)
+    values = [9, 11, 9, 11, 9, 11, 12.5, 10, 10, 10, 10, 10, 10, 10]
+    ends = [10 * (j + 1) for j in range(len(values))]
+    f = recovery.figures(values, ends, 10, at=60, prev=0, nxt=140, steady=3)
+    assert recovery.control_limit([11, 9, 11], 10, 1) == pytest.approx(3 * (4 / 3) ** 0.5)
+    assert f["recovery_cycles"] == 70 - 60
 
 
 def test_recovery_without_pre_event_noise_uses_the_floor_and_censors():

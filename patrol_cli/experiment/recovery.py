@@ -17,10 +17,10 @@ the next one at ``a_{i+1}`` (or the window's end), and ``x_j`` a block's average
 * ``recovery_cycles``: the run's own noise decides what "recovered" means. With
   ``s`` the standard deviation (``n − 1``) of the blocks behind ``steady_before`` (the
   arm's pre-event variability, in this run) and ``m_j`` the moving average of the
-  last ``M`` blocks after the event up to block ``j`` (fewer just after it), block ``j``
-  is *in control* when ``|m_j − steady_after| <= h``, with
-  ``h = max(Z · s / sqrt(M), FLOOR · steady_after)``: Shewhart's three-sigma control
-  limits (``Z = 3``) for a mean of ``M`` blocks (Montgomery, *Introduction to
+  last ``M`` blocks after the event up to block ``j`` (``n_j = min(j + 1, M)`` blocks:
+  fewer just after it), block ``j`` is *in control* when ``|m_j − steady_after| <= h_j``,
+  with ``h_j = max(Z · s / sqrt(n_j), FLOOR · steady_after)``: Shewhart's three-sigma
+  control limits (``Z = 3``) for a mean of ``n_j`` blocks (Montgomery, *Introduction to
   Statistical Quality Control*, 6th ed., 2009, §5.3 and §6.2), with a floor of 1 % of
   the level so that an arm without pre-event noise (a cyclic plan) is not asked for
   equality. ``recovery_cycles`` is ``(j*+1)·w − a_i`` for the first block ``j*`` after
@@ -99,9 +99,11 @@ def figures(
     }
     if after:
         level = out["steady_after"]
-        h = control_limit(before[-steady:], level)
-        moving = [_mean(after[max(0, j - M + 1) : j + 1]) for j in range(len(after))]
-        inside = [abs(x - level) <= h for x in moving]
+        inside = [
+            abs(_mean(after[max(0, j - M + 1) : j + 1]) - level)
+            <= control_limit(before[-steady:], level, min(j + 1, M))
+            for j in range(len(after))
+        ]
         j = len(after)
         while j > 0 and inside[j - 1]:
             j -= 1
@@ -111,14 +113,17 @@ def figures(
     return out
 
 
-def control_limit(before: Sequence[float], level: float) -> float:
-    """``h = max(Z · s / sqrt(M), FLOOR · level)``, ``s`` the SD of the pre-event ``before``."""
+def control_limit(before: Sequence[float], level: float, blocks: int = M) -> float:
+    """``h = max(Z · s / sqrt(blocks), FLOOR · level)``: the limit for a mean of ``blocks``.
+
+    ``s`` is the SD of the pre-event ``before``.
+    """
     floor = FLOOR * abs(level)
     if len(before) < 2:
         return floor
     mean = _mean(before)
     s = math.sqrt(math.fsum((x - mean) ** 2 for x in before) / (len(before) - 1))
-    return max(Z * s / math.sqrt(M), floor)
+    return max(Z * s / math.sqrt(blocks), floor)
 
 
 def columns(
