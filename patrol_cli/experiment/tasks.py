@@ -24,9 +24,9 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.experiment.spec import Spec, format_params
 from patrol_cli.maps import Graph, load_map
 from patrol_cli.sim.events import added_agents, check_events, events_of
+from patrol_cli.sim.state import Z_CLIP
 from patrol_cli.sim.world import (
     MAX_CYCLES,
-    Z_CLIP,
     SpeedDistribution,
     WorldSpec,
     nominal_speed,

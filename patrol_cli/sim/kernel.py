@@ -44,10 +44,8 @@ from patrol_cli.sim.state import (
     REFRACTORY,
     STOP,
     UNIFORM,
+    Z_CLIP,
 )
-
-#: Lognormal noise: the normal draw is clipped to this many standard deviations.
-Z_CLIP = 6.0
 
 
 @njit(cache=True, inline="always")

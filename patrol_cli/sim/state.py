@@ -27,6 +27,8 @@ PARKED = np.int64(2**62)
  RESOLUTION, SECONDS) = range(13)  # fmt: skip
 MOTION = 13
 NO_NOISE, UNIFORM, LOGNORMAL = 0, 1, 2
+#: Lognormal noise: the normal draw is clipped to this many standard deviations.
+Z_CLIP = 6.0
 IDEAL_MOTION = np.array([0, NO_NOISE, 0, 0, 0, 0, 0, -1, 0, 0, 0, 1, 1], np.float64)
 IDEAL_MOTION.setflags(write=False)
 

@@ -126,15 +126,12 @@ from patrol_cli.sim.state import (
     SECONDS,
     STOP,
     UNIFORM,
+    Z_CLIP,
     KGraph,
     SimState,
     kgraph,
     with_mail,
 )
-
-#: Lognormal noise: the normal draw is clipped to this many standard deviations.
-Z_CLIP = 6.0
-
 
 #: The most cycles a world may make one duration (``dwell``, ``interference.stop`` and
 #: ``refractory``, ``communication.delay``: checked by :class:`WorldSpec`), one action
