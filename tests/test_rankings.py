@@ -99,12 +99,17 @@ def test_tree_like_is_edges_per_node(name):
     assert rankings.tree_like(g) == (g.neighbors.size / 2 / g.n_nodes < 1.3)
 
 
-def test_every_world_but_the_ideal_one_is_a_spec_in_seconds(tmp_path):
+def test_every_world_but_the_ideal_ones_is_a_spec_in_seconds(tmp_path):
     from patrol_cli.experiment.spec import load_spec
 
     base = load_spec("configs/leaderboard.yaml")
     for name, world, _ in rankings.WORLDS:
         s = rankings.world_spec(base, name, world, tmp_path)
+        if name == "readings":  # the ideal world, the five field strategies at our readings
+            assert s.world.ideal and s.eval == base.eval and s.maps == base.maps
+            assert {x.name: x.params for x in s.strategies} == rankings.READINGS
+            assert s.output_dir() == tmp_path / name / "runs"
+            continue
         if world is None:
             assert s is base
             continue
@@ -112,6 +117,25 @@ def test_every_world_but_the_ideal_one_is_a_spec_in_seconds(tmp_path):
         assert (s.eval.cycles, s.eval.warmup) == (115_000, 10_000)
         assert s.output_dir() == tmp_path / name / "runs"
         assert s.strategies == base.strategies and s.maps == base.maps
+
+
+BETWEEN = [5.5, 5.6, 5.7, 5.8, 5.9]  # above every LOW, below every HIGH
+
+
+def test_the_readings_board_is_the_ideal_one_with_their_runs_in_place():
+    ideal = pd.DataFrame(
+        _rows("grid", 4, "gbs", HIGH) + _rows("grid", 4, "cr", BETWEEN)
+        + _rows("grid", 4, "grav", LOW, params="combine=max")
+    )  # fmt: skip
+    readings = pd.DataFrame(_rows("grid", 4, "gbs", LOW, params="g2=derived"))
+    board = rankings.readings_board(ideal, readings)
+    by = {(s, p): g[rankings.AVG].tolist() for (s, p), g in board.groupby(["strategy", "params"])}
+    assert by == {("gbs", ""): LOW, ("cr", ""): BETWEEN, ("grav", "combine=max"): LOW}
+    # On the readings board GBS is below CR in this cell; on the ideal one it is not.
+    a2 = CLAIM["A2"]
+    cr_only = rankings.Claim(**{**a2.__dict__, "bs": ("cr",)})
+    assert judge(board, cr_only, NODES, TREE).holds == 1
+    assert judge(ideal, cr_only, NODES, TREE).fails == 1
 
 
 def test_the_follow_share_table_is_a_mean_over_seeds():

@@ -350,7 +350,7 @@ def rankings_cmd(
     specs = {
         name: rankings.world_spec(base, name, world, runs)
         for name, world, _ in rankings.WORLDS
-        if name in chosen and world is not None
+        if name in chosen and (world is not None or name == "readings")
     }
     if not report_only:
         _prepare([s.output_dir() for s in specs.values()], workers, resume, force)

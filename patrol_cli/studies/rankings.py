@@ -6,7 +6,10 @@ judged on every board from the per-seed results. Everything here was fixed befor
 board outside the ideal world was run (``docs/robots-world.md``).
 
 The worlds (:data:`WORLDS`)
-    ``ideal`` (the leaderboard itself); ``seconds``, the same world in seconds and
+    ``ideal`` (the leaderboard itself); ``readings``, the ideal world with the five field
+    strategies whose sources' defaults differ from our reading of their papers run at the
+    readings (:data:`READINGS`: the factor "the sources' defaults"); ``seconds``, the
+    same world in seconds and
     metres (patrolling_sim's 1 m/s, five cycles per second, each map's metres per
     pixel; one metre per unit on maps without a scale), on which every factor is
     added alone: ``noise`` (M2Bench's uniform jitter, ``frac = 0.15``), ``dwell``
@@ -78,9 +81,26 @@ _DWELL = {"dwell": 3.0}
 _INTERFERENCE = {"interference": {"distance": 2.0, "stop": 3.0, "refractory": 10.0}}
 _DELAY = {"communication": {"delay": 0.2}}
 
-#: The ablation, in order: (name, world block or None for the ideal board, what it adds).
+#: The field's strategies at our readings of their papers, where their sources' defaults
+#: differ (``docs/robots-world.md``): the ``readings`` board runs these in the ideal world.
+READINGS: dict[str, dict[str, Any]] = {
+    "gbs": {"g2": "derived"},
+    "sebs": {"g2": "derived", "state_factor": "all"},
+    "cbls": {"reward_rule": "counts"},
+    "dtag": {"units": "cycles"},
+    "dtap": {"units": "cycles"},
+}
+
+#: The ablation, in order: (name, world block or None for the ideal world, what it adds).
 WORLDS: tuple[tuple[str, dict[str, Any] | None, str], ...] = (
     ("ideal", None, "the leaderboard: one speed, integer travel times, perfect sharing"),
+    (
+        "readings",
+        None,
+        "the ideal world with GBS, SEBS, CBLS, DTAG and DTAP at our readings of their papers "
+        "(g2: derived; state_factor: all; reward_rule: counts; units: cycles), not their "
+        "sources' defaults",
+    ),
     ("seconds", _SECONDS, "the ideal world in seconds: 1 m/s, 5 cycles/s, each map's scale"),
     ("noise", {**_SECONDS, **_NOISE}, "+ uniform travel-time noise, ±15 % (M2Bench's jitter)"),
     ("dwell", {**_SECONDS, **_DWELL}, "+ a 3 s wait at each goal (patrolling_sim's run_exp.sh)"),
@@ -231,7 +251,21 @@ def _scaling(df: pd.DataFrame, claim: Claim, nodes: dict[str, int]) -> Verdict:
 
 
 def world_spec(base: Any, name: str, world: dict[str, Any] | None, out: Path) -> Any:
-    """The leaderboard's spec in one world of the ablation, writing under ``out``."""
+    """The leaderboard's spec in one world of the ablation, writing under ``out``.
+
+    ``readings`` runs only the strategies of :data:`READINGS`, at those parameters; its
+    board is the ideal one's with theirs in place (:func:`readings_board`).
+    """
+    if name == "readings":
+        from patrol_cli.experiment.spec import StrategySpec
+
+        return base.model_copy(
+            update={
+                "name": "leaderboard-readings",
+                "strategies": [StrategySpec(name=k, **v) for k, v in READINGS.items()],
+                "output": str(out / name / "runs"),
+            }
+        )
     if world is None:
         return base
     return base.model_copy(
@@ -242,6 +276,16 @@ def world_spec(base: Any, name: str, world: dict[str, Any] | None, out: Path) ->
             "output": str(out / name / "runs"),
         }
     )
+
+
+def readings_board(ideal: pd.DataFrame, readings: pd.DataFrame) -> pd.DataFrame:
+    """The ideal board with the :data:`READINGS` strategies' runs at those parameters.
+
+    Their rows take the place of the same strategies' default rows, under the plain
+    name, so every claim and rank reads them as the strategy.
+    """
+    keep = ideal[~(ideal["strategy"].isin(list(READINGS)) & (ideal["params"].fillna("") == ""))]
+    return pd.concat([keep, readings.assign(params="")], ignore_index=True)
 
 
 def measure_following(path: Path) -> Path:
@@ -280,6 +324,10 @@ def write_rankings(
         if not csv.is_file():
             raise PatrolError(f"{csv}: no results table; run the board of world {name!r} first")
         frames[name] = results.read_csv(csv)
+    if "readings" in frames:
+        if "ideal" not in frames:
+            raise PatrolError("--worlds: the readings board completes the ideal one; add ideal")
+        frames["readings"] = readings_board(frames["ideal"], frames["readings"])
     maps = sorted({m for df in frames.values() for m in df["map"].unique()})
     graphs = {m: load_map(m) for m in maps}
     nodes = {m: g.n_nodes for m, g in graphs.items()}
@@ -371,4 +419,4 @@ def _rank_lines(frames: dict[str, pd.DataFrame]) -> list[str]:
     return out
 
 
-__all__ = ["CLAIMS", "WORLDS", "judge", "write_rankings"]
+__all__ = ["CLAIMS", "READINGS", "WORLDS", "judge", "readings_board", "write_rankings"]
