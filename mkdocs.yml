@@ -39,6 +39,7 @@ nav:
       - "Notes: readings": readings-notes.md
       - "Notes: beyond the paper": beyond-notes.md
       - "Notes: dynamic worlds": dynamic-notes.md
+      - "Notes: dynamic worlds, robots": dynamic-robots-notes.md
 
 validation:
   nav:
