@@ -36,6 +36,8 @@ from patrol_cli.sim.world import (
 )
 
 NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
+LEARNERS = ["bbla", "gbla"]
+SLOW = pytest.mark.slow
 
 
 def _sim(graph, name, agents, seed=0, world=None, **kw):
@@ -114,7 +116,7 @@ def test_metres_alone_walk_the_maps_scale(write_map):
 # -- the ideal world, exactly ------------------------------------------------------------
 
 
-@pytest.mark.parametrize("dist", ["uniform", "lognormal"])
+@pytest.mark.parametrize("dist", [pytest.param("uniform", marks=SLOW), "lognormal"])
 @pytest.mark.parametrize("name", ["cr", "hc", "gbs", "cbls", "sc", "dtap", "bbla"])
 def test_a_vanishing_noise_is_the_ideal_world(name, dist):
     g = load_map("map_a")
@@ -148,7 +150,11 @@ EVERYTHING = {
 )
 @pytest.mark.parametrize(
     "world",
-    [EVERYTHING, {**EVERYTHING, "noise": {"dist": "uniform", "cv": 0.5}}, "robots"],
+    [
+        EVERYTHING,  # every option at once: the fast suite's case
+        pytest.param({**EVERYTHING, "noise": {"dist": "uniform", "cv": 0.5}}, marks=SLOW),
+        pytest.param("robots", marks=SLOW),
+    ],
     ids=["lognormal", "uniform", "robots"],
 )
 def test_kernel_equals_reference_in_every_world(name, world):
@@ -207,7 +213,9 @@ def test_a_world_with_events_matches_its_reference():
 # -- communication ------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", NON_LEARNERS + ["bbla", "gbla"])
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=SLOW) if n == "fba" else n for n in NON_LEARNERS + LEARNERS]
+)
 def test_messages_that_lose_nothing_are_the_ideal_world(name):
     # Every message at once to everyone (a range that covers the map): each belief is
     # the truth, so the run is the ideal world's, through the kernel's message path.
@@ -243,7 +251,14 @@ def test_strategies_without_messages_ignore_communication(name):
     assert _sim(g, name, 5, seed=2, world=world).run(1500) == _sim(g, name, 5, seed=2).run(1500)
 
 
-@pytest.mark.parametrize("name", sorted(n for n in NON_LEARNERS if strategies.get(n).messages))
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=SLOW) if n == "fba" else n
+        for n in NON_LEARNERS
+        if strategies.get(n).messages
+    ],
+)
 def test_strategies_with_messages_feel_them(name):
     g = load_map("map_a")
     world = parse_world({"communication": {"loss": 1.0}})
