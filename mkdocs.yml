@@ -40,6 +40,7 @@ nav:
       - "Notes: beyond the paper": beyond-notes.md
       - "Notes: dynamic worlds": dynamic-notes.md
       - "Notes: dynamic worlds, robots": dynamic-robots-notes.md
+      - "Notes: the published rankings": rankings-notes.md
 
 validation:
   nav:
