@@ -185,6 +185,7 @@ def test_bad_runs_and_envs_are_user_errors(trained, tmp_path):
         policy(parallel_env(map="map_b", agents=5, observation="full"), str(run_dir))
 
 
+@pytest.mark.slow
 def test_a_policy_trained_in_a_world_drives_the_env_in_that_world(tmp_path):
     # Trained at 2 cycles per unit, evaluated by patrol eval --policy and in the env of
     # the same world: the same run. An env of the ideal world is refused, naming both.

@@ -170,7 +170,9 @@ def test_kernel_equals_reference_in_every_world(name, world):
 
 
 @pytest.mark.parametrize("name", ["bbla", "gbla"])
-@pytest.mark.parametrize("world", [EVERYTHING, "robots"], ids=["everything", "robots"])
+@pytest.mark.parametrize(
+    "world", [EVERYTHING, pytest.param("robots", marks=SLOW)], ids=["everything", "robots"]
+)
 def test_learners_equal_their_reference_in_every_world(name, world):
     # Learning on: every action's discount is read at its whole duration, waits and
     # noise included, in both twins.
