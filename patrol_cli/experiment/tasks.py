@@ -24,11 +24,11 @@ from patrol_cli.errors import PatrolError
 from patrol_cli.experiment.spec import Spec, format_params
 from patrol_cli.maps import Graph, load_map
 from patrol_cli.sim.events import added_agents, check_events, events_of
-from patrol_cli.sim.state import Z_CLIP
 from patrol_cli.sim.world import (
     MAX_CYCLES,
     SpeedDistribution,
     WorldSpec,
+    noise_factors,
     nominal_speed,
     to_cycles,
     world_of,
@@ -294,14 +294,7 @@ def check_world(world: WorldSpec, graph: Graph, name: str, weights: str, speed: 
         edge = nominal_speed(world, speed, scale)
     else:
         edge = float(graph.lengths.max()) if graph.lengths.size else 1.0
-    xmax = 1.0
-    if world.noise.cv > 0:
-        cv = world.noise.cv
-        if world.noise.dist == "uniform":
-            xmax = 1 + 3**0.5 * cv
-        else:
-            sigma2 = float(np.log1p(cv * cv))
-            xmax = float(np.exp(-sigma2 / 2 + Z_CLIP * sigma2**0.5))
+    xmax = noise_factors(world.noise)[1]
     stop = world.interference.stop if world.interference is not None else 0.0
     waits = to_cycles(world.dwell, world.resolution) + to_cycles(stop, world.resolution)
     longest = edge * world.resolution / slowest * xmax + waits + 1

@@ -411,6 +411,22 @@ def travel_cycles(lengths: np.ndarray, speed: float, resolution: float) -> np.nd
     return np.maximum(cycles, 1).astype(np.int64)
 
 
+def noise_factors(noise: Noise) -> tuple[float, float]:
+    """The smallest and largest factor X one traversal's noise can draw (1, 1 without).
+
+    Uniform: ``1 ± sqrt(3)·cv``; lognormal: ``exp(mu ± Z_CLIP·sigma)``, its normal draw
+    clipped (:func:`patrol_cli.sim.kernel.noisy`).
+    """
+    if noise.cv == 0:
+        return 1.0, 1.0
+    if noise.dist == "uniform":
+        a = math.sqrt(3) * noise.cv
+        return 1 - a, 1 + a
+    sigma = math.sqrt(math.log1p(noise.cv * noise.cv))
+    mu = -sigma * sigma / 2
+    return math.exp(mu - Z_CLIP * sigma), math.exp(mu + Z_CLIP * sigma)
+
+
 def to_cycles(time_units: float, resolution: float) -> int:
     """A duration in time units as whole cycles, rounded up (0 stays 0)."""
     return int(math.ceil(round(time_units * resolution, 9)))
@@ -454,17 +470,14 @@ class Motion:
         m[ACTIVE] = 1
         m[RESOLUTION] = self.resolution
         m[SECONDS] = seconds_per_cycle(world, graph, speed)
-        xmin = xmax = 1.0
+        xmin, xmax = noise_factors(world.noise)
         if world.noise.cv > 0:
             cv = world.noise.cv
             if world.noise.dist == "uniform":
                 m[NOISE], m[NOISE_A] = UNIFORM, math.sqrt(3) * cv
-                xmin, xmax = 1 - m[NOISE_A], 1 + m[NOISE_A]
             else:
                 sigma = math.sqrt(math.log1p(cv * cv))
                 m[NOISE], m[NOISE_A], m[NOISE_B] = LOGNORMAL, -sigma * sigma / 2, sigma
-                xmin = math.exp(m[NOISE_A] - Z_CLIP * sigma)
-                xmax = math.exp(m[NOISE_A] + Z_CLIP * sigma)
         m[DWELL] = to_cycles(world.dwell, self.resolution)
         if world.interference is not None:
             f = world.interference
