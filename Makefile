@@ -13,7 +13,7 @@ TEST_WORKERS ?= auto
 RESUME ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help install lock test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings peer docs clean
+.PHONY: help install install-neural lock lock-neural reproduce-neural test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings peer docs clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-16s\033[0m %s\n", $$1, $$2}'
@@ -26,6 +26,25 @@ $(STAMP): pyproject.toml $(LOCK)
 	touch $(STAMP)
 
 install: $(STAMP) ## Create .venv: the locked dependencies (requirements.lock), then patrol itself
+
+# The neural extra (torch CPU, TorchRL, TensorBoard) from its own lock. torch's CPU build
+# comes from the PyTorch index, unless this machine keeps the wheel on disk (pip's find-links).
+NEURAL_LOCK := requirements-neural.lock
+NEURAL_STAMP := $(VENV)/.installed-neural
+TORCH_INDEX ?= $(if $(wildcard /opt/wheels/torch-2.13.0+cpu-*),,--extra-index-url https://download.pytorch.org/whl/cpu)
+
+$(NEURAL_STAMP): $(STAMP) $(NEURAL_LOCK)
+	$(BIN)/pip install --quiet --require-hashes $(TORCH_INDEX) -r $(NEURAL_LOCK)
+	touch $(NEURAL_STAMP)
+
+install-neural: $(NEURAL_STAMP) ## Add the neural extra (strategy gnn: torch CPU, TorchRL) to .venv
+
+lock-neural: install ## Regenerate requirements-neural.lock (pins shared with requirements.lock kept)
+	$(BIN)/pip install --quiet uv
+	printf 'torch==2.13.0+cpu\ntorchrl==0.15.0\ntensorboard>=2.16\n' > $(VENV)/neural.in
+	$(BIN)/uv pip compile $(VENV)/neural.in -c $(LOCK) $(TORCH_INDEX) \
+		$(if $(wildcard /opt/wheels),--find-links /opt/wheels) --python-version 3.11 --python-platform x86_64-manylinux_2_28 \
+		--generate-hashes --quiet -o $(NEURAL_LOCK)
 
 lock: ## Regenerate requirements.lock from pyproject.toml's ranges (newest allowed versions)
 	test -x $(BIN)/pip || $(PYTHON) -m venv $(VENV)

@@ -13,7 +13,8 @@ from patrol_cli.maps import load_map
 from patrol_cli.sim import Simulation
 from patrol_cli.sim.metrics import window_metrics
 
-ALL = sorted(strategies.REGISTRY)
+# gnn needs the neural extra and a policy file: tests/test_neural.py covers it.
+ALL = sorted(s for s in strategies.REGISTRY if s != "gnn")
 NON_LEARNERS = [s for s in ALL if not strategies.REGISTRY[s].learner]
 
 

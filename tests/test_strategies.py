@@ -20,7 +20,10 @@ from patrol_cli.sim.state import randint as randint_py
 from patrol_cli.strategies import paths
 
 FAMILY = ["hcr", "hpcc", "cc", "hc", "sc"]
-NON_LEARNERS = sorted(s for s in strategies.REGISTRY if not strategies.REGISTRY[s].learner)
+# gnn needs the neural extra and a policy file: tests/test_neural.py covers it.
+NON_LEARNERS = sorted(
+    s for s in strategies.REGISTRY if not strategies.REGISTRY[s].learner and s != "gnn"
+)
 SHIPPED = sorted(p.stem for p in MAPS_DIR.glob("*.yaml"))
 
 

@@ -35,7 +35,8 @@ from patrol_cli.sim.world import (
     world_of,
 )
 
-NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
+# gnn needs the neural extra and a policy file: tests/test_neural.py covers it.
+NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner and n != "gnn")
 LEARNERS = ["bbla", "gbla"]
 SLOW = pytest.mark.slow
 

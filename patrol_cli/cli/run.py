@@ -63,6 +63,15 @@ PolicyOpt = Annotated[
         metavar="DIR",
     ),
 ]
+BatchOpt = Annotated[
+    int,
+    typer.Option(
+        min=1,
+        help="Play this many runs side by side in this process, the network decisions of "
+        "their gnn runs in shared batches (faster; the same results).",
+        metavar="N",
+    ),
+]
 #: ``--rerun-changed``, shared with ``patrol train``.
 RerunChangedOpt = Annotated[
     bool,
@@ -87,6 +96,7 @@ def _sweep(
     rerun_changed: bool = False,
     force: bool = False,
     dry_run: bool = False,
+    batch: int = 1,
 ) -> Path | None:
     """Expand, check everything, lock the output, run, write results.csv, print the table.
 
@@ -114,6 +124,7 @@ def _sweep(
             desc=spec.name,
             log=lambda text: typer.echo(text, err=True),
             force=force,
+            batch=batch,
         )
     except SweepInterrupted as e:
         typer.echo(
@@ -155,6 +166,7 @@ def eval_cmd(
     policy: PolicyOpt = None,
     rerun_changed: RerunChangedOpt = False,
     dry_run: DryRunOpt = False,
+    batch: BatchOpt = 1,
 ) -> None:
     """Evaluate every map x strategy x agents x seed of SPEC; write OUT/results.csv.
 
@@ -174,6 +186,7 @@ def eval_cmd(
         rerun_changed=rerun_changed,
         force=force,
         dry_run=dry_run,
+        batch=batch,
     )
     if resume or rerun_changed:
         _redraw(out_dir)

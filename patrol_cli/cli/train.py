@@ -38,6 +38,17 @@ def train_cmd(
     force: ForceOpt = False,
     rerun_changed: RerunChangedOpt = False,
     dry_run: DryRunOpt = False,
+    device: Annotated[
+        str,
+        typer.Option(help="gnn training: torch device (cpu, or cuda where a GPU is present)."),
+    ] = "cpu",
+    processes: Annotated[
+        int | None,
+        typer.Option(
+            min=1,
+            help="gnn training: processes under torch.distributed (default: the spec's).",
+        ),
+    ] = None,
 ) -> None:
     """Train and evaluate the learning strategies (bbla, gbla) of SPEC into OUT.
 
@@ -45,7 +56,21 @@ def train_cmd(
     (curve.csv), the last checkpoint and the metrics; OUT/results.csv holds the
     evaluations. Evaluate the saved policies again into another directory with
     `patrol eval SPEC --policy OUT --out OTHER`.
+
+    A spec with a top-level `neural:` block trains the graph-neural patroller (gnn)
+    on generated maps instead: OUT gets policy.pt, checkpoint.pt, curve.csv and
+    tensorboard/; --resume continues from the checkpoint. Evaluate it with a spec
+    naming `{name: gnn, policy: OUT/policy.pt}`.
     """
+    from patrol_cli.experiment import neural
+
+    if neural.is_neural_spec(spec):
+        policy = neural.train_neural(
+            neural.load_neural_spec(spec), out, device=device, resume=resume,
+            processes=processes,
+        )  # fmt: skip
+        typer.echo(f"policy -> {policy}")
+        return
     out_dir = _sweep(
         spec,
         out,

@@ -729,6 +729,8 @@ class PatrolEnv(OptionsView, ParallelEnv):
         """Process the next arrival cycle; True when the episode is over."""
         ss = self.strategy_state if self.strategy_state is not None else _NO_STRATEGY_STATE
         on_visit = self._strategy.on_visit if self._strategy is not None else noop_visit
+        if on_visit is noop_visit:  # a strategy without visit hook: its state stays in Python
+            ss = _NO_STRATEGY_STATE
         o = self.options
         m = stepping.next_cycle(
             on_visit, self.decision_graph, self.sim, ss, self.np_random, self.acc, 0,

@@ -55,6 +55,7 @@ def run_tasks(
     policy: str | Path | None = None,
     progress: Callable[[dict], None] | None = None,
     run_progress: Callable[[RunTask], Callable[[int], None] | None] | None = None,
+    batch: int = 1,
 ) -> list[dict]:
     """Execute tasks serially, with joblib's loky backend, or on a Dask scheduler.
 
@@ -63,6 +64,9 @@ def run_tasks(
     back in task order whatever the backend, and are identical across backends.
     ``progress`` is called with every finished record; in serial mode
     ``run_progress(task)`` may give a callback for the run's training cycles.
+    ``batch > 1`` plays that many runs side by side in threads of this process, the
+    network decisions of their ``gnn`` runs in shared forward passes
+    (:mod:`patrol_cli.strategies.neural.batched`); other runs are unaffected by it.
     """
     out = str(out_dir) if out_dir is not None else None
     pol = str(policy) if policy is not None else None
@@ -75,6 +79,8 @@ def run_tasks(
 
     if cluster is not None:
         _run_dask(tasks, out, resume, pol, cluster, done)
+    elif batch > 1 and len(tasks) > 1:
+        _run_batched(tasks, out, resume, pol, batch, done)
     elif workers == 1 or len(tasks) <= 1:
         for i, t in enumerate(tasks):
             done(i, execute(t, out, resume, pol, run_progress(t) if run_progress else None))
@@ -93,6 +99,21 @@ def run_tasks(
         finally:
             _stop_loky_workers()
     return [r for r in records if r is not None]
+
+
+def _run_batched(tasks: list[RunTask], out: str | None, resume: bool, pol: str | None,
+                 batch: int, done: Callable[[int, dict], None]) -> None:  # fmt: skip
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    from patrol_cli.strategies.neural.batched import batching, run_in_batch
+
+    with batching(), ThreadPoolExecutor(max_workers=batch) as threads:
+        futures = {
+            threads.submit(run_in_batch, execute, t, out, resume, pol): i
+            for i, t in enumerate(tasks)
+        }
+        for f in as_completed(futures):
+            done(futures[f], f.result())
 
 
 def _stop_loky_workers() -> None:

@@ -71,6 +71,7 @@ def sweep(
     desc: str = "sweep",
     log: Callable[[str], None] | None = None,
     force: bool = False,
+    batch: int = 1,
 ) -> Sweep:
     """Run ``tasks`` into ``out_dir`` and write its ``results.csv``; the sweep's records.
 
@@ -147,6 +148,7 @@ def sweep(
                     policy=policy,
                     progress=tick,
                     run_progress=run_progress if n_workers == 1 else None,
+                    batch=batch,
                 )
             except KeyboardInterrupt:
                 if cycle_bar is not None:

@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from patrol_cli.sim.kernel import close_window, deliver, leave, send, series
+from patrol_cli.sim.kernel import close_nodes, close_window, deliver, leave, send, series
 from patrol_cli.sim.pcg64 import randint
 from patrol_cli.sim.state import COMM, DELAY, DWELL, LOSS, PARKED
 
@@ -612,3 +612,83 @@ def env_start(
         graph,
     )
     return 1 if over else 0
+
+
+# -- a segment decided outside the loop, with the runner's accumulators ----------------------
+
+
+@njit(cache=True)
+def visit_phase(g, sim, rng, acc, nacc, t_end, measure_from, found):
+    """The next arrival cycle at or before ``t_end`` of :func:`kernel.event_loop`, its visits.
+
+    The cycle's agents go to ``sim.order[:m]`` in its seeded order, their visits are
+    accounted into ``acc`` and ``nacc`` exactly as the event loop does, and
+    ``found[a]`` gets the idleness each arriving agent finds (its belief of it in a
+    world with messages). The caller decides for ``sim.order[:m]`` and sends them
+    with :func:`depart_order`; at the segment's end it calls :func:`end_segment`.
+    Returns ``m``; 0 when no arrival is due by ``t_end`` (nothing changed).
+    """
+    position, order, last_visit = sim.position, sim.order, sim.last_visit
+    tn, m = arrivals(sim.arrive_at, order, rng, t_end)
+    if m == 0:
+        return 0
+    sim.n_order[0] = m
+    measured = tn > measure_from
+    comm = g.motion[COMM] != 0.0
+    if comm:
+        deliver(sim.mail, sim.mail_ends, sim.belief, tn)
+    for i in range(m):
+        a = order[i]
+        v = position[a]
+        last = last_visit[v]
+        phi = tn - last
+        if measured:
+            lo = last if last > measure_from else measure_from
+            acc.node_integral[v] += series(lo + 1, tn - 1, last)
+            if phi > 0:
+                if tn - 1 > measure_from:
+                    if tn - 1 - last > acc.worst[0]:
+                        acc.worst[0] = tn - 1 - last
+                    if tn - 1 - last > nacc.node_worst[v]:
+                        nacc.node_worst[v] = tn - 1 - last
+                acc.interval_count[0] += 1
+                acc.interval_sum[0] += phi
+                acc.interval_sq[0] += float(phi) * float(phi)
+                if phi > acc.interval_max[0]:
+                    acc.interval_max[0] = phi
+                nacc.node_interval_sum[v] += phi
+                nacc.node_interval_sq[v] += float(phi) * float(phi)
+                if phi > nacc.node_interval_max[v]:
+                    nacc.node_interval_max[v] = phi
+            acc.node_visits[v] += 1
+            acc.agent_node_visits[a, v] += 1
+        last_visit[v] = tn
+        if comm:
+            phi = tn - sim.belief[a, v]
+            sim.belief[a, v] = tn
+            send(sim.arrive_at, position, sim.origin, sim.belief, sim.mail, sim.mail_ends,
+                 g.reach, sim.comm_rng, np.int64(g.motion[DELAY]), g.motion[LOSS],
+                 np.int64(g.motion[DWELL]), a, v, tn)  # fmt: skip
+        found[a] = phi
+    sim.t[0] = tn
+    if measured:
+        acc.decisions[0] += m
+    return m
+
+
+@njit(cache=True)
+def depart_order(g, sim, ks):
+    """Send the cycle's deciding agents ``sim.order[i]`` along CSR edge ``ks[i]``, in order."""
+    t = sim.t[0]
+    for i in range(sim.n_order[0]):
+        depart_one(g, sim, sim.order[i], ks[i], t)
+
+
+@njit(cache=True)
+def end_segment(g, sim, acc, nacc, t_end, measure_from):
+    """The segment's end as the event loop ends it: the clock, the mail, the open tails."""
+    sim.t[0] = t_end
+    if g.motion[COMM] != 0.0:
+        deliver(sim.mail, sim.mail_ends, sim.belief, t_end)
+    close_window(sim, acc, t_end, measure_from)
+    close_nodes(sim, nacc, t_end, measure_from)

@@ -45,6 +45,7 @@ BUILTINS: dict[str, str] = {
     "fba": "patrol_cli.strategies.fba:STRATEGY",
     "bbla": "patrol_cli.strategies.learners:BBLA",
     "gbla": "patrol_cli.strategies.learners:GBLA",
+    "gnn": "patrol_cli.strategies.neural:GNN",
 }
 
 

@@ -1,0 +1,164 @@
+"""``gnn``: the graph-neural patroller as a strategy of the runner.
+
+Every agent that reaches a node scores the node's out-edges with the policy network
+on what it knows (:mod:`.features`) and takes the likeliest (``greedy``, the
+default) or draws one from the run's generator. The agents of one cycle decide
+together, in one batch, on the picture at the cycle's start: an agent that decided
+before another in the same cycle is seen at its node, not yet on its way, so the
+batch equals deciding one agent at a time (the reference twin, :func:`decide_py`;
+tested). The segment loop is :func:`patrol_cli.sim.stepping.visit_phase`, the
+compiled event loop's visits, with the decisions in Python between its calls.
+
+The network needs the ``neural`` extra (torch); without it, preparing a run is a
+one-line error saying what to install.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from patrol_cli.errors import PatrolError
+from patrol_cli.sim import stepping
+from patrol_cli.sim.state import COMM, PARKED
+from patrol_cli.sim.strategy import Change, Setup, Strategy
+from patrol_cli.strategies.neural.features import (
+    MapView,
+    global_features,
+    map_view,
+    node_features,
+)
+
+#: The committed policy, trained on generated maps only (``make reproduce-neural``).
+DEFAULT_POLICY = Path(__file__).with_name("gnn.pt")
+INSTALL = "make install-neural (torch CPU, TorchRL)"
+
+
+class GNNParams(BaseModel):
+    """Parameters of ``gnn``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    policy: str | None = Field(
+        None, description="policy file (torch.save of weights); default: the committed one"
+    )
+    greedy: bool = Field(True, description="take the likeliest edge; false: draw from the policy")
+    device: str = Field("cpu", description="torch device: cpu, or cuda where a GPU is present")
+
+    @model_validator(mode="after")
+    def _loads(self) -> GNNParams:
+        """The policy file is read (weights only) and checked when the parameters are."""
+        load(self)
+        return self
+
+
+class GNNState(NamedTuple):
+    """A run's state: the map as the network sees it and the loaded policy."""
+
+    view: MapView
+    policy: Any  # patrol_cli.strategies.neural.policy.Policy
+    greedy: bool
+    priority: np.ndarray
+
+
+def policy_path(params: GNNParams) -> Path:
+    return Path(params.policy) if params.policy else DEFAULT_POLICY
+
+
+def load(params: GNNParams) -> Any:
+    """The run's :class:`~.policy.Policy` (PatrolError when torch or the file is missing)."""
+    try:
+        from patrol_cli.strategies.neural.policy import cached_policy
+    except ModuleNotFoundError as e:
+        raise PatrolError(f"gnn needs the neural extra ({e.name} is missing): {INSTALL}") from None
+    path = policy_path(params)
+    if params.policy is None and not path.is_file():
+        raise PatrolError(
+            f"{path}: the committed policy is missing; train one (make reproduce-neural) "
+            "or give params.policy"
+        )
+    if params.device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise PatrolError(f"device {params.device!r}: no CUDA device here")
+    from patrol_cli.strategies.neural.batched import batched_policy
+
+    shared = batched_policy((str(path.resolve()), params.device),
+                            lambda: cached_policy(path, params.device))  # fmt: skip
+    return shared if shared is not None else cached_policy(path, params.device)
+
+
+def prepare(setup: Setup) -> GNNState:
+    params = setup.params
+    g = setup.g
+    priority = np.asarray(setup.graph.priorities, np.float64)
+    return GNNState(map_view(g.offsets, g.neighbors, g.travel, priority), load(params),
+                    bool(params.greedy), priority)  # fmt: skip
+
+
+def on_change(change: Change) -> GNNState:
+    ss = GNNState(*change.ss)
+    g = change.g
+    priority = np.asarray(change.priority, np.float64)
+    return ss._replace(view=map_view(g.offsets, g.neighbors, g.travel, priority), priority=priority)
+
+
+def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: bool) -> list:
+    """The :class:`~.batch.Decision` of each of ``agents`` deciding at cycle ``t``."""
+    from patrol_cli.strategies.neural.batch import Decision
+
+    live = int(np.count_nonzero(sim.arrive_at < PARKED))
+    args = (sim.position, sim.origin, sim.depart_at, sim.arrive_at, live, ss.priority)
+    out = []
+    shared = None
+    for a in agents:
+        if own_beliefs:
+            x = node_features(ss.view, sim.belief[a], t, *args)
+        else:
+            if shared is None:
+                shared = node_features(ss.view, sim.last_visit, t, *args)
+            x = shared
+        glob = global_features(ss.view, x, live)
+        out.append(Decision(ss.view, x, glob, int(sim.position[a]), x, glob))
+    return out
+
+
+def decide_py(g, sim, ss: GNNState, rng, agent: int, t: int) -> int:
+    """One agent's decision (the reference loop has swapped its belief in, if any)."""
+    v = int(sim.position[agent])
+    (d,) = decisions(ss, sim, np.array([agent]), t, own_beliefs=False)
+    return int(g.offsets[v]) + int(ss.policy.act([d], ss.greedy, rng)[0])
+
+
+def run_segment(g, sim, ss: GNNState, rng, acc, t_end, measure_from, nacc) -> None:
+    """The compiled loop's visits, with each cycle's decisions made in one batch."""
+    found = np.zeros(sim.position.size, np.int64)
+    comm = g.motion[COMM] != 0.0
+    while stepping.visit_phase(g, sim, rng, acc, nacc, t_end, measure_from, found):
+        m = int(sim.n_order[0])
+        agents = sim.order[:m].copy()
+        t = int(sim.t[0])
+        chosen = ss.policy.act(decisions(ss, sim, agents, t, comm), ss.greedy, rng)
+        ks = g.offsets[sim.position[agents]] + chosen
+        stepping.depart_order(g, sim, ks.astype(np.int64))
+    stepping.end_segment(g, sim, acc, nacc, t_end, measure_from)
+
+
+GNN = Strategy(
+    name="gnn",
+    summary="Graph-neural patroller: one GNN policy for every map, trained on generated maps",
+    params=GNNParams,
+    prepare=prepare,
+    decide=decide_py,
+    decide_py=decide_py,
+    run_segment=run_segment,
+    on_change=on_change,
+    messages=("idleness", "targets"),
+    priorities="node feature: priority over the mean priority (trained with priority 1)",
+)
+
+__all__ = ["DEFAULT_POLICY", "GNN", "GNNParams", "GNNState", "decide_py", "run_segment"]

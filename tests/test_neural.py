@@ -1,0 +1,328 @@
+"""The graph-neural patroller: features, batching, policy files, runner == twin, training."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from patrol_cli import strategies
+from patrol_cli.errors import PatrolError
+from patrol_cli.maps import load_map
+from patrol_cli.sim import Simulation
+from patrol_cli.sim.world import world_of
+from patrol_cli.strategies.neural.features import NODE_FEATURES, map_view, node_features
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchrl")
+
+from patrol_cli.strategies.neural.batch import Decision, ego  # noqa: E402
+from patrol_cli.strategies.neural.config import NeuralTraining  # noqa: E402
+from patrol_cli.strategies.neural.model import Architecture, PatrolNet  # noqa: E402
+from patrol_cli.strategies.neural.policy import (  # noqa: E402
+    FORMAT,
+    Policy,
+    load_policy,
+    save_policy,
+)
+from patrol_cli.strategies.neural.training_maps import MapDistribution  # noqa: E402
+
+GNN = strategies.get("gnn")
+
+
+@pytest.fixture(scope="module")
+def policy_file(tmp_path_factory):
+    torch.manual_seed(3)
+    path = tmp_path_factory.mktemp("gnn") / "p.pt"
+    save_policy(path, PatrolNet(Architecture(hidden=16, layers=2)))
+    return path
+
+
+def _view(name="grid:3x4"):
+    g = load_map(name)
+    return g, map_view(g.offsets, g.neighbors, g.travel_time())
+
+
+# -- features ---------------------------------------------------------------------------
+
+
+def test_features_of_a_line_by_hand():
+    """line:3, one agent at node 0 at cycle 6, nodes last visited at 6, 2, 0; S = 3."""
+    g, view = _view("line:3")
+    assert view.scale(1) == 3.0  # 3 nodes x mean travel 1 / 1 agent
+    x = node_features(
+        view, np.array([6, 2, 0]), 6, position=np.array([0]), origin=np.array([0]),
+        depart_at=np.array([4]), arrive_at=np.array([6]), agents=1,
+    )  # fmt: skip
+    assert x.shape == (3, NODE_FEATURES)
+    np.testing.assert_allclose(x[:, 0], [0.0, 4 / 3, 2.0], rtol=1e-6)
+    np.testing.assert_allclose(x[:, 1], np.log1p([0.0, 4 / 3, 2.0]), rtol=1e-6)
+    assert list(x[:, 5]) == [1, 0, 0]  # the agent stands at node 0
+    assert list(x[:, 3]) == [0, 0, 0]  # nobody in transit
+    np.testing.assert_allclose(x[:, 6], [0.25, 0.5, 0.25])  # out-degree / 4
+    # The largest idleness within 8 hops, decayed 0.9 a hop: node 0 sees node 2's at 2 hops.
+    np.testing.assert_allclose(x[:, 11], [2.0 * 0.81, 2.0 * 0.9, 2.0], rtol=1e-6)
+
+
+def test_an_agent_that_decided_this_cycle_is_seen_at_its_node():
+    g, view = _view("line:3")
+    common = dict(origin=np.array([1, 0]), arrive_at=np.array([7, 5]), agents=2)
+    # Agent 0 left node 1 for node 2 at cycle 5 (this cycle): seen standing at node 1.
+    x = node_features(view, np.zeros(3, np.int64), 5, position=np.array([2, 0]),
+                      depart_at=np.array([5, 3]), **common)  # fmt: skip
+    assert list(x[:, 5]) == [1, 1, 0] and list(x[:, 3]) == [0, 0, 0]
+    # The same move decided at cycle 4: in transit, heading to node 2, 2 cycles away.
+    y = node_features(view, np.zeros(3, np.int64), 5, position=np.array([2, 0]),
+                      depart_at=np.array([4, 3]), **common)  # fmt: skip
+    assert list(y[:, 5]) == [1, 0, 0] and list(y[:, 3]) == [0, 0, 1]
+    assert y[2, 4] == pytest.approx(np.exp(-2 / view.scale(2)), rel=1e-6)
+
+
+def test_ego_graph_of_a_grid_corner():
+    """grid:3x4, node 0_0 with 3 rounds: the nodes within 4 hops, the edges among them."""
+    g, view = _view("grid:3x4")
+    e = ego(view, 0, 4)
+    rows, cols = np.divmod(e.nodes, 4)
+    assert e.nodes[0] == 0 and set(rows + cols) == {0, 1, 2, 3, 4}
+    assert e.nodes.size == 1 + 2 + 3 + 3 + 2
+    inside = {(int(a), int(b)) for a, b in zip(e.nodes[e.src], e.nodes[e.dst], strict=True)}
+    assert (0, 1) in inside and (1, 0) in inside and (4, 8) in inside
+    assert all(int(a) in set(e.nodes) and int(b) in set(e.nodes) for a, b in inside)
+    assert sorted(e.nodes[e.out_nodes]) == [1, 4]
+
+
+def test_a_decision_depends_on_its_ego_graph_alone(policy_file):
+    """Changing the features of nodes beyond L + 1 hops leaves the probabilities as they were."""
+    g, view = _view("grid:5x5")
+    pol = Policy(load_policy(policy_file)[0])
+    rng = np.random.default_rng(0)
+    x = rng.random((25, NODE_FEATURES)).astype(np.float32)
+    far = x.copy()
+    far[24] += 5.0  # node 4_4: 8 hops from node 0_0, beyond the 3 hops of 2 rounds
+    glob = np.zeros(4, np.float32)
+    p = [pol.probabilities([Decision(view, a, glob, 0, a, glob)]) for a in (x, far)]
+    np.testing.assert_array_equal(p[0], p[1])
+    near = x.copy()
+    near[1] += 5.0
+    assert not np.array_equal(p[0], pol.probabilities([Decision(view, near, glob, 0, near, glob)]))
+
+
+# -- masks, files ---------------------------------------------------------------------------
+
+
+def test_illegal_and_padded_moves_have_zero_probability(policy_file):
+    pol = Policy(load_policy(policy_file)[0])
+    _, grid = _view("grid:3x4")
+    _, ring = _view("ring:5")
+    glob = np.zeros(4, np.float32)
+    ds = [
+        Decision(grid, np.ones((12, NODE_FEATURES), np.float32), glob, 5, None, glob),  # 4 moves
+        Decision(ring, np.ones((5, NODE_FEATURES), np.float32), glob, 0, None, glob),  # 2 moves
+    ]
+    p = pol.probabilities(ds)
+    assert p.shape == (2, 4)
+    assert np.all(p[0] > 0) and np.all(p[1, :2] > 0) and np.all(p[1, 2:] == 0)
+    np.testing.assert_allclose(p.sum(1), 1.0)
+    for greedy in (True, False):
+        chosen = pol.act(ds, greedy, np.random.default_rng(1))
+        assert chosen[1] < 2
+
+
+def test_a_saved_policy_acts_as_the_network_did(tmp_path):
+    torch.manual_seed(0)
+    net = PatrolNet(Architecture(hidden=8, layers=1))
+    save_policy(tmp_path / "a.pt", net)
+    again, _ = load_policy(tmp_path / "a.pt")
+    for k, v in net.state_dict().items():
+        assert torch.equal(v, again.state_dict()[k])
+    g = load_map("map_a")
+    runs = []
+    for path in (tmp_path / "a.pt", tmp_path / "a.pt"):
+        params = GNN.make_params({"policy": str(path), "greedy": False})
+        runs.append(Simulation(g, GNN, 4, np.random.default_rng(5), params=params).run(800))
+    assert runs[0] == runs[1]
+
+
+def _bad_files(tmp_path):
+    damaged = tmp_path / "damaged.pt"
+    good = tmp_path / "good.pt"
+    save_policy(good, PatrolNet(Architecture(hidden=8, layers=1)))
+    damaged.write_bytes(good.read_bytes()[:200])
+    other = tmp_path / "other.pt"
+    torch.save({"format": "something else"}, other)
+    layout = tmp_path / "layout.pt"
+    payload = torch.load(good, weights_only=True)
+    torch.save({**payload, "layout": "another layout"}, layout)
+    arch = tmp_path / "arch.pt"
+    torch.save({**payload, "architecture": {**payload["architecture"], "hidden": 16}}, arch)
+    code = tmp_path / "code.pt"
+    torch.save({"format": FORMAT, "weights": np.random.default_rng}, code)  # a global: code
+    return {"damaged": damaged, "other": other, "layout": layout, "arch": arch, "code": code,
+            "missing": tmp_path / "nothing.pt"}  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", ["damaged", "other", "layout", "arch", "code", "missing"])
+def test_a_bad_policy_file_is_one_line_naming_it(tmp_path, kind):
+    path = _bad_files(tmp_path)[kind]
+    with pytest.raises(PatrolError) as e:
+        GNN.make_params({"policy": str(path)})
+    assert str(path) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_bad_policy_in_a_spec_exits_2_before_any_run(tmp_path):
+    from typer.testing import CliRunner
+
+    from patrol_cli.cli import app
+
+    bad = _bad_files(tmp_path)["damaged"]
+    spec = tmp_path / "s.yaml"
+    spec.write_text(
+        "name: s\nmaps: [ring:6]\nagents: [2]\nseeds: [0]\neval: {cycles: 50}\n"
+        f"strategies: [{{name: gnn, policy: {bad}}}]\n"
+    )
+    result = CliRunner().invoke(app, ["eval", str(spec), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    assert str(bad) in result.output and not (tmp_path / "out").exists()
+
+
+# -- the runner, the twin, the environment ----------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "world", ["ideal", pytest.param("robots", marks=pytest.mark.slow),
+              pytest.param("lossy", marks=pytest.mark.slow)]
+)  # fmt: skip
+@pytest.mark.parametrize("greedy", [True, False])
+def test_batched_decisions_equal_the_reference_twin(policy_file, world, greedy):
+    w = world_of("robots").model_copy(
+        update={"communication": world_of("robots").communication.model_copy(
+            update={"loss": 0.3, "delay": 1.0})}
+    ) if world == "lossy" else world_of(world)  # fmt: skip
+    g = load_map("map_b")
+    params = GNN.make_params({"policy": str(policy_file), "greedy": greedy})
+    runs = [
+        Simulation(g, GNN, 5, np.random.default_rng(2), params=params, backend=b, world=w)
+        for b in ("kernel", "reference")
+    ]
+    cycles = 600 if world == "ideal" else 3000
+    assert runs[0].run(cycles) == runs[1].run(cycles)
+    np.testing.assert_array_equal(runs[0].state.last_visit, runs[1].state.last_visit)
+
+
+def test_the_environment_driven_by_gnn_is_the_runner_s_run(policy_file):
+    pytest.importorskip("pettingzoo")
+    from patrol_cli.env import parallel_env
+    from patrol_cli.env.policies import policy
+
+    env = parallel_env(map="grid:4x4", agents=3, observation="bbla", max_cycles=300)
+    gnn = policy(env, "gnn", {"policy": str(policy_file), "greedy": False})
+    env.reset(seed=4)
+    while env.agents:
+        env.step(gnn.actions())
+    params = GNN.make_params({"policy": str(policy_file), "greedy": False})
+    run = Simulation(load_map("grid:4x4"), GNN, 3, np.random.default_rng(4), params=params)
+    assert env.metrics() == run.run(300)
+
+
+# -- training -------------------------------------------------------------------------------
+
+
+def _tiny(**kw):
+    maps = MapDistribution(nodes_min=6, nodes_max=10, agents_max=2, families=("ring", "grid"))
+    return NeuralTraining(**{"updates": 2, "episodes": 2, "intervals": 4.0, "hidden": 8,
+                             "layers": 1, "epochs": 1, "minibatch": 64, "worlds": ("ideal",),
+                             "maps": maps, **kw})  # fmt: skip
+
+
+def test_training_is_deterministic_and_resumes_as_if_uninterrupted(tmp_path):
+    from patrol_cli.strategies.neural.training import Trainer
+
+    whole = Trainer(_tiny(), tmp_path / "a")
+    whole.run(progress=False)
+    again = Trainer(_tiny(), tmp_path / "b")
+    again.run(progress=False)
+    cut = Trainer(_tiny(updates=1), tmp_path / "c")
+    cut.run(progress=False)
+    # The checkpoint of a 1-update run, continued by the 2-update spec.
+    (tmp_path / "d").mkdir()
+    state = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=True)
+    state["config"] = _tiny().model_dump(mode="json")
+    torch.save(state, tmp_path / "d" / "checkpoint.pt")
+    resumed = Trainer(_tiny(), tmp_path / "d")
+    resumed.run(resume=True, progress=False)
+    for k, v in whole.net.state_dict().items():
+        assert torch.equal(v, again.net.state_dict()[k])
+        assert torch.equal(v, resumed.net.state_dict()[k])
+    curve = (tmp_path / "a" / "curve.csv").read_text().splitlines()
+    assert len(curve) == 3 and curve[0].startswith("update,")
+    load_policy(tmp_path / "a" / "policy.pt")
+
+
+def test_advantages_are_gae_with_each_step_s_own_discount():
+    from patrol_cli.strategies.neural.rollout import Samples
+    from patrol_cli.strategies.neural.training import advantages
+
+    s = Samples()
+    s.reward, s.gamma = [1.0, 2.0, 0.5], [0.5, 0.8, 0.9]
+    s.value, s.next_value = [0.1, 0.2, 0.3], [0.2, 0.3, 0.7]
+    s.done = [False, True, True]  # two agents: rows 0-1, then row 2
+    s.action = [0, 0, 0]
+    lmbda = 0.9
+    d = [r + g * nv - v for r, g, nv, v in zip(s.reward, s.gamma, s.next_value, s.value,
+                                                 strict=True)]  # fmt: skip
+    expect = [d[0] + 0.5 * lmbda * d[1], d[1], d[2]]
+    adv, target = advantages(s, lmbda)
+    np.testing.assert_allclose(adv.numpy(), expect, rtol=1e-5)
+    np.testing.assert_allclose(target.numpy(), np.add(expect, s.value), rtol=1e-5)
+
+
+@pytest.mark.slow
+def test_it_learns_on_tiny_maps():
+    """From a random network, 40 updates bring the idleness down on rings and grids of 6-10."""
+    from patrol_cli.strategies.neural.training import Trainer
+
+    cfg = _tiny(updates=40, episodes=4, hidden=16, layers=2, epochs=4, lr=3e-3, seed=1)
+    t = Trainer(cfg, "/nonexistent")
+    rows = [t.update() for _ in range(cfg.updates)]
+    first = np.mean([r["idleness_over_s"] for r in rows[:5]])
+    last = np.mean([r["idleness_over_s"] for r in rows[-5:]])
+    assert last < 0.75 * first, (first, last)
+
+
+def test_runs_batched_side_by_side_give_the_serial_records(tmp_path, policy_file):
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from patrol_cli.cli import app
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text(
+        "name: s\nmaps: [ring:7, grid:3x4]\nagents: [1, 3]\nseeds: [0, 1]\n"
+        "eval: {cycles: 300, warmup: 20}\n"
+        f"strategies: [{{name: gnn, policy: {policy_file}, greedy: false}}, random]\n"
+    )
+    frames = []
+    for name, extra in (("serial", []), ("batched", ["--batch", "5"])):
+        out = tmp_path / name
+        result = CliRunner().invoke(app, ["eval", str(spec), "--out", str(out), *extra])
+        assert result.exit_code == 0, result.output
+        frames.append(pd.read_csv(out / "results.csv").sort_values("run_id"))
+    keep = [c for c in frames[0].columns if not any(k in c for k in ("wall", "rss", "per_s"))]
+    pd.testing.assert_frame_equal(frames[0][keep].reset_index(drop=True),
+                                  frames[1][keep].reset_index(drop=True))  # fmt: skip
+
+
+def test_messages_that_lose_nothing_are_the_ideal_world(policy_file):
+    from patrol_cli.sim.world import parse_world
+
+    g = load_map("map_a")
+    params = GNN.make_params({"policy": str(policy_file), "greedy": False})
+    full = parse_world({"communication": {"hops": 1000}})
+    runs = [Simulation(g, GNN, 5, np.random.default_rng(4), params=params, world=w)
+            for w in (full, None)]  # fmt: skip
+    assert runs[0].state.belief.shape == (5, g.n_nodes)
+    assert runs[0].run(1500) == runs[1].run(1500)
+    # Every message lost: the agents decide on their own visits alone, and it shows.
+    lost = parse_world({"communication": {"loss": 1.0}})
+    deaf = Simulation(g, GNN, 5, np.random.default_rng(4), params=params, world=lost)
+    ideal = Simulation(g, GNN, 5, np.random.default_rng(4), params=params)
+    assert deaf.run(1500) != ideal.run(1500)
