@@ -13,7 +13,7 @@ TEST_WORKERS ?= auto
 RESUME ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help install install-neural lock lock-neural reproduce-neural test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings peer docs clean
+.PHONY: help install install-neural lock lock-neural train-neural reproduce-neural test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings peer docs clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-16s\033[0m %s\n", $$1, $$2}'
@@ -91,6 +91,13 @@ reproduce-paper: install ## Fig. 3 and Fig. 4 at full scale -> results/paper/REP
 
 reproduce-readings: install ## The pre-registered readings of the paper at full scale -> results/readings/READINGS.md
 	$(BIN)/patrol study readings --out results/readings --workers $(WORKERS) $(RESUME)
+
+train-neural: install-neural ## Train gnn on generated maps (about an hour) -> results/neural/train, then commit its policy
+	$(BIN)/patrol train configs/neural-train.yaml $(if $(filter --resume,$(RESUME)),--resume)
+	cp results/neural/train/policy.pt patrol_cli/strategies/neural/gnn.pt
+
+reproduce-neural: install-neural ## The committed gnn policy on Maps A and B, both worlds -> results/neural/NEURAL.md
+	$(BIN)/patrol study neural $(RESUME)
 
 leaderboard: install ## Every non-learning strategy x every map x team sizes -> results/leaderboard/LEADERBOARD.md
 	$(BIN)/patrol study leaderboard --workers $(WORKERS) $(RESUME)

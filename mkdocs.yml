@@ -5,17 +5,12 @@ site_name: patrol
 site_description: Fast, reproducible multi-agent patrolling (Santana et al., AAMAS 2004)
 docs_dir: docs
 site_dir: site
-# The built-in # The docstrings' Sphinx roles (:func:`x`) shown as code.
-hooks:
-  - docs/_hooks/roles.py
-exclude_docs: |
-  _hooks/
-theme: nothing to install beyond mkdocs itself.
 # The docstrings' Sphinx roles (:func:`x`) shown as code.
 hooks:
   - docs/_hooks/roles.py
 exclude_docs: |
   _hooks/
+# The built-in readthedocs theme: nothing to install beyond mkdocs itself.
 theme:
   name: readthedocs
   navigation_depth: 3
@@ -30,6 +25,7 @@ nav:
   - Performance: performance.md
   - Models and baselines:
       - The learners (BBLA, GBLA): learners.md
+      - "The graph-neural patroller (gnn)": neural.md
       - Honest baselines: baselines.md
       - gbs and cbls against patrolling_sim: field-check.md
   - Studies:

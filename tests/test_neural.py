@@ -326,3 +326,40 @@ def test_messages_that_lose_nothing_are_the_ideal_world(policy_file):
     deaf = Simulation(g, GNN, 5, np.random.default_rng(4), params=params, world=lost)
     ideal = Simulation(g, GNN, 5, np.random.default_rng(4), params=params)
     assert deaf.run(1500) != ideal.run(1500)
+
+
+@pytest.mark.parametrize("name", ["grid:4x5", "map_a", "ring:9"])
+def test_compiled_features_equal_their_twin(name):
+    from patrol_cli.strategies.neural.features import node_features_py
+
+    g, view = _view(name)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        r = int(rng.integers(1, 6))
+        t = 50
+        position = rng.integers(0, g.n_nodes, r)
+        origin = rng.integers(0, g.n_nodes, r)
+        depart_at = rng.integers(45, 51, r)
+        arrive_at = np.where(rng.random(r) < 0.3, t, rng.integers(51, 60, r))
+        args = (view, rng.integers(0, 51, g.n_nodes), t, position, origin, depart_at,
+                arrive_at, r)  # fmt: skip
+        np.testing.assert_array_equal(node_features(*args), node_features_py(*args))
+
+
+@pytest.mark.slow
+def test_two_processes_train_one_network(tmp_path):
+    """torch.distributed with 2 local processes: both play, gradients are averaged."""
+    from patrol_cli.strategies.neural.training import train
+
+    cfg = _tiny(processes=2, updates=2)
+    policy = train(cfg, tmp_path / "two", progress=False)
+    net, meta = load_policy(policy)
+    assert meta["trained_updates"] == 2
+    rows = (tmp_path / "two" / "curve.csv").read_text().splitlines()
+    assert [r.split(",")[-1] for r in rows[1:]] == ["4", "4"]  # 2 episodes x 2 processes
+    # Not the single process's network: the second process's episodes count.
+    from patrol_cli.strategies.neural.training import Trainer
+
+    one = Trainer(_tiny(updates=2), tmp_path / "one")
+    one.run(progress=False)
+    assert any(not torch.equal(v, one.net.state_dict()[k]) for k, v in net.state_dict().items())

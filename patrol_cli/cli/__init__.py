@@ -33,6 +33,7 @@ from patrol_cli.cli.study import (
     dynamics_cmd,
     leaderboard_cmd,
     leaderboard_learners_cmd,
+    neural_cmd,
     peer_cmd,
     rankings_cmd,
     readings_cmd,
@@ -128,6 +129,7 @@ study_app.command("leaderboard")(user_errors(leaderboard_cmd))
 study_app.command("leaderboard-learners")(user_errors(leaderboard_learners_cmd))
 study_app.command("rankings")(user_errors(rankings_cmd))
 study_app.command("peer")(user_errors(peer_cmd))
+study_app.command("neural")(user_errors(neural_cmd))
 app.add_typer(
     study_app,
     name="study",

@@ -414,3 +414,62 @@ def peer_cmd(
     commit = commit or (git.stdout.strip() if git.returncode == 0 else "")
     path = peer.write_peer(runs, m2bench, out, commit, _wall(report_only, wall, t0))
     typer.echo(f"peer -> {path}")
+
+
+def neural_cmd(
+    policy: Annotated[
+        Path | None,
+        typer.Option(
+            help="The gnn policy to evaluate (default: the committed one).", dir_okay=False
+        ),
+    ] = None,
+    train: Annotated[
+        Path, typer.Option(help="The training's directory (its curve.csv).", file_okay=False)
+    ] = Path("results/neural/train"),
+    learners: Annotated[
+        Path,
+        typer.Option(help="The learners' board runs (gbla[preset=beyond2]).", file_okay=False),
+    ] = Path("results/leaderboard/learners/runs"),
+    out: Annotated[Path, typer.Option("--out", "-o", help="Where NEURAL.md goes.")] = Path(
+        "results/neural"
+    ),
+    batch: Annotated[
+        int, typer.Option(min=1, help="Runs played side by side, their decisions batched.")
+    ] = 25,
+    resume: ResumeOpt = False,
+    force: ForceOpt = False,
+    report_only: ReportOnlyOpt = False,
+    wall: WallOpt = None,
+) -> None:
+    """Gnn (trained on generated maps) on Maps A and B in both worlds -> OUTPUT/NEURAL.md."""
+    from patrol_cli.experiment.spec import load_spec
+    from patrol_cli.strategies.neural import DEFAULT_POLICY
+    from patrol_cli.strategies.neural import batched as shared
+    from patrol_cli.studies import neural
+    from patrol_cli.studies.committed import run_spec
+
+    t0 = time.perf_counter()
+    _check_wall(report_only, wall, 1)
+    specs = {w: load_spec(p) for w, p in neural.SPECS.items()}
+    runs = {w: s.output_dir() for w, s in specs.items()}
+    stats = None
+    if not report_only:
+        _prepare(list(runs.values()), 1, resume, force)
+        passes = decisions = seconds = 0.0
+        for w, spec in specs.items():
+            data = spec.model_dump(exclude_none=True)
+            if policy is not None:
+                data["strategies"] = [
+                    {**s, "policy": str(policy)} if s["name"] == "gnn" else s
+                    for s in data["strategies"]
+                ]
+            t1 = time.perf_counter()
+            shared.STATS.clear()
+            run_spec(data, neural.SPECS[w], runs[w], 1, resume, batch=batch)
+            seconds += time.perf_counter() - t1
+            passes += shared.STATS.get("passes", 0)
+            decisions += shared.STATS.get("decisions", 0)
+        stats = {"passes": passes, "decisions": decisions, "seconds": seconds}
+    path = neural.write_neural(runs, train, policy or DEFAULT_POLICY, out, learners, stats,
+                               _wall(report_only, wall, t0))  # fmt: skip
+    typer.echo(f"neural -> {path}")

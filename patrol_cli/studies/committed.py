@@ -18,9 +18,11 @@ def run_spec(
     workers: int = 0,
     resume: bool = False,
     policy: Path | None = None,
+    batch: int = 1,
 ) -> Sweep:
     """Run ``spec`` (parsed, or a mapping parsed here) into ``out_dir``; what it ran.
 
+    ``batch``: runs played side by side (:func:`patrol_cli.experiment.pool.run_tasks`).
     A failed run is an error naming ``source``.
     """
     parsed = spec if isinstance(spec, Spec) else parse_spec(spec, source)
@@ -32,6 +34,7 @@ def run_spec(
         resume=resume,
         policy=policy,
         desc=parsed.name,
+        batch=batch,
     )
     if done.failed:
         first = done.failed[0]

@@ -143,4 +143,69 @@ def collate(
     return batch
 
 
-__all__ = ["Decision", "Ego", "collate", "ego"]
+def collate_groups(
+    decisions: list[Decision], hops: int, dtype: torch.dtype = torch.float32
+) -> dict[str, torch.Tensor]:
+    """The actor's inputs with one graph per group of decisions that share a view.
+
+    Decisions on the same map view and the same features (the agents of one cycle of one
+    run, in a world without messages) share the union of their ego graphs: a node's
+    embedding there equals its embedding in each ego graph that needs it (message passing
+    reaches no further than a ball's radius), so one embedding serves the group. Adds
+    ``graph_of`` (the graph of each decision) to :func:`collate`'s actor keys.
+    """
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, d in enumerate(decisions):
+        groups.setdefault((id(d.view), id(d.x)), []).append(i)
+    graphs = []
+    for rows in groups.values():
+        view = decisions[rows[0]].view
+        balls = [ego(view, decisions[i].node, hops) for i in rows]
+        nodes = np.unique(np.concatenate([e.nodes for e in balls]))
+        local = np.full(view.n, -1, np.int64)
+        local[nodes] = np.arange(nodes.size)
+        inside = (local[view.edge_src] >= 0) & (local[view.neighbors] >= 0)
+        graphs.append((rows, view, nodes, local, inside))
+    g, b = len(graphs), len(decisions)
+    n = max(nodes.size for _, _, nodes, _, _ in graphs)
+    m = max(int(inside.sum()) for *_, inside in graphs)
+    k = max(int(d.view.out_degree[d.node]) for d in decisions)
+    f = decisions[0].x.shape[1]
+    npdtype = np.float64 if dtype == torch.float64 else np.float32
+    x = np.zeros((g, n, f), npdtype)
+    node_mask = np.zeros((g, n), bool)
+    edge_src = np.zeros((g, m), np.int64)
+    edge_dst = np.zeros((g, m), np.int64)
+    edge_w = np.zeros((g, m), npdtype)
+    edge_mask = np.zeros((g, m), bool)
+    glob = np.zeros((g, decisions[0].glob.size), npdtype)
+    node = np.zeros(b, np.int64)
+    graph_of = np.zeros(b, np.int64)
+    out_nodes = np.zeros((b, k), np.int64)
+    out_w = np.zeros((b, k), npdtype)
+    action_mask = np.zeros((b, k), bool)
+    for j, (rows, view, nodes, local, inside) in enumerate(graphs):
+        d0 = decisions[rows[0]]
+        x[j, : nodes.size] = d0.x[nodes]
+        node_mask[j, : nodes.size] = True
+        e = int(inside.sum())
+        edge_src[j, :e] = local[view.edge_src[inside]]
+        edge_dst[j, :e] = local[view.neighbors[inside]]
+        edge_w[j, :e] = view.edge_w[inside]
+        edge_mask[j, :e] = True
+        glob[j] = d0.glob
+        for i in rows:
+            v = decisions[i].node
+            lo, hi = view.offsets[v], view.offsets[v + 1]
+            node[i], graph_of[i] = local[v], j
+            out_nodes[i, : hi - lo] = local[view.neighbors[lo:hi]]
+            out_w[i, : hi - lo] = view.edge_w[lo:hi]
+            action_mask[i, : hi - lo] = True
+    arrays = {"x": x, "node_mask": node_mask, "edge_src": edge_src, "edge_dst": edge_dst,
+              "edge_w": edge_w, "edge_mask": edge_mask, "glob": glob, "node": node,
+              "out_nodes": out_nodes, "out_w": out_w, "action_mask": action_mask,
+              "graph_of": graph_of}  # fmt: skip
+    return {key: torch.from_numpy(a) for key, a in arrays.items()}
+
+
+__all__ = ["Decision", "Ego", "collate", "collate_groups", "ego"]

@@ -83,6 +83,10 @@ class BatchedPolicy:
         self.batcher = batcher
         self.net = batcher.policy.net
 
+    def probabilities(self, decisions: list[Decision]) -> np.ndarray:
+        """As :meth:`Policy.probabilities`, in the next shared batch."""
+        return self.batcher.probabilities(decisions)
+
     def act(self, decisions: list[Decision], greedy: bool, rng: Any) -> np.ndarray:
         """As :meth:`Policy.act`."""
         from patrol_cli.strategies.neural.policy import choose
@@ -98,6 +102,8 @@ class _Context:
 
 
 _CONTEXT: _Context | None = None
+#: Forward passes and decisions of the batchers of the last :func:`batching` context.
+STATS: dict[str, int] = {}
 
 
 @contextmanager
@@ -108,6 +114,8 @@ def batching() -> Iterator[_Context]:
     try:
         yield _CONTEXT
     finally:
+        STATS["passes"] = sum(b.passes for b in _CONTEXT.batchers.values())
+        STATS["decisions"] = sum(b.decisions for b in _CONTEXT.batchers.values())
         _CONTEXT = None
 
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from patrol_cli.sim.state import PARKED
 
@@ -50,7 +51,7 @@ LAYOUT = (
 )
 #: Idleness over S above this is clipped (a node unvisited for ten revisit intervals).
 CAP = 10.0
-_DIFFUSION = (2, 4, 8, 16)
+_DIFFUSION = np.array([2, 4, 8, 16])
 _MAX_HOPS, _MAX_DECAY = 8, 0.9
 
 
@@ -65,6 +66,7 @@ class MapView:
             in-degree).
         nbr_w: ``float32[n, D]`` their edge's travel time over the mean, 0 for padding.
         nbr_mask: ``bool[n, D]``.
+        nbr_count: ``int64[n]`` the in-degrees.
         edge_src: ``int64[m]`` each CSR edge's tail (``neighbors`` holds its head).
         edge_w: ``float32[m]`` its travel time over the mean.
         out_degree: ``int64[n]``.
@@ -79,6 +81,7 @@ class MapView:
     nbr: np.ndarray
     nbr_w: np.ndarray
     nbr_mask: np.ndarray
+    nbr_count: np.ndarray
     edge_src: np.ndarray
     edge_w: np.ndarray
     out_degree: np.ndarray
@@ -126,6 +129,7 @@ def map_view(offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray,
         nbr=nbr,
         nbr_w=nbr_w,
         nbr_mask=nbr < n,
+        nbr_count=(nbr < n).sum(axis=1).astype(np.int64),
         edge_src=src,
         edge_w=(np.asarray(travel, np.float64) / mean_travel).astype(np.float32),
         out_degree=np.diff(offsets).astype(np.int64),
@@ -136,11 +140,13 @@ def map_view(offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray,
 
 def _neighbour_mean(view: MapView, x: np.ndarray) -> np.ndarray:
     padded = np.append(x, 0.0)
-    total = padded[view.nbr].sum(axis=1)
+    total = np.zeros(view.n)
+    for j in range(view.nbr.shape[1]):  # slot by slot, the compiled loop's order
+        total += padded[view.nbr[:, j]]
     return total / np.maximum(1, view.nbr_mask.sum(axis=1))
 
 
-def node_features(
+def node_features_py(
     view: MapView,
     known: np.ndarray,
     t: int,
@@ -151,16 +157,13 @@ def node_features(
     agents: int,
     priority: np.ndarray | None = None,
 ) -> np.ndarray:
-    """``float32[n, NODE_FEATURES]``: the features of one view (``known``: its last visits).
-
-    ``priority`` overrides the map's (after a ``priority`` event), as given.
-    """
+    """The plain-numpy twin of :func:`node_features`."""
     s = view.scale(agents)
     idle = np.minimum((t - known.astype(np.float64)) / s, CAP)
     x = np.empty((view.n, NODE_FEATURES), np.float64)
     x[:, 0] = idle
     x[:, 1] = np.log1p(idle)
-    x[:, 2] = view.priority if priority is None else priority / np.mean(priority)
+    x[:, 2] = _priority(view, priority)
     live = arrive_at < PARKED
     # An agent that decided in this cycle is seen where it stood: at origin, heading nowhere.
     moving = live & (arrive_at > t) & (depart_at < t)
@@ -187,6 +190,86 @@ def node_features(
     return x.astype(np.float32)
 
 
+def _priority(view: MapView, priority: np.ndarray | None) -> np.ndarray:
+    return view.priority if priority is None else priority / np.mean(priority)
+
+
+@njit(cache=True)
+def _features(nbr, nbr_count, out_degree, prio, known, t, s, position, origin, depart_at,
+              arrive_at, x):  # fmt: skip
+    n, width = nbr.shape
+    for v in range(n):
+        idle = min((t - float(known[v])) / s, CAP)
+        x[v, 0] = idle
+        x[v, 1] = np.log1p(idle)
+        x[v, 2] = prio[v]
+        x[v, 3] = 0.0
+        x[v, 4] = np.inf  # eta, until it is turned into exp(-eta / s)
+        x[v, 5] = 0.0
+        x[v, 6] = out_degree[v] / 4.0
+    for a in range(position.size):
+        if arrive_at[a] >= PARKED:
+            continue
+        if arrive_at[a] > t and depart_at[a] < t:
+            u = position[a]
+            x[u, 3] += 1.0
+            x[u, 4] = min(x[u, 4], float(arrive_at[a] - t))
+        else:
+            u = origin[a] if depart_at[a] == t else position[a]
+            x[u, 5] += 1.0
+    for v in range(n):
+        x[v, 3] = min(x[v, 3], 3.0)
+        x[v, 4] = np.exp(-x[v, 4] / s)
+        x[v, 5] = min(x[v, 5], 3.0)
+    d = x[:, 0].copy()
+    nxt = np.empty(n)
+    done = 0
+    for i in range(len(_DIFFUSION)):
+        for _ in range(_DIFFUSION[i] - done):
+            for v in range(n):
+                total = 0.0
+                for j in range(width):
+                    u = nbr[v, j]
+                    total += d[u] if u < n else 0.0
+                nxt[v] = 0.5 * (d[v] + total / max(1, nbr_count[v]))
+            d[:] = nxt
+        done = _DIFFUSION[i]
+        x[:, 7 + i] = d
+    m = x[:, 0].copy()
+    for _ in range(_MAX_HOPS):
+        for v in range(n):
+            best = 0.0
+            for j in range(width):
+                u = nbr[v, j]
+                best = max(best, m[u] if u < n else 0.0)
+            nxt[v] = max(m[v], _MAX_DECAY * best)
+        m[:] = nxt
+    x[:, 11] = m
+
+
+def node_features(
+    view: MapView,
+    known: np.ndarray,
+    t: int,
+    position: np.ndarray,
+    origin: np.ndarray,
+    depart_at: np.ndarray,
+    arrive_at: np.ndarray,
+    agents: int,
+    priority: np.ndarray | None = None,
+) -> np.ndarray:
+    """``float32[n, NODE_FEATURES]``: the features of one view (``known``: its last visits).
+
+    ``priority`` overrides the map's (after a ``priority`` event), as given. Compiled;
+    :func:`node_features_py` is its twin (equal, tested).
+    """
+    x = np.empty((view.n, NODE_FEATURES), np.float64)
+    _features(view.nbr, view.nbr_count, view.out_degree, _priority(view, priority),
+              np.asarray(known, np.int64), np.int64(t), float(view.scale(agents)), position,
+              origin, depart_at, arrive_at, x)  # fmt: skip
+    return x.astype(np.float32)
+
+
 def global_features(view: MapView, x: np.ndarray, agents: int) -> np.ndarray:
     """``float32[GLOBAL_FEATURES]`` of one view, from its node features ``x``."""
     return np.array(
@@ -203,4 +286,5 @@ __all__ = [
     "global_features",
     "map_view",
     "node_features",
+    "node_features_py",
 ]

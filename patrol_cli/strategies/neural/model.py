@@ -142,13 +142,20 @@ class PatrolNet(nn.Module):
         self._last = None
 
     def logits(self, x, node_mask, edge_src, edge_dst, edge_w, edge_mask, glob, node,
-               out_nodes, out_w, action_mask):  # fmt: skip
-        """``[B, K]``: each decision's scores of its out-edges, illegal ones at the minimum."""
+               out_nodes, out_w, action_mask, graph_of=None):  # fmt: skip
+        """``[B, K]``: each decision's scores of its out-edges, illegal ones at the minimum.
+
+        Decision i is at row ``node[i]`` of graph ``graph_of[i]`` (default: graph i): the
+        decisions of one cycle on one view share one graph (:func:`.batch.collate_groups`).
+        """
         h, flat = self.embed(x, node_mask, edge_src, edge_dst, edge_w, edge_mask, glob)
         k = out_nodes.shape[1]
-        base = flat.offsets.unsqueeze(1)
-        h_u = h[out_nodes + base]
-        h_v = h[node + flat.offsets].unsqueeze(1).expand(-1, k, -1)
+        if graph_of is not None:
+            first, glob = flat.offsets[graph_of], glob[graph_of]
+        else:
+            first = flat.offsets
+        h_u = h[out_nodes + first.unsqueeze(1)]
+        h_v = h[node + first].unsqueeze(1).expand(-1, k, -1)
         c = self.glob(glob).unsqueeze(1).expand(-1, k, -1)
         w = out_w.unsqueeze(-1)
         per_node = glob[:, :1].unsqueeze(1).expand(-1, k, -1)

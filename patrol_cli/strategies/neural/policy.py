@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from patrol_cli.errors import PatrolError
-from patrol_cli.strategies.neural.batch import Decision, collate
+from patrol_cli.strategies.neural.batch import Decision, collate_groups
 from patrol_cli.strategies.neural.features import LAYOUT
 from patrol_cli.strategies.neural.model import ACTOR_KEYS, Architecture, PatrolNet
 
@@ -99,7 +99,9 @@ def load_policy(path: Path) -> tuple[PatrolNet, dict[str, Any]]:
 class Policy:
     """A network acting for agents (no gradients)."""
 
-    def __init__(self, net: PatrolNet, device: str = "cpu", dtype: torch.dtype = torch.float64):
+    def __init__(self, net: PatrolNet, device: str = "cpu", dtype: torch.dtype = torch.float32):
+        if device == "cpu":  # batches of a few decisions: threads cost more than they bring
+            torch.set_num_threads(1)
         self.device = torch.device(device)
         self.dtype = dtype
         self.net = net.to(self.device, dtype)
@@ -107,9 +109,10 @@ class Policy:
 
     def probabilities(self, decisions: list[Decision]) -> np.ndarray:
         """``float64[B, K]``: each decision's distribution over its (padded) out-edges."""
-        batch = collate(decisions, self.net.arch.hops, self.dtype, critic=False)
+        batch = collate_groups(decisions, self.net.arch.hops, self.dtype)
         with torch.no_grad():
-            logits = self.net.logits(*(batch[k].to(self.device) for k in ACTOR_KEYS))
+            args = [batch[k].to(self.device) for k in (*ACTOR_KEYS, "graph_of")]
+            logits = self.net.logits(*args)
             return torch.softmax(logits.double(), -1).cpu().numpy()
 
     def act(self, decisions: list[Decision], greedy: bool, rng: Any) -> np.ndarray:

@@ -62,6 +62,8 @@ class GNNState(NamedTuple):
     policy: Any  # patrol_cli.strategies.neural.policy.Policy
     greedy: bool
     priority: np.ndarray
+    #: The reference twin's decisions of the current cycle: ``(t, agents) -> probabilities``.
+    memo: dict
 
 
 def policy_path(params: GNNParams) -> Path:
@@ -97,7 +99,7 @@ def prepare(setup: Setup) -> GNNState:
     g = setup.g
     priority = np.asarray(setup.graph.priorities, np.float64)
     return GNNState(map_view(g.offsets, g.neighbors, g.travel, priority), load(params),
-                    bool(params.greedy), priority)  # fmt: skip
+                    bool(params.greedy), priority, {})  # fmt: skip
 
 
 def on_change(change: Change) -> GNNState:
@@ -107,8 +109,13 @@ def on_change(change: Change) -> GNNState:
     return ss._replace(view=map_view(g.offsets, g.neighbors, g.travel, priority), priority=priority)
 
 
-def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: bool) -> list:
-    """The :class:`~.batch.Decision` of each of ``agents`` deciding at cycle ``t``."""
+def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: bool,
+              swapped: int = -1) -> list:  # fmt: skip
+    """The :class:`~.batch.Decision` of each of ``agents`` deciding at cycle ``t``.
+
+    ``own_beliefs``: each decides on its row of ``sim.belief``, except agent ``swapped``,
+    whose belief the reference loop has swapped into ``sim.last_visit``.
+    """
     from patrol_cli.strategies.neural.batch import Decision
 
     live = int(np.count_nonzero(sim.arrive_at < PARKED))
@@ -117,7 +124,8 @@ def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: b
     shared = None
     for a in agents:
         if own_beliefs:
-            x = node_features(ss.view, sim.belief[a], t, *args)
+            known = sim.last_visit if a == swapped else sim.belief[a]
+            x = node_features(ss.view, known, t, *args)
         else:
             if shared is None:
                 shared = node_features(ss.view, sim.last_visit, t, *args)
@@ -128,10 +136,26 @@ def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: b
 
 
 def decide_py(g, sim, ss: GNNState, rng, agent: int, t: int) -> int:
-    """One agent's decision (the reference loop has swapped its belief in, if any)."""
+    """One agent's decision: the reference loop's, one agent at a time.
+
+    At the cycle's first decision the network scores every agent of the cycle
+    (``sim.order``) on the picture at the cycle's start, as :func:`run_segment` does;
+    each agent then takes its row and draws from ``rng`` in its turn. (The reference
+    loop has swapped the agent's belief in, if any.)
+    """
+    from patrol_cli.strategies.neural.policy import choose
+
+    order = tuple(int(a) for a in sim.order[: sim.n_order[0]])
+    key = (t, order)
+    if key not in ss.memo:
+        ss.memo.clear()
+        comm = g.motion[COMM] != 0.0
+        ds = decisions(ss, sim, np.array(order), t, comm, swapped=agent)
+        ss.memo[key] = ss.policy.probabilities(ds)
+    p = ss.memo[key][order.index(agent)]
     v = int(sim.position[agent])
-    (d,) = decisions(ss, sim, np.array([agent]), t, own_beliefs=False)
-    return int(g.offsets[v]) + int(ss.policy.act([d], ss.greedy, rng)[0])
+    width = int(g.offsets[v + 1] - g.offsets[v])
+    return int(g.offsets[v]) + int(choose(p[None, :width], ss.greedy, rng)[0])
 
 
 def run_segment(g, sim, ss: GNNState, rng, acc, t_end, measure_from, nacc) -> None:

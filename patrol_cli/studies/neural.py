@@ -1,0 +1,305 @@
+"""NEURAL.md: the graph-neural patroller, trained on generated maps, on maps it never saw.
+
+The reporting side of ``make reproduce-neural``. Its runs come from
+``configs/neural-maps.yaml`` (Maps A and B, the ideal world) and
+``configs/neural-maps-robots.yaml`` (the same cells in ``world: robots``), played with
+``--batch`` (:mod:`patrol_cli.strategies.neural.batched`); the training curve from the
+training's ``curve.csv`` (``make train-neural``).
+
+The goal and its verdicts, fixed before the runs (each per world):
+
+* *average*: in every (map, team size) cell, gnn's median normalized average idleness
+  over the seeds is at or below Single Cycle's;
+* *worst*: in every cell, gnn's median normalized worst idleness is within 2x SC's;
+* *coverage*: no run of gnn leaves a node unvisited in its window.
+
+Against ``gbla[preset=beyond2]``: in every cell both play (the learners' board,
+``results/leaderboard/learners``), gnn's median is below beyond2's. On the leaderboard:
+gnn's mean rank among the board's strategies over the cells it plays.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from patrol_cli import atomic, machine
+from patrol_cli.errors import PatrolError
+from patrol_cli.reporting import results
+from patrol_cli.studies.leaderboard import AVG, WORST, prepare, ranks
+
+SPECS = {"ideal": "configs/neural-maps.yaml", "robots": "configs/neural-maps-robots.yaml"}
+GNN, SAMPLED, SC = "gnn", "gnn[greedy=False]", "sc"
+BEYOND2 = "gbla[preset=beyond2]"
+
+
+def _read(runs: Path) -> pd.DataFrame:
+    csv = runs / "results.csv"
+    if not csv.is_file():
+        raise PatrolError(f"{csv}: no results table; run make reproduce-neural first")
+    return prepare(results.read_csv(csv))
+
+
+def goal(df: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, tuple[int, int]]]:
+    """Per cell: gnn and SC medians and their ratios; per verdict ``(cells holding, cells)``."""
+    rows = []
+    for (m, a), cell in df.groupby(["map", "agents"], sort=True):
+        med = cell.groupby("entry")[[AVG, WORST]].median()
+        if GNN not in med.index or SC not in med.index:
+            continue
+        unvisited = cell[cell["entry"] == GNN]["unvisited_nodes"]
+        rows.append({
+            "map": m, "agents": int(a),
+            "gnn": med.loc[GNN, AVG], "sc": med.loc[SC, AVG],
+            "sampled": med.loc[SAMPLED, AVG] if SAMPLED in med.index else np.nan,
+            "hc": med.loc["hc", AVG] if "hc" in med.index else np.nan,
+            "cr": med.loc["cr", AVG] if "cr" in med.index else np.nan,
+            "avg_ratio": med.loc[GNN, AVG] / med.loc[SC, AVG],
+            "worst_ratio": med.loc[GNN, WORST] / med.loc[SC, WORST],
+            "unvisited_runs": int((unvisited > 0).sum()), "runs": int(unvisited.size),
+        })  # fmt: skip
+    t = pd.DataFrame(rows)
+    n = len(t)
+    verdicts = {
+        "average": (int((t["avg_ratio"] <= 1.0).sum()), n),
+        "worst": (int((t["worst_ratio"] <= 2.0).sum()), n),
+        "coverage": (int((t["unvisited_runs"] == 0).sum()), n),
+    }
+    return t, verdicts
+
+
+def _verdict(held: int, of: int) -> str:
+    return f"{'PASS' if held == of and of else 'FAIL'} ({held} of {of} cells)"
+
+
+def _goal_lines(t: pd.DataFrame, verdicts: dict[str, tuple[int, int]]) -> list[str]:
+    lines = [
+        "| map | agents | gnn | gnn sampled | SC | HC | CR | gnn / SC | worst gnn / SC "
+        "| runs with a node unvisited |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in t.itertuples(index=False):
+        lines.append(
+            f"| {r.map} | {r.agents} | {r.gnn:.2f} | {r.sampled:.2f} | {r.sc:.2f} | "
+            f"{r.hc:.2f} | {r.cr:.2f} | {r.avg_ratio:.2f} | {r.worst_ratio:.2f} | "
+            f"{r.unvisited_runs} of {r.runs} |"
+        )
+    lines += [
+        "",
+        f"- average at or below SC's in every cell: {_verdict(*verdicts['average'])}; "
+        f"gnn / SC from {t['avg_ratio'].min():.2f} to {t['avg_ratio'].max():.2f} "
+        f"(median {t['avg_ratio'].median():.2f})",
+        f"- worst within 2x SC's in every cell: {_verdict(*verdicts['worst'])}; "
+        f"up to {t['worst_ratio'].max():.2f}x",
+        f"- no run leaves a node unvisited: {_verdict(*verdicts['coverage'])}; "
+        f"{int(t['unvisited_runs'].sum())} of {int(t['runs'].sum())} runs do",
+    ]
+    return lines
+
+
+def curve_figure(curve: pd.DataFrame, path: Path) -> None:
+    """The training curve: idleness over S of the episodes, and the policy's entropy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    roll = curve["idleness_over_s"].rolling(10, min_periods=1).mean()
+    ax[0].plot(curve["update"], curve["idleness_over_s"], lw=0.6, alpha=0.4, color="C0")
+    ax[0].plot(curve["update"], roll, lw=1.6, color="C0", label="mean of 10 updates")
+    ax[0].set(xlabel="update", ylabel="average idleness / S", title="training episodes")
+    ax[0].legend()
+    ax[1].plot(curve["update"], curve["entropy"], color="C1")
+    ax[1].set(xlabel="update", ylabel="entropy (nats)", title="policy entropy")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+#: The held-out generated maps: drawn from the training distribution with a seed no
+#: training uses (trainings draw from [seed, process, update]).
+VALIDATION_SEED = 20261222
+VALIDATION_MAPS = 12
+VALIDATION_ENTRIES = (("cr", {}), ("hc", {}), ("sc", {}), ("gnn", {}))
+
+
+def validation(policy: Path, maps: int = VALIDATION_MAPS, seed: int = VALIDATION_SEED,
+               intervals: float = 8.0) -> pd.DataFrame:  # fmt: skip
+    """Gnn and three baselines on held-out generated maps, ideal world.
+
+    Each map and team is drawn from the training distribution; each strategy runs
+    ``intervals`` revisit intervals S and is measured over the second half; the
+    figure is the average idleness over S (0.5 for r agents evenly spaced on a
+    Hamiltonian cycle of mean edges).
+    """
+    from patrol_cli import strategies
+    from patrol_cli.sim import Simulation
+    from patrol_cli.strategies.neural.features import map_view
+    from patrol_cli.strategies.neural.training_maps import MapDistribution, draw_map, draw_team
+
+    dist = MapDistribution()
+    rng = np.random.default_rng(seed)
+    rows = []
+    for i in range(maps):
+        graph = draw_map(dist, rng)
+        agents = draw_team(dist, graph.n_nodes, rng)
+        s = map_view(graph.offsets, graph.neighbors, graph.travel_time()).scale(agents)
+        t_end = int(intervals * s)
+        row: dict = {"map": graph.name, "agents": agents}
+        for name, params in VALIDATION_ENTRIES:
+            strategy = strategies.get(name)
+            if name == "gnn":
+                params = {"policy": str(policy)}
+            sim = Simulation(graph, strategy, agents, np.random.default_rng(i),
+                             params=strategy.make_params(params))  # fmt: skip
+            sim.advance(t_end // 2, measure_from=t_end // 2)
+            acc = sim.advance(t_end)
+            row[name] = float(acc.node_integral.sum()) / (graph.n_nodes * (t_end - t_end // 2)) / s
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _validation_lines(v: pd.DataFrame) -> list[str]:
+    names = [n for n, _ in VALIDATION_ENTRIES]
+    lines = ["| map | agents | " + " | ".join(names) + " | gnn / SC |",
+             "|---|---|" + "---|" * (len(names) + 1)]  # fmt: skip
+    for r in v.itertuples(index=False):
+        vals = " | ".join(f"{getattr(r, n):.2f}" for n in names)
+        lines.append(f"| {r.map} | {r.agents} | {vals} | {r.gnn / r.sc:.2f} |")
+    means = " | ".join(f"{v[n].mean():.2f}" for n in names)
+    lines.append(f"| mean | | {means} | {(v['gnn'] / v['sc']).median():.2f} (median) |")
+    return lines
+
+
+def versus_learner(df: pd.DataFrame, learners: Path) -> list[str]:
+    """Gnn against ``gbla[preset=beyond2]`` in the cells both play."""
+    csv = learners / "results.csv"
+    if not csv.is_file():
+        return [f"Not compared: no learners' results at `{csv}` (make leaderboard-learners)."]
+    lr = prepare(results.read_csv(csv))
+    lr = lr[lr["entry"] == BEYOND2]
+    mine = df[df["entry"] == GNN].groupby(["map", "agents"])[AVG].median()
+    theirs = lr.groupby(["map", "agents"])[AVG].median()
+    both = mine.index.intersection(theirs.index)
+    if both.empty:
+        return ["Not compared: gnn and beyond2 share no (map, team size) cell."]
+    lines = ["| map | agents | gnn | beyond2 | gnn / beyond2 |", "|---|---|---|---|---|"]
+    wins = 0
+    for m, a in both:
+        g, b = float(mine[(m, a)]), float(theirs[(m, a)])
+        wins += g < b
+        lines.append(f"| {m} | {a} | {g:.2f} | {b:.2f} | {g / b:.2f} |")
+    lines += ["", f"- gnn below beyond2 in every cell both play: {_verdict(wins, len(both))}"]
+    return lines
+
+
+def board_lines(board_runs: Path, gnn_runs: Path) -> list[str]:
+    """Gnn's mean rank among the board's strategies, over the board cells it plays."""
+    csv_b, csv_g = board_runs / "results.csv", gnn_runs / "results.csv"
+    if not csv_b.is_file() or not csv_g.is_file():
+        return [f"Not ranked: needs `{csv_b}` and `{csv_g}`."]
+    board = prepare(results.read_csv(csv_b))
+    mine = prepare(results.read_csv(csv_g))
+    mine = mine[mine["entry"] == GNN]
+    cells = set(zip(mine["map"], mine["agents"], strict=True))
+    board = board[[c in cells for c in zip(board["map"], board["agents"], strict=True)]]
+    rk = ranks(pd.concat([board, mine], ignore_index=True))
+    table = rk.groupby("entry")["rank"].mean().sort_values()
+    lines = [f"Over {len(cells)} cells ({', '.join(sorted({m for m, _ in cells}))}):", "",
+             "| place | strategy | mean rank |", "|---|---|---|"]  # fmt: skip
+    for i, (e, v) in enumerate(table.items(), 1):
+        lines.append(f"| {i} | {'**gnn**' if e == GNN else e} | {v:.2f} |")
+    return lines
+
+
+def write_neural(
+    maps_runs: dict[str, Path],
+    train_dir: Path,
+    policy: Path,
+    out: Path,
+    learners: Path,
+    batch_stats: dict[str, float] | None = None,
+    wall_s: float | None = None,
+) -> Path:
+    """Write ``out/NEURAL.md`` (and its figure) from the runs and the training curve."""
+    frames = {w: _read(p) for w, p in maps_runs.items() if (p / "results.csv").is_file()}
+    if not frames:
+        raise PatrolError("no results of configs/neural-maps*.yaml: run make reproduce-neural")
+    curve_csv = train_dir / "curve.csv"
+    lines = [
+        "# The graph-neural patroller on maps it never saw",
+        "",
+        f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by `make reproduce-neural` "
+        "(patrol_cli/studies/neural.py) from `configs/neural-maps*.yaml`; the policy was "
+        "trained by `make train-neural` (`configs/neural-train.yaml`) on generated maps only. "
+        "The design is in [docs/neural.md](../../docs/neural.md).",
+        "",
+        f"- machine: {machine.describe()}",
+    ]
+    if policy.is_file():
+        digest = hashlib.sha256(policy.read_bytes()).hexdigest()[:16]
+        lines.append(
+            f"- policy: `{policy}` ({policy.stat().st_size / 1024:.0f} KiB, sha256 {digest}…)"
+        )
+    if wall_s is not None:
+        lines.append(f"- wall time of the evaluation and this report: {wall_s:.0f} s")
+    if batch_stats:
+        lines.append(
+            f"- batched evaluation: {batch_stats['decisions']:,.0f} network decisions in "
+            f"{batch_stats['passes']:,.0f} forward passes, "
+            f"{batch_stats['decisions'] / max(batch_stats['seconds'], 1e-9):,.0f} decisions/s "
+            "over the runs' wall time"
+        )
+    if curve_csv.is_file():
+        curve = pd.read_csv(curve_csv)
+        curve_figure(curve, out / "neural_curve.png")
+        last = curve.tail(10)
+        lines += [
+            "",
+            "## Training",
+            "",
+            f"{len(curve)} updates, {int(curve['samples'].sum()):,} learnt decisions, "
+            f"{curve['seconds'].sum() / 60:.0f} min of updates; the episodes' average "
+            f"idleness over S went from {curve['idleness_over_s'].head(10).mean():.2f} "
+            f"(first 10 updates) to {last['idleness_over_s'].mean():.2f} (last 10); entropy "
+            f"{curve['entropy'].head(10).mean():.2f} -> {last['entropy'].mean():.2f} nats.",
+            "",
+            "![training curve](neural_curve.png)",
+        ]
+    if policy.is_file():
+        lines += [
+            "",
+            "## Held-out generated maps",
+            "",
+            f"{VALIDATION_MAPS} maps and teams drawn from the training distribution with a "
+            "seed no training uses, ideal world; average idleness over S in the second half "
+            "of 8 revisit intervals (0.5: agents evenly spaced on a Hamiltonian cycle).",
+            "",
+            *_validation_lines(validation(policy)),
+        ]
+    for world, df in frames.items():
+        t, verdicts = goal(df)
+        lines += [
+            "",
+            f"## Maps A and B, world: {world}",
+            "",
+            "Median over 10 seeds of the normalized average idleness (eq. 1 of Santana et al. "
+            "2004); *worst gnn / SC*: the ratio of the medians of the normalized worst idleness.",
+            "",
+            *_goal_lines(t, verdicts),
+        ]
+    if "ideal" in frames:
+        lines += ["", "## Against gbla[preset=beyond2]", "", *versus_learner(frames["ideal"],
+                                                                            learners)]  # fmt: skip
+    path = out / "NEURAL.md"
+    atomic.write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+__all__ = ["SPECS", "board_lines", "goal", "validation", "versus_learner", "write_neural"]
