@@ -78,6 +78,7 @@ bench: install ## Benchmarks: decisions/s of the loop and learners, run memory, 
 	$(BIN)/python bench/bench_memory.py
 	$(BIN)/python bench/bench_scaling.py
 	$(BIN)/python bench/bench_env.py
+	$(BIN)/python bench/bench_neural.py
 
 quick: install ## The shape of the paper's Fig. 4 on Map B, short training (results/quick)
 	$(BIN)/patrol run configs/quick.yaml --workers $(WORKERS) --force

@@ -5,7 +5,7 @@ name: neural-maps
 description: gnn (committed policy) vs SC, HC, CR on Maps A and B, ideal world
 maps: [map_a, map_b]
 weights: real
-strategies: [gnn, {name: gnn, greedy: false}, sc, hc, cr]
+strategies: [gnn, sc, hc, cr]   # gnn: the greedy policy (its default)
 agents: [2, 5, 10, 15, 25]
 seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
 start: random

@@ -363,3 +363,34 @@ def test_two_processes_train_one_network(tmp_path):
     one = Trainer(_tiny(updates=2), tmp_path / "one")
     one.run(progress=False)
     assert any(not torch.equal(v, one.net.state_dict()[k]) for k, v in net.state_dict().items())
+
+
+def test_the_report_gives_the_goal_s_verdicts(tmp_path, policy_file):
+    from typer.testing import CliRunner
+
+    from patrol_cli.cli import app
+    from patrol_cli.studies.neural import write_neural
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text(
+        "name: s\nmaps: [map_a]\nagents: [2, 5]\nseeds: [0, 1]\neval: {cycles: 400, warmup: 50}\n"
+        f"strategies: [{{name: gnn, policy: {policy_file}}}, sc, hc, cr]\n"
+    )
+    out = tmp_path / "runs"
+    result = CliRunner().invoke(app, ["eval", str(spec), "--out", str(out), "--batch", "4"])
+    assert result.exit_code == 0, result.output
+    train = tmp_path / "train"
+    train.mkdir()
+    (train / "curve.csv").write_text(
+        "update,decisions,samples,seconds,decisions_per_s,idleness_over_s,reward,entropy,"
+        "loss_objective,loss_critic,episodes\n1,10,9,1.0,10,2.0,0.1,0.9,0,0,2\n"
+        "2,10,9,1.0,10,1.5,0.1,0.8,0,0,2\n"
+    )
+    path = write_neural({"ideal": out}, train, policy_file, tmp_path, tmp_path / "none",
+                        validation_maps=1)  # fmt: skip
+    text = path.read_text()
+    for needle in ("average at or below SC's in every cell:", "worst within 2x SC's",
+                   "no run leaves a node unvisited", "| map_a | 2 |", "| map_a | 5 |",
+                   "Held-out generated maps", "neural_curve.png"):  # fmt: skip
+        assert needle in text, needle
+    assert (tmp_path / "neural_curve.png").is_file()

@@ -429,7 +429,7 @@ def neural_cmd(
     learners: Annotated[
         Path,
         typer.Option(help="The learners' board runs (gbla[preset=beyond2]).", file_okay=False),
-    ] = Path("results/leaderboard/learners/runs"),
+    ] = Path("results/leaderboard/learners"),
     out: Annotated[Path, typer.Option("--out", "-o", help="Where NEURAL.md goes.")] = Path(
         "results/neural"
     ),

@@ -33,7 +33,7 @@ from patrol_cli.reporting import results
 from patrol_cli.studies.leaderboard import AVG, WORST, prepare, ranks
 
 SPECS = {"ideal": "configs/neural-maps.yaml", "robots": "configs/neural-maps-robots.yaml"}
-GNN, SAMPLED, SC = "gnn", "gnn[greedy=False]", "sc"
+GNN, SC = "gnn", "sc"
 BEYOND2 = "gbla[preset=beyond2]"
 
 
@@ -41,7 +41,9 @@ def _read(runs: Path) -> pd.DataFrame:
     csv = runs / "results.csv"
     if not csv.is_file():
         raise PatrolError(f"{csv}: no results table; run make reproduce-neural first")
-    return prepare(results.read_csv(csv))
+    df = prepare(results.read_csv(csv))
+    df.loc[df["strategy"] == GNN, "entry"] = GNN  # whichever policy file it was given
+    return df
 
 
 def goal(df: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, tuple[int, int]]]:
@@ -55,7 +57,6 @@ def goal(df: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, tuple[int, int]]]:
         rows.append({
             "map": m, "agents": int(a),
             "gnn": med.loc[GNN, AVG], "sc": med.loc[SC, AVG],
-            "sampled": med.loc[SAMPLED, AVG] if SAMPLED in med.index else np.nan,
             "hc": med.loc["hc", AVG] if "hc" in med.index else np.nan,
             "cr": med.loc["cr", AVG] if "cr" in med.index else np.nan,
             "avg_ratio": med.loc[GNN, AVG] / med.loc[SC, AVG],
@@ -78,13 +79,13 @@ def _verdict(held: int, of: int) -> str:
 
 def _goal_lines(t: pd.DataFrame, verdicts: dict[str, tuple[int, int]]) -> list[str]:
     lines = [
-        "| map | agents | gnn | gnn sampled | SC | HC | CR | gnn / SC | worst gnn / SC "
+        "| map | agents | gnn | SC | HC | CR | gnn / SC | worst gnn / SC "
         "| runs with a node unvisited |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in t.itertuples(index=False):
         lines.append(
-            f"| {r.map} | {r.agents} | {r.gnn:.2f} | {r.sampled:.2f} | {r.sc:.2f} | "
+            f"| {r.map} | {r.agents} | {r.gnn:.2f} | {r.sc:.2f} | "
             f"{r.hc:.2f} | {r.cr:.2f} | {r.avg_ratio:.2f} | {r.worst_ratio:.2f} | "
             f"{r.unvisited_runs} of {r.runs} |"
         )
@@ -226,6 +227,7 @@ def write_neural(
     learners: Path,
     batch_stats: dict[str, float] | None = None,
     wall_s: float | None = None,
+    validation_maps: int = VALIDATION_MAPS,
 ) -> Path:
     """Write ``out/NEURAL.md`` (and its figure) from the runs and the training curve."""
     frames = {w: _read(p) for w, p in maps_runs.items() if (p / "results.csv").is_file()}
@@ -277,11 +279,11 @@ def write_neural(
             "",
             "## Held-out generated maps",
             "",
-            f"{VALIDATION_MAPS} maps and teams drawn from the training distribution with a "
+            f"{validation_maps} maps and teams drawn from the training distribution with a "
             "seed no training uses, ideal world; average idleness over S in the second half "
             "of 8 revisit intervals (0.5: agents evenly spaced on a Hamiltonian cycle).",
             "",
-            *_validation_lines(validation(policy)),
+            *_validation_lines(validation(policy, validation_maps)),
         ]
     for world, df in frames.items():
         t, verdicts = goal(df)
@@ -297,6 +299,15 @@ def write_neural(
     if "ideal" in frames:
         lines += ["", "## Against gbla[preset=beyond2]", "", *versus_learner(frames["ideal"],
                                                                             learners)]  # fmt: skip
+    lines += [
+        "",
+        "## Not measured in this report",
+        "",
+        "- gnn's mean rank on the leaderboards (every shipped map and team size, both "
+        "worlds): the board's cells are some 800 runs of 23,000 cycles per world;",
+        "- gnn under attrition (the dynamics study's events);",
+        "- the ablations: without communication, without the critic, a smaller network.",
+    ]
     path = out / "NEURAL.md"
     atomic.write_text(path, "\n".join(lines) + "\n")
     return path
