@@ -8,10 +8,16 @@
 * :func:`follow_path` (compiled) and its twin — an agent's next edge along its planned
   path, the strategy's own planning hook called when the path is used up.
 * :func:`single_cycle_walk` — a closed walk through every node: a TSP tour of the
-  shortest-path metric closure (networkx's Christofides and the doubled MST, then a
-  seeded iterated 2-opt / Or-opt search), each leg expanded into its shortest path.
-  Cached per (CSR, travel times); the internal seed is fixed, so every run on a
+  shortest-path metric closure, each leg expanded into its shortest path. Up to
+  :data:`DENSE_MAX_NODES` nodes: networkx's Christofides and the doubled MST, then a
+  seeded iterated 2-opt / Or-opt search over the all-pairs matrix. Above: LKH-3 on a
+  sparse candidate set, or a doubled spanning tree (:mod:`patrol_cli.strategies.tours`),
+  with no n × n matrix. Cached per (CSR, travel times) in memory and on disk
+  (:mod:`patrol_cli.strategies.walk_cache`); every seed is fixed, so every run on a
   (map, weights, speed) gets the same tour.
+
+Above :data:`DENSE_MAX_NODES` nodes :func:`all_pairs` runs one Dijkstra search per
+source instead of Floyd–Warshall (the same distances; O(n · m log n) instead of O(n³)).
 """
 
 from __future__ import annotations
@@ -32,6 +38,18 @@ TOUR_SEED = 2004
 TOUR_KICKS = 300
 #: Largest map for Christofides (networkx builds the complete graph in Python).
 CHRISTOFIDES_MAX_NODES = 300
+#: Largest map whose tour and all-pairs tables are computed over the n x n matrix
+#: (Floyd–Warshall, the iterated local search): every map the project ships and every
+#: generated map of its tests and reports is far below, and keeps exactly those
+#: results. Beyond, Floyd–Warshall's O(n³) and the search's complete graph would take
+#: minutes to hours (a 1600-node grid: 40 s and 0.8 GB; 10 000 nodes: over 900 s and
+#: 21 GB); larger maps take :mod:`patrol_cli.strategies.tours`.
+DENSE_MAX_NODES = 2000
+
+
+def all_pairs_bytes(n_nodes: int) -> int:
+    """The memory of :func:`all_pairs`' two int64 tables on an n-node map."""
+    return 16 * n_nodes * n_nodes
 
 
 def all_pairs(offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray):
@@ -46,6 +64,10 @@ def all_pairs(offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray):
         ``(dist, first)``: ``dist[u, v]`` int64 shortest travel time from u to v;
         ``first[u, v]`` the CSR edge leaving u on a shortest path to v (-1 when u == v).
     """
+    if offsets.size - 1 > DENSE_MAX_NODES:
+        from patrol_cli.strategies.tours import dijkstra_all_pairs
+
+        return dijkstra_all_pairs(offsets, neighbors, travel, int(UNREACHABLE))
     dist, first = _direct_edges(offsets, neighbors, travel)
     _floyd_warshall(dist, first)
     return dist, first
@@ -554,34 +576,77 @@ def tsp_tour(dist: np.ndarray, symmetric: bool) -> np.ndarray:
 _WALKS: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
 
+def _dense_walk(offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray):
+    """The walk over the all-pairs matrix (maps of at most :data:`DENSE_MAX_NODES` nodes)."""
+    dist, first = all_pairs(offsets, neighbors, travel)
+    if (dist >= UNREACHABLE).any():  # e.g. an open graph cut by allow_disconnect
+        raise PatrolError("the graph is not strongly connected: no closed walk visits every node")
+    symmetric = bool(np.array_equal(dist, dist.T))
+    order = tsp_tour(dist, symmetric)
+    nodes, edges = [], []
+    for i in range(order.size):
+        u, goal = int(order[i]), int(order[(i + 1) % order.size])
+        while u != goal:
+            k = int(first[u, goal])
+            nodes.append(u)
+            edges.append(k)
+            u = int(neighbors[k])
+    return np.asarray(nodes, np.int64), np.asarray(edges, np.int64)
+
+
+def strongly_connected(offsets: np.ndarray, neighbors: np.ndarray) -> bool:
+    """Whether every node reaches every other (scipy's strong components, O(n + m))."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = offsets.size - 1
+    graph = csr_matrix((np.ones(neighbors.size, np.int8), neighbors, offsets), shape=(n, n))
+    return connected_components(graph, directed=True, connection="strong")[0] == 1
+
+
+def walk_method(offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray) -> str:
+    """How :func:`single_cycle_walk` finds this map's walk: ``dense``, ``lkh`` or ``tree``."""
+    from patrol_cli.strategies import tours
+
+    if offsets.size - 1 <= DENSE_MAX_NODES:
+        return "dense"
+    if tours.solver_available() and tours.is_symmetric(offsets, neighbors, travel):
+        return "lkh"
+    return "tree"
+
+
 def single_cycle_walk(
     offsets: np.ndarray, neighbors: np.ndarray, travel: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The Single-Cycle closed walk: ``(nodes, edges)``, step i leaves ``nodes[i]`` by ``edges[i]``.
 
     Every node appears at least once; ``travel[edges].sum()`` is the tour length C in
-    cycles. Cached per (offsets, neighbors, travel). A graph that is not strongly
-    connected (an open graph cut under ``allow_disconnect``) is a :class:`PatrolError`.
+    cycles. Up to :data:`DENSE_MAX_NODES` nodes the tour of :func:`tsp_tour` over the
+    all-pairs matrix; above, :func:`patrol_cli.strategies.tours.sparse_walk` (LKH-3 on
+    a sparse candidate set, else a doubled spanning tree). Cached per (offsets,
+    neighbors, travel) in this process and on disk (:mod:`~patrol_cli.strategies.walk_cache`).
+    A graph that is not strongly connected (an open graph cut under
+    ``allow_disconnect``) is a :class:`PatrolError`.
     """
+    from patrol_cli.strategies import tours, walk_cache
+
     arrays = (offsets, neighbors, travel)
     key = b"|".join(np.ascontiguousarray(a, np.int64).tobytes() for a in arrays)
     if key not in _WALKS:
-        dist, first = all_pairs(offsets, neighbors, travel)
-        if (dist >= UNREACHABLE).any():  # e.g. an open graph cut by allow_disconnect
+        offsets, neighbors, travel = (np.ascontiguousarray(a, np.int64) for a in arrays)
+        method = walk_method(offsets, neighbors, travel)
+        if method != "dense" and not strongly_connected(offsets, neighbors):
             raise PatrolError(
                 "the graph is not strongly connected: no closed walk visits every node"
             )
-        symmetric = bool(np.array_equal(dist, dist.T))
-        order = tsp_tour(dist, symmetric)
-        nodes, edges = [], []
-        for i in range(order.size):
-            u, goal = int(order[i]), int(order[(i + 1) % order.size])
-            while u != goal:
-                k = int(first[u, goal])
-                nodes.append(u)
-                edges.append(k)
-                u = int(neighbors[k])
-        walk = (np.asarray(nodes, np.int64), np.asarray(edges, np.int64))
+
+        def compute() -> tuple[np.ndarray, np.ndarray]:
+            if method == "dense":
+                return _dense_walk(offsets, neighbors, travel)
+            walk, _ = tours.sparse_walk(offsets, neighbors, travel, solver=method == "lkh")
+            return walk
+
+        walk = walk_cache.load_or_compute(offsets, neighbors, travel, method, compute)
         for a in walk:
             a.setflags(write=False)
         _WALKS[key] = walk
