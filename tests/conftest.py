@@ -15,6 +15,14 @@ def by_family(names):
     return [n if n in QUICK_STRATEGIES else pytest.param(n, marks=pytest.mark.slow) for n in names]
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _walk_cache(tmp_path_factory):
+    """Single-Cycle walks cached in the session's temp directory, never the user's."""
+    import os
+
+    os.environ["PATROL_CACHE_DIR"] = str(tmp_path_factory.mktemp("patrol-cache"))
+
+
 @pytest.fixture
 def write_map(tmp_path):
     """Write an own-format YAML map and return its path."""

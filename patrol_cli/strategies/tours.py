@@ -5,8 +5,9 @@
 matrix and the local search over it would cost O(n³) time and n² memory.
 
 * :func:`candidates` — the sparse candidate set of the tour: for every node its
-  :data:`CANDIDATES` nearest nodes in the shortest-path metric (a Dijkstra search
-  from each node that stops after that many settled nodes) and its graph neighbours,
+  :data:`CANDIDATES` nearest nodes in the shortest-path metric, with the nodes as
+  near as the last of them up to twice as many (a Dijkstra search from each node that
+  stops there), and its graph neighbours,
   each pair with its shortest travel time. O(n · k log k) time, O(n · k) memory.
 * :func:`lkh_tour` — a short Hamiltonian cycle of the metric closure restricted to
   those candidates, by LKH-3 (Helsgaun 2017, through the ``elkai`` package): the
@@ -42,12 +43,12 @@ CANDIDATES = 10
 #: Fixed seed of LKH-3: the tour is a property of the map, not of a run.
 LKH_SEED = 2004
 #: LKH-3's trial budget: ``max(1, min(LKH_MAX_TRIALS, LKH_TRIAL_BUDGET // n))``
-#: trials, so the time grows about linearly with n (one trial is about O(n)).
-LKH_TRIAL_BUDGET = 100_000
+#: trials (one from 10 000 nodes on); a trial costs about O(n) or a little more.
+LKH_TRIAL_BUDGET = 10_000
 LKH_MAX_TRIALS = 100
-#: LKH-3's move type: 4-opt sequential moves. Its default (5-opt) found tours
-#: 0.1 % shorter on grids at 5-20x the time per trial (docs/performance.md).
-LKH_MOVE_TYPE = 4
+#: LKH-3's move type: sequential 3-opt moves. Its default (5-opt) found tours 0.1-0.4 %
+#: shorter at 5-15x the time per trial (docs/performance.md).
+LKH_MOVE_TYPE = 3
 #: What LKH-3 charges for a pair outside the candidate set (``Distance_LARGE``);
 #: candidate weights must stay well below it.
 LKH_LARGE = 10_000_000
@@ -110,14 +111,17 @@ def _pop(hd, hn, size):
 
 @njit(cache=True)
 def _nearest(offsets, neighbors, travel, k):
-    """``(src, dst, dist)`` of every node's k nearest nodes and its graph neighbours."""
+    """Every node's k nearest nodes and its graph neighbours: ``(src, dst, dist)``.
+
+    The nodes as near as the k-th come in too, up to 2k in all.
+    """
     n = offsets.size - 1
     m = neighbors.size
     dist = np.zeros(n, np.int64)
     stamp = np.zeros(n, np.int64)  # == 2s+1 reached from s, == 2s+2 settled
     hd = np.empty(m + 1, np.int64)
     hn = np.empty(m + 1, np.int64)
-    cap = n * k + m
+    cap = n * (2 * k + 1) + m
     out_u = np.empty(cap, np.int64)
     out_v = np.empty(cap, np.int64)
     out_d = np.empty(cap, np.int64)
@@ -129,9 +133,12 @@ def _nearest(offsets, neighbors, travel, k):
         dist[s] = 0
         size = _push(hd, hn, 0, 0, s)
         found = 0
-        while size > 0 and found <= k:
+        last = -1  # the k-th nearest's distance, once found: its ties come in too
+        while size > 0:
             d = hd[0]
             u = hn[0]
+            if last >= 0 and (d > last or found > 2 * k):
+                break
             size = _pop(hd, hn, size)
             if stamp[u] == settled or d > dist[u]:
                 continue
@@ -142,6 +149,8 @@ def _nearest(offsets, neighbors, travel, k):
                 out_d[count] = d
                 count += 1
             found += 1
+            if found == k + 1:
+                last = d
             for e in range(offsets[u], offsets[u + 1]):
                 w = neighbors[e]
                 c = d + travel[e]
