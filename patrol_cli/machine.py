@@ -31,3 +31,11 @@ def describe() -> str:
         f"{os.cpu_count()} cores, {cpu_model()} ({platform.machine()}), "
         f"Python {platform.python_version()}"
     )
+
+
+def memory_bytes() -> int | None:
+    """The machine's physical memory in bytes (``sysconf``); None where it cannot be read."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover (not POSIX)
+        return None

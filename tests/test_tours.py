@@ -304,3 +304,46 @@ def test_roads_generator_rejects_bad_sizes(spec):
 
     with pytest.raises(MapError, match="roads:RxC"):
         load_map(spec)
+
+
+def _spec(tmp_path, strategy: str, map_name: str):
+    import yaml
+
+    path = tmp_path / "big.yaml"
+    spec = {"name": "big", "maps": [map_name], "weights": "real", "strategies": [strategy],
+            "agents": [10], "seeds": [0], "eval": {"cycles": 100}}  # fmt: skip
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def test_run_needing_more_memory_than_the_machine_is_refused(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from patrol_cli import machine
+    from patrol_cli.cli import app
+
+    monkeypatch.setattr(machine, "memory_bytes", lambda: 300 * 2**20)  # a 300 MiB machine
+    out = tmp_path / "out"
+    spec = _spec(tmp_path, "hc", "grid:60x60")  # 3 tables of 3600² x 8 bytes: 311 MB
+    res = CliRunner().invoke(app, ["eval", str(spec), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    line = lines[0]
+    assert str(spec) in line and "hc on grid:60x60 (3600 nodes, 10 agents)" in line
+    assert "needs about 0.525 GB" in line and "this machine's 0.315 GB" in line
+    assert "all-pairs shortest-path tables: 3 x 8 bytes x n² = 0.311 GB" in line
+    assert not out.exists()
+    # cr on the same map fits
+    from patrol_cli.experiment.tasks import check_memory
+
+    check_memory("cr", load_map("grid:60x60"), "grid:60x60", 10)
+
+
+def test_run_memory_of_a_linear_strategy_stays_small():
+    from patrol_cli.experiment.tasks import run_memory
+
+    need, why = run_memory("cr", load_map("grid:100x100"), 100)
+    assert need < 250 * 2**20 and why == "the simulator's state"
+    need, why = run_memory("hpcc", load_map("grid:100x100"), 100)
+    assert 2.4e9 < need < 2.7e9 and "3 x 8 bytes x n²" in why

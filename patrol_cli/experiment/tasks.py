@@ -244,10 +244,12 @@ def check_tasks(tasks: Iterable[RunTask]) -> None:
 
     Parameters are checked per run: a sweep can combine values that are valid alone.
     Events are checked against every map they meet (edges, connectivity, nodes, agents),
-    and the world against every map it meets (:func:`check_world`).
+    the world against every map it meets (:func:`check_world`), and every run's memory
+    against the machine's (:func:`check_memory`).
     """
     checked: set[tuple[str, int]] = set()
     worlds: set[tuple[Any, ...]] = set()
+    memory: set[tuple[Any, ...]] = set()
     for t in tasks:
         t.model  # noqa: B018 (merged and validated here, once: PatrolError naming the run)
         graph = cached_map(t.map_source)
@@ -267,6 +269,9 @@ def check_tasks(tasks: Iterable[RunTask]) -> None:
         if key not in worlds:
             worlds.add(key)
             check_world(world_of(t.world), graph, t.map, t.weights, t.speed, slots)
+        if (t.strategy, t.map, t.map_source, slots) not in memory:
+            memory.add((t.strategy, t.map, t.map_source, slots))
+            check_memory(t.strategy, graph, t.map, slots)
 
 
 def check_world(world: WorldSpec, graph: Graph, name: str, weights: str, speed: float,
@@ -315,6 +320,45 @@ def check_world(world: WorldSpec, graph: Graph, name: str, weights: str, speed: 
                 f"world.communication.delay: {slots} agents need a mailbox of {mail:.3g} "
                 f"visits at this delay and resolution, beyond the limit of {MAX_CYCLES:.0e}"
             )
+
+
+#: What a run takes whatever its strategy: the interpreter with numpy, numba and the
+#: compiled loops (measured: 150-200 MB), plus per node and edge (the map, its CSR
+#: arrays, the Single-Cycle walk and its candidate set) and per agent and node (the
+#: agents' memories of the last visits).
+RUN_BASE_BYTES = 200 * 2**20
+RUN_BYTES_PER_NODE_AND_EDGE = 200
+RUN_BYTES_PER_AGENT_NODE = 16
+
+
+def run_memory(strategy: str, graph: Graph, agents: int) -> tuple[int, str]:
+    """An estimate of one run's memory in bytes, and what dominates it."""
+    n, m = graph.n_nodes, graph.neighbors.size
+    base = (
+        RUN_BASE_BYTES
+        + RUN_BYTES_PER_NODE_AND_EDGE * (n + m)
+        + RUN_BYTES_PER_AGENT_NODE * agents * n
+    )
+    own = strategies.get(strategy).memory
+    if own is None:
+        return base, "the simulator's state"
+    extra, why = own(n, m, agents)
+    return base + extra, f"{why} = {extra / 1e9:.3g} GB"
+
+
+def check_memory(strategy: str, graph: Graph, name: str, agents: int) -> None:
+    """A run that would need more memory than the machine has, as one PatrolError."""
+    from patrol_cli import machine
+
+    have = machine.memory_bytes()
+    need, why = run_memory(strategy, graph, agents)
+    if have is None or need <= have:
+        return
+    raise PatrolError(
+        f"{strategy} on {name} ({graph.n_nodes} nodes, {agents} agents) needs about "
+        f"{need / 1e9:.3g} GB of memory, more than this machine's {have / 1e9:.3g} GB "
+        f"({why}); use a smaller map or a strategy without n x n tables (cr, random, sc)"
+    )
 
 
 def eval_rng(task: RunTask) -> np.random.Generator:

@@ -211,7 +211,7 @@ def roads(rows: int, cols: int, seed: int = 0, priority: list[float] | None = No
     graph = coo_matrix((weights, (streets[:, 0], streets[:, 1])), shape=(n, n)).tocsr()
     tree = minimum_spanning_tree(graph).tocoo()
     in_tree = set(zip(tree.row.tolist(), tree.col.tolist(), strict=True))
-    drop = rng.random(streets.shape[0]) < ROADS_REMOVED
+    drop = np.asarray(rng.random(streets.shape[0]) < ROADS_REMOVED)
     kept = [
         (int(a), int(b))
         for (a, b), d in zip(streets.tolist(), drop.tolist(), strict=True)

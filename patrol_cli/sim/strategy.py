@@ -126,6 +126,21 @@ class Learning:
 
 
 @dataclass(frozen=True)
+class SquareTables:
+    """A strategy's ``memory``: ``count`` n x n tables of 8-byte entries.
+
+    :func:`patrol_cli.strategies.paths.all_pairs` gives two (distances, first edges).
+    """
+
+    count: int
+    what: str = "all-pairs shortest-path tables"
+
+    def __call__(self, nodes: int, edges: int, agents: int) -> tuple[int, str]:
+        """``(8 · count · n², why)``."""
+        return 8 * self.count * nodes * nodes, f"{self.what}: {self.count} x 8 bytes x n²"
+
+
+@dataclass(frozen=True)
 class Strategy:
     """One registered strategy.
 
@@ -162,6 +177,10 @@ class Strategy:
             share nothing, which communication cannot change (tested).
         learning: What the strategy trains and saves (:class:`Learning`); None for a
             strategy that does not learn.
+        memory: ``memory(nodes, edges, agents) -> (bytes, why)``: what the strategy's
+            own tables take on a map beyond the simulator's state (e.g.
+            :class:`SquareTables`), so a run that cannot fit is refused before it
+            starts; None when they grow at most linearly with the map.
     """
 
     name: str
@@ -181,6 +200,7 @@ class Strategy:
     priorities: str = "ignored (no published priority-aware form found)"
     messages: tuple[str, ...] = ("idleness",)
     learning: Learning | None = None
+    memory: Callable[[int, int, int], tuple[int, str]] | None = None
 
     def __post_init__(self) -> None:
         if self.learning is not None:

@@ -38,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.errors import PatrolError
 from patrol_cli.sim.kernel import calendar, event_loop, noop_visit
-from patrol_cli.sim.strategy import Change, NoParams, Setup, Strategy
+from patrol_cli.sim.strategy import Change, NoParams, Setup, SquareTables, Strategy
 from patrol_cli.strategies import paths
 from patrol_cli.strategies.heuristic import best_goal, best_goal_py, nearness_table
 
@@ -247,6 +247,7 @@ def replan(change: Change) -> CoordinatorState:
 
 CC = Strategy(
     name="cc",
+    memory=SquareTables(3),
     messages=("idleness", "plans"),
     summary="Cognitive Coordinated: coordinator sends each agent to the idlest free node",
     params=NoParams,
@@ -260,6 +261,7 @@ CC = Strategy(
 
 HC = Strategy(
     name="hc",
+    memory=SquareTables(3),
     messages=("idleness", "plans"),
     summary="Heuristic Coordinator: coordinator's best idleness/distance free node, pathfinder",
     params=HcParams,

@@ -64,7 +64,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from patrol_cli.sim.kernel import argmax_random_tie
 from patrol_cli.sim.state import SECONDS
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.sim.strategy import Setup, Strategy
+from patrol_cli.sim.strategy import Setup, SquareTables, Strategy
 from patrol_cli.strategies import paths
 
 
@@ -236,6 +236,7 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 STRATEGY = Strategy(
     name="dtag",
+    memory=SquareTables(3),
     messages=("idleness",),
     summary="DTA-Greedy: next goal of highest idleness - path cost - distance from start",
     params=DtagParams,

@@ -79,7 +79,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from patrol_cli.sim.kernel import argmax_random_tie
 from patrol_cli.sim.state import SECONDS
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.sim.strategy import Setup, Strategy
+from patrol_cli.sim.strategy import Setup, SquareTables, Strategy
 from patrol_cli.strategies import paths
 
 
@@ -387,6 +387,7 @@ def extra(ss: DtapState) -> dict:
 
 STRATEGY = Strategy(
     name="dtap",
+    memory=SquareTables(3),
     messages=("idleness", "bids"),
     summary="DTA with partitions: sequential single-item auctions, bids from partition centres",
     params=DtapParams,

@@ -130,7 +130,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.sim.kernel import argmax_random_tie, randint
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.sim.strategy import Setup, Strategy
+from patrol_cli.sim.strategy import Setup, SquareTables, Strategy
 from patrol_cli.strategies import paths
 
 # Offer kinds: what the auctioneer gives / the bidder gives.
@@ -968,6 +968,7 @@ def extra(ss: FbaState) -> dict:
 
 STRATEGY = Strategy(
     name="fba",
+    memory=SquareTables(3),
     messages=("idleness", "bids"),
     summary="Flexible Bidder: patrol own nodes, swap them in auctions that shorten both tours",
     params=FbaParams,

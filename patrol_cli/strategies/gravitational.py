@@ -55,7 +55,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.sim.kernel import argmax_random_tie
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.sim.strategy import Setup, Strategy
+from patrol_cli.sim.strategy import Setup, SquareTables, Strategy
 from patrol_cli.strategies import paths
 
 MASSES = ("arithmetic", "geometric", "none")
@@ -252,6 +252,7 @@ def decide_py(g, sim, ss, rng, agent, t) -> int:
 
 STRATEGY = Strategy(
     name="grav",
+    memory=SquareTables(2),
     messages=("idleness", "targets"),
     summary="Gravitational: unclaimed nodes pull with mass(idleness) / distance^e",
     params=GravParams,

@@ -50,7 +50,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from patrol_cli.sim.kernel import argmax_random_tie
 from patrol_cli.sim.state import randint as randint_py
-from patrol_cli.sim.strategy import Setup, Strategy, keep_state
+from patrol_cli.sim.strategy import Setup, SquareTables, Strategy, keep_state
 from patrol_cli.strategies import paths
 
 
@@ -193,7 +193,13 @@ HCR = Strategy(
 def nearness_table(dist: np.ndarray) -> np.ndarray:
     """``near[v, x] = (d_max(v) - dist[v, x]) / d_max(v)``, d_max(v) the largest ``dist[v, :]``."""
     d_max = dist.max(axis=1, keepdims=True)
-    return np.where(d_max > 0, (d_max - dist) / np.maximum(d_max, 1), 0.0)
+    # In place on one float64 table (no n x n temporaries: a 10 000-node map's table
+    # is 0.8 GB); exact, since every distance is an integer below 2**53.
+    near = dist.astype(np.float64)
+    np.subtract(d_max, near, out=near)
+    near /= np.maximum(d_max, 1)
+    near[d_max[:, 0] <= 0] = 0.0
+    return near
 
 
 @njit(cache=True, inline="always")
@@ -354,6 +360,7 @@ def hpcc_decide_py(g, sim, ss, rng, agent, t) -> int:
 
 HPCC = Strategy(
     name="hpcc",
+    memory=SquareTables(3),
     messages=(),
     summary="Heuristic Pathfinder Conscientious Cognitive: best idleness/distance goal anywhere",
     params=HpccParams,

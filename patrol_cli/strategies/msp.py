@@ -44,7 +44,7 @@ import pymetis
 from numba import njit
 
 from patrol_cli.errors import PatrolError
-from patrol_cli.sim.strategy import Change, NoParams, Setup, Strategy
+from patrol_cli.sim.strategy import Change, NoParams, Setup, SquareTables, Strategy
 from patrol_cli.strategies import paths
 
 #: Fixed METIS seed: the partition is a property of (map, team size).
@@ -264,6 +264,7 @@ def extra(ss: MspState) -> dict:
 
 STRATEGY = Strategy(
     name="msp",
+    memory=SquareTables(2),
     messages=(),
     summary="MSP: METIS partition, one connected region per agent, each cycling its route",
     params=NoParams,
