@@ -8,7 +8,11 @@ machine count less):
 * agents 1-100 on a 20x20 grid, 200 000 cycles;
 * nodes: grids 10x10 to 100x100, 10 agents, 100 000 cycles (``hc`` only up to the
   grid where its all-pairs tables still fit, ``gbla`` where its reserved table
-  does; see ``MAX_NODES``).
+  does; see ``MAX_NODES``);
+* roads: the road-like maps ``roads:RxC`` from 1 000 to 100 000 nodes: ``cr`` and
+  ``random`` with 100 agents for 20 000 cycles, and the reference columns (the
+  Single-Cycle walk, computed cold: an empty walk cache), split into the candidate
+  set, LKH-3 and the legs, beside the doubled-tree fallback (``ROADS``).
 
 First the hc / cr ratio (target: hc <= 3x cr per run on Map B, 10 agents). Then a
 200-run sweep on a Dask ``LocalCluster`` of 2 single-thread worker processes
@@ -16,7 +20,7 @@ against joblib/loky with 2 workers (wall time of :func:`patrol_cli.experiment.po
 cluster start-up reported apart). Prints the machine, one JSON object per case and
 a table; writes the figure ``docs/figures/scaling.png`` and ``docs/scaling.json``.
 
-    python bench/bench_scaling.py [--quick] [--no-dask] [--no-plot]
+    python bench/bench_scaling.py [--quick] [--no-dask] [--no-plot] [--roads-only]
 """
 
 from __future__ import annotations
@@ -46,6 +50,11 @@ GRIDS = (10, 20, 30, 50, 100)
 #: agents: 1.9 GB, a 100x100 grid: 7.9 GB).
 MAX_NODES = {"cr": 10_000, "hc": 900, "gbla": 900}
 ROOT = Path(__file__).resolve().parent.parent
+#: The roads sweep: lattice sides (about 1 000 to 100 000 nodes). The first is below
+#: paths.DENSE_MAX_NODES, so its walk is the dense one (Floyd–Warshall and the
+#: iterated local search over the n x n matrix).
+ROADS = (32, 71, 100, 158, 224, 316)
+ROADS_STRATEGIES = ("cr", "random")
 
 
 def machine() -> dict:
@@ -103,6 +112,74 @@ def scaling(quick: bool) -> list[dict]:
         for k in GRIDS:
             if k * k <= MAX_NODES[s]:
                 case("nodes", s, f"grid:{k}x{k}", 10, 100_000 // div)
+    return rows
+
+
+def walk_cost(map_name: str) -> dict:
+    """The reference columns of a map, cold: walk cache empty, in this process and on disk."""
+    import resource
+
+    from patrol_cli.experiment import bounds
+    from patrol_cli.strategies import paths, tours
+
+    graph = load_map(map_name)
+    travel = graph.travel_time("real")
+    args = (graph.offsets, graph.neighbors, travel)
+    row: dict = {"map": map_name, "nodes": graph.n_nodes, "edges": int(graph.neighbors.size)}
+    row["method"] = paths.walk_method(*args)
+    with tempfile.TemporaryDirectory() as tmp:
+        old = os.environ.get("PATROL_CACHE_DIR")
+        os.environ["PATROL_CACHE_DIR"] = tmp
+        try:
+            paths._WALKS.clear()
+            t0 = time.process_time()
+            row["sc_tour_cycles"] = bounds.sc_tour_cycles(graph, "real")
+            row["walk_cpu_s"] = round(time.process_time() - t0, 4)
+            paths._WALKS.clear()
+            t0 = time.process_time()
+            bounds.sc_tour_cycles(graph, "real")
+            row["cached_cpu_s"] = round(time.process_time() - t0, 4)
+        finally:
+            if old is None:
+                del os.environ["PATROL_CACHE_DIR"]
+            else:
+                os.environ["PATROL_CACHE_DIR"] = old
+    if row["method"] == "lkh":
+        t0 = time.process_time()
+        cand = tours.candidates(*args)
+        t1 = time.process_time()
+        order = tours.lkh_tour(graph.n_nodes, *cand)
+        t2 = time.process_time()
+        tours.expand_legs(*args, order)
+        t3 = time.process_time()
+        row |= {
+            "candidates": int(cand[0].size),
+            "lkh_trials": tours.lkh_trials(graph.n_nodes),
+            "candidates_cpu_s": round(t1 - t0, 4),
+            "lkh_cpu_s": round(t2 - t1, 4),
+            "legs_cpu_s": round(t3 - t2, 4),
+        }
+    t0 = time.process_time()
+    _, edges = tours.tree_walk(*args)
+    row["tree_cpu_s"] = round(time.process_time() - t0, 4)
+    row["tree_cycles"] = int(travel[edges].sum())
+    row["max_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    return row
+
+
+def roads(quick: bool) -> list[dict]:
+    """The roads sweep: runs of cr and random, and the reference columns, 1k-100k nodes."""
+    rows = []
+    sides = ROADS[:3] if quick else ROADS
+    for k in sides:
+        name = f"roads:{k}x{k}"
+        for s in ROADS_STRATEGIES:
+            row = {"sweep": "roads", **run_cost(s, name, 100, 20_000 // (10 if quick else 1))}
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+        row = {"sweep": "roads", "strategy": "reference columns", **walk_cost(name)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
     return rows
 
 
@@ -179,9 +256,9 @@ def plot(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4))
     for ax, (sweep, x, label) in zip(
-        axes,
+        axes[:3],
         [
             ("cycles", "cycles", "cycles (Map B, 10 agents)"),
             ("agents", "agents", "agents (20x20 grid)"),
@@ -203,10 +280,49 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.set_ylabel("CPU s per run")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend()
+    plot_roads(axes[3], [r for r in rows if r["sweep"] == "roads"])
     fig.suptitle("Cost of one run (best of 3)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
+
+
+def plot_roads(ax, rows: list[dict]) -> None:
+    """CPU seconds against nodes on the road-like maps, with what is not linear labelled."""
+    if not rows:
+        ax.set_visible(False)
+        return
+    for s in ROADS_STRATEGIES:
+        pts = [(r["nodes"], r["cpu_s"]) for r in rows if r["strategy"] == s]
+        ax.plot(*zip(*pts, strict=True), marker="o", label=f"{s} (100 agents, 20k cycles)")
+    walks = [r for r in rows if r["strategy"] == "reference columns"]
+    ax.plot([r["nodes"] for r in walks], [r["walk_cpu_s"] for r in walks], marker="s",
+            label="reference columns, cold")  # fmt: skip
+    lkh = [r for r in walks if r["method"] == "lkh"]
+    ax.plot([r["nodes"] for r in lkh], [r["lkh_cpu_s"] for r in lkh], "--", marker=".",
+            label="of which LKH-3")  # fmt: skip
+    ax.plot([r["nodes"] for r in walks], [r["tree_cpu_s"] for r in walks], ":", marker=".",
+            label="doubled tree (fallback)")  # fmt: skip
+    ax.plot([r["nodes"] for r in walks], [r["cached_cpu_s"] for r in walks], marker="x",
+            label="reference columns, cached")  # fmt: skip
+    xs = [r["nodes"] for r in walks]
+    y0 = next(r["cpu_s"] for r in rows if r["strategy"] == "cr")
+    ax.plot(xs, [y0 * v / xs[0] for v in xs], "k:", lw=1, label="linear")
+    dense = [r for r in walks if r["method"] == "dense"]
+    for r in dense:
+        note = "dense walk: O(n³)\n(Floyd–Warshall, n×n search)"
+        ax.annotate(note, (r["nodes"], r["walk_cpu_s"]), fontsize=7, xytext=(5, -25),
+                    textcoords="offset points")  # fmt: skip
+    if lkh:
+        r = lkh[-1]
+        ax.annotate("LKH-3: a trial costs\nmore than O(n)", (r["nodes"], r["lkh_cpu_s"]),
+                    fontsize=7, xytext=(-80, 10), textcoords="offset points")  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("nodes (roads:RxC)")
+    ax.set_ylabel("CPU s")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6)
 
 
 def main() -> None:
@@ -215,19 +331,39 @@ def main() -> None:
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask/loky comparison")
     ap.add_argument("--no-plot", action="store_true", help="do not write the figure")
     ap.add_argument("--ratio-only", action="store_true", help="only hc / cr per paper run")
+    ap.add_argument(
+        "--roads-only",
+        action="store_true",
+        help="only the roads sweep; its rows replace those of docs/scaling.json",
+    )
     args = ap.parse_args()
     info = machine()
     print(json.dumps({"machine": info}), flush=True)
+    if args.roads_only:
+        road_rows = roads(args.quick)
+        if not args.quick:
+            path = ROOT / "docs" / "scaling.json"
+            record = json.loads(path.read_text())
+            record["rows"] = [r for r in record["rows"] if r["sweep"] != "roads"] + road_rows
+            record["roads_machine"] = info
+            path.write_text(json.dumps(record, indent=1) + "\n")
+            if not args.no_plot:
+                plot(record["rows"], ROOT / "docs" / "figures" / "scaling.png")
+        return
     ratio = hc_vs_cr()
     if args.ratio_only:
         return
-    rows = scaling(args.quick)
+    rows = scaling(args.quick) + roads(args.quick)
     dask = None if args.no_dask else dask_vs_loky()
     print(
         f"\n{'sweep':7} {'strategy':8} {'nodes':>6} {'agents':>6} {'cycles':>9} "
         f"{'CPU s':>8} {'ns/decision':>11}"
     )
     for r in rows:
+        if "cpu_s" not in r:  # the reference columns of the roads sweep
+            print(f"{r['sweep']:7} {'walk':8} {r['nodes']:6d} {r['method']:>6} "
+                  f"{'':9} {r['walk_cpu_s']:8.4f}")  # fmt: skip
+            continue
         print(
             f"{r['sweep']:7} {r['strategy']:8} {r['nodes']:6d} {r['agents']:6d} "
             f"{r['cycles']:9d} {r['cpu_s']:8.4f} {r['ns_per_decision']:11.1f}"
