@@ -311,18 +311,18 @@ def plot_roads(ax, rows: list[dict]) -> None:
     dense = [r for r in walks if r["method"] == "dense"]
     for r in dense:
         note = "dense walk: O(n³)\n(Floyd–Warshall, n×n search)"
-        ax.annotate(note, (r["nodes"], r["walk_cpu_s"]), fontsize=7, xytext=(5, -25),
+        ax.annotate(note, (r["nodes"], r["walk_cpu_s"]), fontsize=7, xytext=(8, -4),
                     textcoords="offset points")  # fmt: skip
     if lkh:
         r = lkh[-1]
         ax.annotate("LKH-3: a trial costs\nmore than O(n)", (r["nodes"], r["lkh_cpu_s"]),
-                    fontsize=7, xytext=(-80, 10), textcoords="offset points")  # fmt: skip
+                    fontsize=7, xytext=(-110, 0), textcoords="offset points")  # fmt: skip
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("nodes (roads:RxC)")
     ax.set_ylabel("CPU s")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=6, loc="lower right")
 
 
 def main() -> None:

@@ -14,7 +14,16 @@ Single Cycle
     values may exceed the prediction by that rounding (at most (⌈C/r⌉ − 1) · r/(2n)
     and (⌈C/r⌉ − 1) · r/n). C is ``sc_tour_cycles``, the walk of
     :func:`patrol_cli.strategies.paths.single_cycle_walk`, computed once per (map,
-    weights, speed) with a fixed seed, so every row of a map gets the same C.
+    weights, speed) with fixed seeds, so every row of a map gets the same C. Up to
+    :data:`~patrol_cli.strategies.paths.DENSE_MAX_NODES` nodes (every shipped map)
+    it is a tour over the all-pairs matrix (Christofides and the doubled MST, then an
+    iterated 2-opt / Or-opt search); above, LKH-3 (Helsgaun 2017) on a sparse
+    candidate set of shortest-path nearest neighbours, or, without the solver, the
+    doubled minimum spanning tree (C = 2 · MST, within twice the optimum), with no
+    n × n matrix (:mod:`patrol_cli.strategies.tours`). The walk is cached on disk
+    per map content (:mod:`patrol_cli.strategies.walk_cache`), so the worker
+    processes of a sweep find it once. A heuristic tour: C is an upper bound on the
+    shortest closed walk, not the shortest itself.
 
 Lower bound (``lower_bound_normalized_average``)
     Over a long window of T cycles let node i receive k_i visits, at rate
