@@ -72,7 +72,8 @@ def show_command(
     name: Annotated[
         str,
         typer.Argument(
-            metavar="NAME", help="Map name, file (.yaml/.xml/.graph) or ring:N, line:N, grid:RxC."
+            metavar="NAME",
+            help="Map name, file (.yaml/.xml/.graph) or ring:N, line:N, grid:RxC, roads:RxC[:S].",
         ),
     ],
     as_json: Annotated[

@@ -102,7 +102,8 @@ def load_map(spec: str | Path, maps_dir: str | Path | None = None) -> Graph:
     """Load a map from a generator string, a file, or a name in the maps directory.
 
     Args:
-        spec: ``ring:N`` / ``line:N`` / ``grid:RxC``, a file path, or a bare map name.
+        spec: ``ring:N`` / ``line:N`` / ``grid:RxC`` / ``roads:RxC[:S]``, a file path, or a
+            bare map name.
         maps_dir: Where bare names resolve; default :func:`resolve_maps_dir`.
 
     Returns:
@@ -134,7 +135,7 @@ def _unknown(name: str, directory: Path) -> MapError:
         where = "available: " + (", ".join(available) or f"none ({directory} has no maps)")
     return MapError(
         f"{name}: unknown map; {where}; "
-        "or give a .yaml/.xml/.graph/.json file, or ring:N, line:N, grid:RxC"
+        "or give a .yaml/.xml/.graph/.json file, or ring:N, line:N, grid:RxC, roads:RxC"
     )
 
 
