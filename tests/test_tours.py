@@ -75,12 +75,12 @@ def test_cache_hit_returns_the_same_walk(fresh, monkeypatch):
     def boom(*args):
         raise AssertionError("computed again")
 
+    dense = paths._dense_walk
     monkeypatch.setattr(paths, "_dense_walk", boom)
     second = paths.single_cycle_walk(graph.offsets, graph.neighbors, travel)
     assert np.array_equal(first[0], second[0]) and np.array_equal(first[1], second[1])
     # another map (unit weights) is another file
-    monkeypatch.undo()
-    monkeypatch.setenv(walk_cache.ENV, str(fresh.parent))
+    monkeypatch.setattr(paths, "_dense_walk", dense)
     paths.single_cycle_walk(graph.offsets, graph.neighbors, graph.travel_time("unit"))
     assert len(list(fresh.glob("*.npz"))) == 2
 
