@@ -430,6 +430,12 @@ def neural_cmd(
         Path,
         typer.Option(help="The learners' board runs (gbla[preset=beyond2]).", file_okay=False),
     ] = Path("results/leaderboard/learners"),
+    boards: Annotated[
+        Path,
+        typer.Option(
+            help="The folder the leaderboards ran in (their runs under results/).", file_okay=False
+        ),
+    ] = Path("."),
     out: Annotated[Path, typer.Option("--out", "-o", help="Where NEURAL.md goes.")] = Path(
         "results/neural"
     ),
@@ -470,6 +476,7 @@ def neural_cmd(
             passes += shared.STATS.get("passes", 0)
             decisions += shared.STATS.get("decisions", 0)
         stats = {"passes": passes, "decisions": decisions, "seconds": seconds}
-    path = neural.write_neural(runs, train, policy or DEFAULT_POLICY, out, learners, stats,
-                               _wall(report_only, wall, t0))  # fmt: skip
+    board_dirs = {w: boards / p for w, p in neural.BOARDS.items()}
+    path = neural.write_neural(runs, train, policy or DEFAULT_POLICY, out, learners,
+                               board_dirs, stats, _wall(report_only, wall, t0))  # fmt: skip
     typer.echo(f"neural -> {path}")

@@ -33,6 +33,9 @@ from patrol_cli.reporting import results
 from patrol_cli.studies.leaderboard import AVG, WORST, prepare, ranks
 
 SPECS = {"ideal": "configs/neural-maps.yaml", "robots": "configs/neural-maps-robots.yaml"}
+#: Where each world's leaderboard writes its runs (make leaderboard, make rankings),
+#: relative to the folder the boards were run in.
+BOARDS = {"ideal": "results/leaderboard/runs", "robots": "results/rankings/robots/runs"}
 GNN, SC = "gnn", "sc"
 BEYOND2 = "gbla[preset=beyond2]"
 
@@ -212,10 +215,16 @@ def board_lines(board_runs: Path, gnn_runs: Path) -> list[str]:
     board = board[[c in cells for c in zip(board["map"], board["agents"], strict=True)]]
     rk = ranks(pd.concat([board, mine], ignore_index=True))
     table = rk.groupby("entry")["rank"].mean().sort_values()
-    lines = [f"Over {len(cells)} cells ({', '.join(sorted({m for m, _ in cells}))}):", "",
+    board_cells = set(zip(board["map"], board["agents"], strict=True))
+    lines = [f"Over the {len(cells & board_cells)} cells of the board gnn plays "
+             f"({', '.join(sorted({m for m, _ in cells & board_cells}))}; the board's seeds "
+             f"{', '.join(str(x) for x in sorted(board['seed'].unique()))}):", "",
              "| place | strategy | mean rank |", "|---|---|---|"]  # fmt: skip
     for i, (e, v) in enumerate(table.items(), 1):
         lines.append(f"| {i} | {'**gnn**' if e == GNN else e} | {v:.2f} |")
+    place = 1 + int((table.drop(GNN) < table[GNN]).sum()) if GNN in table.index else 0
+    lines += ["", f"- a better mean rank than every other strategy: "
+              f"{'PASS' if place == 1 else 'FAIL'} (gnn {place} of {len(table)})"]  # fmt: skip
     return lines
 
 
@@ -225,6 +234,7 @@ def write_neural(
     policy: Path,
     out: Path,
     learners: Path,
+    boards: dict[str, Path] | None = None,
     batch_stats: dict[str, float] | None = None,
     wall_s: float | None = None,
     validation_maps: int = VALIDATION_MAPS,
@@ -296,6 +306,8 @@ def write_neural(
             "",
             *_goal_lines(t, verdicts),
         ]
+        if boards and world in boards:
+            lines += ["", f"**On the {world} leaderboard**", "", *board_lines(boards[world], df)]
     if "ideal" in frames:
         lines += ["", "## Against gbla[preset=beyond2]", "", *versus_learner(frames["ideal"],
                                                                             learners)]  # fmt: skip
