@@ -3,7 +3,7 @@
 # The same cells (real weights; 2, 5, 10, 15, 25 agents; 10 seeds) beside Single Cycle,
 # the Heuristic Coordinator and Conscientious Reactive, in the paper's protocol.
 name: neural-maps-robots
-description: gnn (committed policy) vs SC, HC, CR on Maps A and B, world: robots
+description: "gnn (committed policy) vs SC, HC, CR on Maps A and B, world: robots"
 maps: [map_a, map_b]
 weights: real
 strategies: [gnn, sc, hc, cr]

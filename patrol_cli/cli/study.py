@@ -460,7 +460,7 @@ def neural_cmd(
     runs = {w: s.output_dir() for w, s in specs.items()}
     stats = None
     if not report_only:
-        _prepare(list(runs.values()), 1, resume, force)
+        _prepare([*runs.values(), load_spec(neural.SAMPLED_SPEC).output_dir()], 1, resume, force)
         passes = decisions = seconds = 0.0
         for w, spec in specs.items():
             data = spec.model_dump(exclude_none=True)
@@ -477,6 +477,11 @@ def neural_cmd(
             decisions += shared.STATS.get("decisions", 0)
         stats = {"passes": passes, "decisions": decisions, "seconds": seconds}
     board_dirs = {w: boards / p for w, p in neural.BOARDS.items()}
+    sampled = load_spec(neural.SAMPLED_SPEC)
+    if not report_only:
+        run_spec(sampled.model_dump(exclude_none=True), neural.SAMPLED_SPEC,
+                 sampled.output_dir(), 1, resume, batch=batch)  # fmt: skip
     path = neural.write_neural(runs, train, policy or DEFAULT_POLICY, out, learners,
-                               board_dirs, stats, _wall(report_only, wall, t0))  # fmt: skip
+                               board_dirs, stats, _wall(report_only, wall, t0),
+                               sampled_runs=sampled.output_dir())  # fmt: skip
     typer.echo(f"neural -> {path}")

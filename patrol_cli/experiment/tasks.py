@@ -398,6 +398,9 @@ RATES: dict[tuple[str, str], tuple[float, float, float]] = {
     ("gbla", "real"): (22.0, 35.0, 45.0),
     ("gbla", "unit"): (5.1, 7.4, 8.3),
     ("gbs", "real"): (25.0, 37.0, 92.0),
+    # gnn: a network per cycle (measured one run alone on a loaded machine; --batch is
+    # faster): 0.0011 M agent-cycles/s on grid:7x7 at 5 agents, 0.0037 on it at 25.
+    ("gnn", "real"): (0.001, 0.004, 0.012),
     ("grav", "real"): (2.3, 6.2, 23.0),
     ("hc", "real"): (12.0, 18.0, 50.0),
     ("hc", "unit"): (3.4, 3.7, 3.9),

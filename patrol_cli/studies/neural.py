@@ -33,6 +33,8 @@ from patrol_cli.reporting import results
 from patrol_cli.studies.leaderboard import AVG, WORST, prepare, ranks
 
 SPECS = {"ideal": "configs/neural-maps.yaml", "robots": "configs/neural-maps-robots.yaml"}
+#: A diagnosis arm added after the design's results (the same cells, gnn drawing its moves).
+SAMPLED_SPEC = "configs/neural-maps-sampled.yaml"
 #: Where each world's leaderboard writes its runs (make leaderboard, make rankings),
 #: relative to the folder the boards were run in.
 BOARDS = {"ideal": "results/leaderboard/runs", "robots": "results/rankings/robots/runs"}
@@ -181,6 +183,33 @@ def _validation_lines(v: pd.DataFrame) -> list[str]:
     return lines
 
 
+def shared_moves(policy: Path, greedy: bool, map_name: str = "map_a", agents: int = 25,
+                 warmup: int = 2000, cycles: int = 2000) -> tuple[int, int]:  # fmt: skip
+    """Decisions that take the same edge in the same cycle as another agent's, of all.
+
+    The platoon measure: agents that stand on one node in one cycle and decide alike move
+    together from then on.
+    """
+    from patrol_cli import strategies
+    from patrol_cli.maps import load_map
+    from patrol_cli.sim import Simulation
+
+    gnn = strategies.get(GNN)
+    params = gnn.make_params({"policy": str(policy), "greedy": greedy})
+    sim = Simulation(load_map(map_name), gnn, agents, np.random.default_rng(0), params=params)
+    sim.advance(warmup, measure_from=warmup)
+    st = sim.state
+    shared = total = 0
+    for _ in range(cycles):
+        sim.advance(int(st.t[0]) + 1)
+        moved = np.flatnonzero(st.depart_at == st.t[0])
+        if moved.size:
+            _, counts = np.unique(st.edge[moved], return_counts=True)
+            shared += int(counts[counts > 1].sum())
+            total += int(moved.size)
+    return shared, total
+
+
 def versus_learner(df: pd.DataFrame, learners: Path) -> list[str]:
     """Gnn against ``gbla[preset=beyond2]`` in the cells both play."""
     csv = learners / "results.csv"
@@ -238,6 +267,7 @@ def write_neural(
     batch_stats: dict[str, float] | None = None,
     wall_s: float | None = None,
     validation_maps: int = VALIDATION_MAPS,
+    sampled_runs: Path | None = None,
 ) -> Path:
     """Write ``out/NEURAL.md`` (and its figure) from the runs and the training curve."""
     frames = {w: _read(p) for w, p in maps_runs.items() if (p / "results.csv").is_file()}
@@ -308,6 +338,28 @@ def write_neural(
         ]
         if boards and world in boards:
             lines += ["", f"**On the {world} leaderboard**", "", *board_lines(boards[world], df)]
+    if "ideal" in frames and sampled_runs and (sampled_runs / "results.csv").is_file():
+        drawn = _read(sampled_runs)
+        base = frames["ideal"][frames["ideal"]["strategy"] != GNN]
+        t, verdicts = goal(pd.concat([base, drawn], ignore_index=True))
+        lines += [
+            "",
+            "## Added after the results: gnn drawing its moves (ideal world)",
+            "",
+            f"`{SAMPLED_SPEC}`, run after the table above. With the greedy policy, agents "
+            "that stand on one node in one cycle see the same picture and take the same "
+            "edge, and move together from then on.",
+        ]
+        if policy.is_file():
+            for greedy in (True, False):
+                shared, total = shared_moves(policy, greedy)
+                lines.append(
+                    f"- {'greedy' if greedy else 'drawn'}: {shared:,} of {total:,} decisions "
+                    f"({shared / max(total, 1):.0%}) take the edge another agent takes in the "
+                    "same cycle (Map A, 25 agents, 2,000 cycles after 2,000)"
+                )
+        lines += ["", "The design's verdicts above stand; this arm's:", "",
+                  *_goal_lines(t, verdicts)]  # fmt: skip
     if "ideal" in frames:
         lines += ["", "## Against gbla[preset=beyond2]", "", *versus_learner(frames["ideal"],
                                                                             learners)]  # fmt: skip

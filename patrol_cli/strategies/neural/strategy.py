@@ -79,8 +79,8 @@ def load(params: GNNParams) -> Any:
     path = policy_path(params)
     if params.policy is None and not path.is_file():
         raise PatrolError(
-            f"{path}: the committed policy is missing; train one (make reproduce-neural) "
-            "or give params.policy"
+            f"{path}: the committed policy is missing; train one (make train-neural) "
+            "or give gnn a policy: FILE"
         )
     if params.device.startswith("cuda"):
         import torch

@@ -42,6 +42,7 @@ from torchrl.modules import MaskedCategorical, ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value.functional import vec_generalized_advantage_estimate
 
+from patrol_cli import atomic
 from patrol_cli.errors import PatrolError
 from patrol_cli.strategies.neural.batch import Decision, collate
 from patrol_cli.strategies.neural.config import NeuralTraining
@@ -265,6 +266,10 @@ class Trainer:
         if lead and (self.update_index == 0 or not curve.is_file()):
             with curve.open("w", newline="") as f:
                 csv.writer(f).writerow(CURVE_COLUMNS)
+        elif lead:  # resumed: the rows after the checkpoint are played again
+            rows = curve.read_text().splitlines()
+            kept = [rows[0]] + [r for r in rows[1:] if int(r.split(",")[0]) <= self.update_index]
+            atomic.write_text(curve, "\n".join(kept) + "\n")
         writer = _tensorboard(self.out) if lead else None
         bar = None
         if lead and progress:
