@@ -15,12 +15,28 @@ from patrol_cli.experiment.schema import example, json_schema
 from patrol_cli.experiment.spec import parse_spec
 
 jsonschema = pytest.importorskip("jsonschema")
-# Every spec in configs/; a study file (configs/dynamic.yaml: scenarios of specs) is not one.
+# Every spec in configs/; a study file (configs/dynamic.yaml: scenarios of specs) is not one,
+# nor is a training spec of gnn (a neural: block; tested below).
 CONFIGS = sorted(
     p
     for p in (Path(__file__).resolve().parents[1] / "configs").glob("*.yaml")
-    if "scenarios" not in (yaml.safe_load(p.read_text()) or {})
+    if not {"scenarios", "neural"} & set(yaml.safe_load(p.read_text()) or {})
 )
+
+
+def test_the_gnn_training_spec_validates():
+    from patrol_cli.experiment.neural import is_neural_spec, load_neural_spec
+
+    path = Path(__file__).resolve().parents[1] / "configs" / "neural-train.yaml"
+    assert is_neural_spec(path)
+    spec = load_neural_spec(path)
+    assert spec.neural.maps.nodes_max == 150 and spec.neural.processes == 2
+
+
+def test_a_named_world_validates_in_the_schema():
+    data = {"name": "t", "maps": ["map_b"], "agents": [2], "strategies": ["cr"], "world": "robots"}
+    assert list(_validator().iter_errors(data)) == []
+    assert list(_validator().iter_errors({**data, "world": "nowhere"})) != []
 
 
 def _validator():

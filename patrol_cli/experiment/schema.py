@@ -77,6 +77,16 @@ def json_schema() -> dict[str, Any]:
     prop = schema["properties"]["strategies"]
     prop["items"] = {"anyOf": entries}
     defs.pop("StrategySpec", None)
+    # world: a profile's name, or a block of fields over one (the spec accepts both).
+    if "world" in schema["properties"]:
+        from patrol_cli.sim.world import PROFILES
+
+        schema["properties"]["world"] = {
+            "anyOf": [
+                {"type": "string", "enum": list(PROFILES), "description": "A named world."},
+                schema["properties"]["world"],
+            ]
+        }
     # weights: one value or a list (the spec accepts both).
     weights = schema["properties"]["weights"]
     schema["properties"]["weights"] = {

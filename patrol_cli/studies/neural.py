@@ -21,6 +21,7 @@ gnn's mean rank among the board's strategies over the cells it plays.
 from __future__ import annotations
 
 import hashlib
+import os
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -232,14 +233,17 @@ def versus_learner(df: pd.DataFrame, learners: Path) -> list[str]:
     return lines
 
 
-def board_lines(board_runs: Path, gnn_runs: Path) -> list[str]:
-    """Gnn's mean rank among the board's strategies, over the board cells it plays."""
-    csv_b, csv_g = board_runs / "results.csv", gnn_runs / "results.csv"
-    if not csv_b.is_file() or not csv_g.is_file():
-        return [f"Not ranked: needs `{csv_b}` and `{csv_g}`."]
+def board_lines(board_runs: Path, mine: pd.DataFrame) -> list[str]:
+    """The mean rank of gnn among the board's strategies, over the board's cells it plays.
+
+    Only its runs with the board's seeds count, so every entry of a cell has the same runs
+    behind its median.
+    """
+    csv_b = board_runs / "results.csv"
+    if not csv_b.is_file():
+        return [f"Not ranked: no board at `{csv_b}` (make leaderboard, make rankings)."]
     board = prepare(results.read_csv(csv_b))
-    mine = prepare(results.read_csv(csv_g))
-    mine = mine[mine["entry"] == GNN]
+    mine = mine[(mine["entry"] == GNN) & mine["seed"].isin(set(board["seed"]))]
     cells = set(zip(mine["map"], mine["agents"], strict=True))
     board = board[[c in cells for c in zip(board["map"], board["agents"], strict=True)]]
     rk = ranks(pd.concat([board, mine], ignore_index=True))
@@ -286,8 +290,9 @@ def write_neural(
     ]
     if policy.is_file():
         digest = hashlib.sha256(policy.read_bytes()).hexdigest()[:16]
+        shown = os.path.relpath(policy) if policy.is_absolute() else str(policy)
         lines.append(
-            f"- policy: `{policy}` ({policy.stat().st_size / 1024:.0f} KiB, sha256 {digest}…)"
+            f"- policy: `{shown}` ({policy.stat().st_size / 1024:.0f} KiB, sha256 {digest}…)"
         )
     if wall_s is not None:
         lines.append(f"- wall time of the evaluation and this report: {wall_s:.0f} s")
@@ -307,8 +312,9 @@ def write_neural(
             "## Training",
             "",
             f"{len(curve)} updates, {int(curve['samples'].sum()):,} learnt decisions, "
-            f"{curve['seconds'].sum() / 60:.0f} min of updates; the episodes' average "
-            f"idleness over S went from {curve['idleness_over_s'].head(10).mean():.2f} "
+            f"{curve['seconds'].sum() / 60:.0f} min of updates; the episodes' mean "
+            "idleness over S (from their all-zero start, the ideal and the robots world "
+            f"together) went from {curve['idleness_over_s'].head(10).mean():.2f} "
             f"(first 10 updates) to {last['idleness_over_s'].mean():.2f} (last 10); entropy "
             f"{curve['entropy'].head(10).mean():.2f} -> {last['entropy'].mean():.2f} nats.",
             "",
@@ -367,8 +373,8 @@ def write_neural(
         "",
         "## Not measured in this report",
         "",
-        "- gnn's mean rank on the leaderboards (every shipped map and team size, both "
-        "worlds): the board's cells are some 800 runs of 23,000 cycles per world;",
+        "- gnn's mean rank on the whole leaderboards (every shipped map and team size, "
+        "both worlds): above, only the board's cells of Maps A and B;",
         "- gnn under attrition (the dynamics study's events);",
         "- the ablations: without communication, without the critic, a smaller network.",
     ]

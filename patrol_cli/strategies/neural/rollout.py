@@ -99,7 +99,6 @@ class Episode:
         self.agent_row = np.full(agents, -1, np.int64)  # the agent's open decision
         self.agent_t = np.zeros(agents, np.int64)
         self.done = False
-        self.rows: list[int] = []  # global rows of this episode's decisions
 
     def step(self) -> int:
         """Visits of the next arrival cycle; returns how many agents decide (0: the end)."""

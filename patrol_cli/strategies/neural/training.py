@@ -202,8 +202,9 @@ class Trainer:
                 for key in stats:
                     stats[key] += float(losses[key].detach()) / (cfg.epochs * steps)
         self.update_index += 1
+        # Each episode's mean idleness over S, from its all-zero start to its end.
         idleness = [
-            float(ep.acc.node_integral.sum()) / (ep.graph.n_nodes * max(1, ep.t_end // 2)) / ep.s
+            float(ep.acc.node_integral.sum()) / (ep.graph.n_nodes * ep.t_end) / ep.s
             for ep in episodes
         ]
         return {
