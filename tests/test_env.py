@@ -173,7 +173,8 @@ def _drive(env, name, seed, **reset):
     return env.metrics(), infos
 
 
-NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
+# gnn needs the neural extra and a policy file: tests/test_neural.py covers it.
+NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner and n != "gnn")
 
 
 @pytest.mark.parametrize(

@@ -22,7 +22,8 @@ from patrol_cli.sim import Simulation, pcg64
 
 MODES = ["bbla", "gbla", "full"]
 REWARDS = ["selfish", "wonderful_life", "team"]
-NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner)
+# gnn needs the neural extra and a policy file: tests/test_neural.py covers it.
+NON_LEARNERS = sorted(n for n, s in strategies.REGISTRY.items() if not s.learner and n != "gnn")
 
 
 # -- the generator ---------------------------------------------------------------------------
