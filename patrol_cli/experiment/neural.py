@@ -17,13 +17,11 @@ is imported; a missing torch is one line saying what to install.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from patrol_cli.errors import PatrolError
-from patrol_cli.experiment.spec import SpecError, _describe
+from patrol_cli.experiment.spec import SpecError, _describe, read_yaml
 from patrol_cli.strategies.neural.config import NeuralTraining
 
 
@@ -41,25 +39,16 @@ class NeuralSpec(BaseModel):
         return Path(self.output) if self.output else Path("results") / self.name
 
 
-def _read(path: Path) -> Any:
-    try:
-        return yaml.safe_load(path.read_text())
-    except OSError as e:
-        raise SpecError(f"{path}: cannot read spec ({e.strerror})") from None
-    except yaml.YAMLError:
-        raise SpecError(f"{path}: not valid YAML") from None
-
-
 def is_neural_spec(path: Path) -> bool:
     """Whether ``path`` is a training spec of ``gnn`` (a top-level ``neural:``)."""
-    data = _read(Path(path))
+    data = read_yaml(path)
     return isinstance(data, dict) and "neural" in data
 
 
 def load_neural_spec(path: Path) -> NeuralSpec:
     """Read and validate a ``gnn`` training spec."""
     path = Path(path)
-    data = _read(path)
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise SpecError(f"{path}: a spec must be a YAML mapping of fields")
     try:

@@ -434,19 +434,25 @@ def parse_events(events: Any) -> list[EventSpec]:
         raise SpecError(_describe(e, _Events)) from None
 
 
-def load_spec(path: str | Path) -> Spec:
-    """Read and validate a YAML spec file."""
+def read_yaml(path: str | Path) -> Any:
+    """A spec file's YAML, unvalidated; one-line SpecError when unreadable or not YAML."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as e:
         raise SpecError(f"{path}: cannot read spec ({e.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
         raise SpecError(f"{path}: not valid YAML{where}") from None
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read and validate a YAML spec file."""
+    path = Path(path)
+    data = read_yaml(path)
     spec = parse_spec(data, str(path))
     spec._folder = path.parent.resolve()
     return spec
