@@ -75,6 +75,11 @@ def test_an_agent_that_decided_this_cycle_is_seen_at_its_node():
                       depart_at=np.array([4, 3]), **common)  # fmt: skip
     assert list(y[:, 5]) == [1, 0, 0] and list(y[:, 3]) == [0, 0, 1]
     assert y[2, 4] == pytest.approx(np.exp(-2 / view.scale(2)), rel=1e-6)
+    # Deciding in turn, the move decided this cycle is seen as announced: heading to 2.
+    z = node_features(view, np.zeros(3, np.int64), 5, position=np.array([2, 0]),
+                      depart_at=np.array([5, 3]), in_turn=True, **common)  # fmt: skip
+    assert list(z[:, 5]) == [1, 0, 0] and list(z[:, 3]) == [0, 0, 1]
+    assert z[2, 4] == pytest.approx(np.exp(-2 / view.scale(2)), rel=1e-6)
 
 
 def test_ego_graph_of_a_grid_corner():
@@ -192,13 +197,14 @@ def test_a_bad_policy_in_a_spec_exits_2_before_any_run(tmp_path):
               pytest.param("lossy", marks=pytest.mark.slow)]
 )  # fmt: skip
 @pytest.mark.parametrize("greedy", [True, False])
-def test_batched_decisions_equal_the_reference_twin(policy_file, world, greedy):
+@pytest.mark.parametrize("decide", ["together", "in_turn"])
+def test_batched_decisions_equal_the_reference_twin(policy_file, world, greedy, decide):
     w = world_of("robots").model_copy(
         update={"communication": world_of("robots").communication.model_copy(
             update={"loss": 0.3, "delay": 1.0})}
     ) if world == "lossy" else world_of(world)  # fmt: skip
     g = load_map("map_b")
-    params = GNN.make_params({"policy": str(policy_file), "greedy": greedy})
+    params = GNN.make_params({"policy": str(policy_file), "greedy": greedy, "decide": decide})
     runs = [
         Simulation(g, GNN, 5, np.random.default_rng(2), params=params, backend=b, world=w)
         for b in ("kernel", "reference")
@@ -233,21 +239,22 @@ def _tiny(**kw):
                              "maps": maps, **kw})  # fmt: skip
 
 
-def test_training_is_deterministic_and_resumes_as_if_uninterrupted(tmp_path):
+@pytest.mark.parametrize("decide", ["together", "in_turn"])
+def test_training_is_deterministic_and_resumes_as_if_uninterrupted(tmp_path, decide):
     from patrol_cli.strategies.neural.training import Trainer
 
-    whole = Trainer(_tiny(), tmp_path / "a")
+    whole = Trainer(_tiny(decide=decide), tmp_path / "a")
     whole.run(progress=False)
-    again = Trainer(_tiny(), tmp_path / "b")
+    again = Trainer(_tiny(decide=decide), tmp_path / "b")
     again.run(progress=False)
-    cut = Trainer(_tiny(updates=1), tmp_path / "c")
+    cut = Trainer(_tiny(updates=1, decide=decide), tmp_path / "c")
     cut.run(progress=False)
     # The checkpoint of a 1-update run, continued by the 2-update spec.
     (tmp_path / "d").mkdir()
     state = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=True)
-    state["config"] = _tiny().model_dump(mode="json")
+    state["config"] = _tiny(decide=decide).model_dump(mode="json")
     torch.save(state, tmp_path / "d" / "checkpoint.pt")
-    resumed = Trainer(_tiny(), tmp_path / "d")
+    resumed = Trainer(_tiny(decide=decide), tmp_path / "d")
     resumed.run(resume=True, progress=False)
     for k, v in whole.net.state_dict().items():
         assert torch.equal(v, again.net.state_dict()[k])
@@ -255,6 +262,26 @@ def test_training_is_deterministic_and_resumes_as_if_uninterrupted(tmp_path):
     curve = (tmp_path / "a" / "curve.csv").read_text().splitlines()
     assert len(curve) == 3 and curve[0].startswith("update,")
     load_policy(tmp_path / "a" / "policy.pt")
+
+
+def test_the_second_agent_deciding_in_turn_sees_the_first_on_its_way():
+    """Two agents arrived at node 1 of line:3 at cycle 5; agent 0 has just left for node 2.
+
+    Together, agent 1 decides on the cycle's picture (both at node 1, nobody heading
+    anywhere); in turn, it sees agent 0 heading to node 2, one cycle away.
+    """
+    from patrol_cli.sim.state import new_state
+    from patrol_cli.strategies.neural.strategy import GNNState, decisions
+
+    g, view = _view("line:3")
+    sim = new_state(3, np.array([1, 1]))
+    sim.position[:], sim.origin[:] = [2, 1], [1, 0]
+    sim.depart_at[:], sim.arrive_at[:] = [5, 3], [6, 5]
+    for in_turn, here, heading in ((False, [0, 2, 0], [0, 0, 0]), (True, [0, 1, 0], [0, 0, 1])):
+        ss = GNNState(view, None, True, np.ones(3), in_turn, {})
+        (d,) = decisions(ss, sim, np.array([1]), 5, own_beliefs=False)
+        assert d.node == 1
+        assert list(d.x[:, 5]) == here and list(d.x[:, 3]) == heading
 
 
 def test_advantages_are_gae_with_each_step_s_own_discount():
@@ -344,6 +371,10 @@ def test_compiled_features_equal_their_twin(name):
         args = (view, rng.integers(0, 51, g.n_nodes), t, position, origin, depart_at,
                 arrive_at, r)  # fmt: skip
         np.testing.assert_array_equal(node_features(*args), node_features_py(*args))
+        for in_turn in (False, True):
+            np.testing.assert_array_equal(
+                node_features(*args, None, in_turn), node_features_py(*args, None, in_turn)
+            )
 
 
 @pytest.mark.slow
@@ -394,3 +425,20 @@ def test_the_report_gives_the_goal_s_verdicts(tmp_path, policy_file):
                    "Held-out generated maps", "neural_curve.png"):  # fmt: skip
         assert needle in text, needle
     assert (tmp_path / "neural_curve.png").is_file()
+
+
+def test_the_arm_rule_takes_the_lowest_median_and_breaks_ties_to_greedy_then_together():
+    import pandas as pd
+
+    from patrol_cli.studies.neural import ARMS, chosen_arm
+
+    sc = [1.0, 1.0, 1.0]
+    v = pd.DataFrame({"sc": sc, "gnn": [1.3, 1.2, 1.1], "gnn drawn": [1.0, 0.9, 1.1],
+                      "gnn in turn": [0.95, 0.95, 2.0],
+                      "gnn in turn drawn": [0.9, 0.9, 3.0]})  # fmt: skip
+    assert chosen_arm(v) == "gnn in turn drawn"  # medians 1.2, 1.0, 0.95, 0.90
+    v["gnn in turn"] = [0.905, 0.905, 2.0]  # within 0.01 of the best: greedy wins the tie
+    assert chosen_arm(v) == "gnn in turn"
+    v["gnn"] = [0.9, 0.9, 0.9]  # greedy and together, tied at the best
+    assert chosen_arm(v) == "gnn"
+    assert set(ARMS) == {"gnn", "gnn drawn", "gnn in turn", "gnn in turn drawn"}

@@ -16,6 +16,17 @@ The goal and its verdicts, fixed before the runs (each per world):
 Against ``gbla[preset=beyond2]``: in every cell both play (the learners' board,
 ``results/leaderboard/learners``), gnn's median is below beyond2's. On the leaderboard:
 gnn's mean rank among the board's strategies over the cells it plays.
+
+How a cycle's agents decide, chosen on held-out generated maps (fixed before their runs,
+after the design's greedy arm on Maps A and B had moved in platoons):
+
+* the arms: :data:`ARMS`, ``decide`` (together, in turn) x ``greedy`` (true, drawn);
+* the maps: :data:`VALIDATION_MAPS` maps and teams drawn from the training distribution
+  with :data:`VALIDATION_SEED`, the ideal world, each arm and SC, HC, CR on each;
+* the rule: the arm with the lowest median of gnn / SC over the maps becomes ``gnn``'s
+  default and plays ``configs/neural-maps*.yaml``; an arm within 0.01 of the lowest is
+  preferred if it is greedy (deterministic), then if it decides together (the design's).
+  Every arm's figures are reported; the design's arm keeps its own section.
 """
 
 from __future__ import annotations
@@ -132,24 +143,41 @@ def curve_figure(curve: pd.DataFrame, path: Path) -> None:
 #: The held-out generated maps: drawn from the training distribution with a seed no
 #: training uses (trainings draw from [seed, process, update]).
 VALIDATION_SEED = 20261222
-VALIDATION_MAPS = 12
-VALIDATION_ENTRIES = (("cr", {}), ("hc", {}), ("sc", {}), ("gnn", {}))
+VALIDATION_MAPS = 24
+#: gnn's ways of deciding, by label: its parameters besides the policy.
+ARMS = {
+    "gnn": {"decide": "together", "greedy": True},
+    "gnn drawn": {"decide": "together", "greedy": False},
+    "gnn in turn": {"decide": "in_turn", "greedy": True},
+    "gnn in turn drawn": {"decide": "in_turn", "greedy": False},
+}
+BASELINES = ("cr", "hc", "sc")
+#: The tolerance of the rule above: arms this close to the best count as tied with it.
+TIE = 0.01
 
 
-def validation(policy: Path, maps: int = VALIDATION_MAPS, seed: int = VALIDATION_SEED,
-               intervals: float = 8.0) -> pd.DataFrame:  # fmt: skip
-    """Gnn and three baselines on held-out generated maps, ideal world.
+def validation(
+    policy: Path,
+    maps: int = VALIDATION_MAPS,
+    seed: int = VALIDATION_SEED,
+    intervals: float = 8.0,
+    arms: dict[str, dict] | None = None,
+) -> pd.DataFrame:
+    """Gnn's arms and three baselines on held-out generated maps, ideal world.
 
     Each map and team is drawn from the training distribution; each strategy runs
     ``intervals`` revisit intervals S and is measured over the second half; the
     figure is the average idleness over S (0.5 for r agents evenly spaced on a
-    Hamiltonian cycle of mean edges).
+    Hamiltonian cycle of mean edges). One column per baseline and per arm.
     """
     from patrol_cli import strategies
     from patrol_cli.sim import Simulation
     from patrol_cli.strategies.neural.features import map_view
     from patrol_cli.strategies.neural.training_maps import MapDistribution, draw_map, draw_team
 
+    arms = ARMS if arms is None else arms
+    entries = [(b, b, {}) for b in BASELINES]
+    entries += [(label, GNN, {"policy": str(policy), **p}) for label, p in arms.items()]
     dist = MapDistribution()
     rng = np.random.default_rng(seed)
     rows = []
@@ -159,28 +187,44 @@ def validation(policy: Path, maps: int = VALIDATION_MAPS, seed: int = VALIDATION
         s = map_view(graph.offsets, graph.neighbors, graph.travel_time()).scale(agents)
         t_end = int(intervals * s)
         row: dict = {"map": graph.name, "agents": agents}
-        for name, params in VALIDATION_ENTRIES:
+        for label, name, params in entries:
             strategy = strategies.get(name)
-            if name == "gnn":
-                params = {"policy": str(policy)}
             sim = Simulation(graph, strategy, agents, np.random.default_rng(i),
                              params=strategy.make_params(params))  # fmt: skip
             sim.advance(t_end // 2, measure_from=t_end // 2)
             acc = sim.advance(t_end)
-            row[name] = float(acc.node_integral.sum()) / (graph.n_nodes * (t_end - t_end // 2)) / s
+            row[label] = float(acc.node_integral.sum()) / (graph.n_nodes * (t_end - t_end // 2)) / s
         rows.append(row)
     return pd.DataFrame(rows)
 
 
-def _validation_lines(v: pd.DataFrame) -> list[str]:
-    names = [n for n, _ in VALIDATION_ENTRIES]
-    lines = ["| map | agents | " + " | ".join(names) + " | gnn / SC |",
-             "|---|---|" + "---|" * (len(names) + 1)]  # fmt: skip
-    for r in v.itertuples(index=False):
-        vals = " | ".join(f"{getattr(r, n):.2f}" for n in names)
-        lines.append(f"| {r.map} | {r.agents} | {vals} | {r.gnn / r.sc:.2f} |")
+def chosen_arm(v: pd.DataFrame, arms: dict[str, dict] | None = None) -> str:
+    """The rule of the module docstring: the lowest median gnn / SC, ties to greedy, together."""
+    arms = ARMS if arms is None else arms
+    med = {label: float((v[label] / v[SC]).median()) for label in arms}
+    best = min(med.values())
+    tied = [label for label in arms if med[label] <= best + TIE]
+    return min(tied, key=lambda a: (not arms[a]["greedy"], arms[a]["decide"] != "together"))
+
+
+def _validation_lines(v: pd.DataFrame, arms: dict[str, dict] | None = None) -> list[str]:
+    arms = ARMS if arms is None else arms
+    names = [*BASELINES, *arms]
+    lines = ["| map | agents | " + " | ".join(names) + " |",
+             "|---|---|" + "---|" * len(names)]  # fmt: skip
+    for _, r in v.iterrows():
+        vals = " | ".join(f"{r[n]:.2f}" for n in names)
+        lines.append(f"| {r['map']} | {r['agents']} | {vals} |")
     means = " | ".join(f"{v[n].mean():.2f}" for n in names)
-    lines.append(f"| mean | | {means} | {(v['gnn'] / v['sc']).median():.2f} (median) |")
+    lines += [f"| mean | | {means} |", "", "| arm | median gnn / SC | below SC | "
+              "worst gnn / SC |", "|---|---|---|---|"]  # fmt: skip
+    for label in arms:
+        ratio = v[label] / v[SC]
+        lines.append(f"| {label} | {ratio.median():.2f} | {int((ratio < 1).sum())} of "
+                     f"{len(v)} | {ratio.max():.2f} |")  # fmt: skip
+    chosen = chosen_arm(v, arms)
+    lines += ["", f"- chosen by the rule fixed before these runs: **{chosen}** "
+              f"({', '.join(f'{k}={x}' for k, x in arms[chosen].items())})"]  # fmt: skip
     return lines
 
 
@@ -321,15 +365,20 @@ def write_neural(
             "![training curve](neural_curve.png)",
         ]
     if policy.is_file():
+        v = validation(policy, validation_maps)
+        atomic.write_text(out / "validation.csv", v.to_csv(index=False))
         lines += [
             "",
-            "## Held-out generated maps",
+            "## Held-out generated maps: how a cycle's agents decide",
             "",
             f"{validation_maps} maps and teams drawn from the training distribution with a "
             "seed no training uses, ideal world; average idleness over S in the second half "
-            "of 8 revisit intervals (0.5: agents evenly spaced on a Hamiltonian cycle).",
+            "of 8 revisit intervals (0.5: agents evenly spaced on a Hamiltonian cycle). "
+            "gnn's four arms: deciding together or in turn, greedy or drawn; the rule that "
+            "picks `gnn`'s default among them was fixed before these runs "
+            "(`patrol_cli/studies/neural.py`). Figures in `validation.csv`.",
             "",
-            *_validation_lines(validation(policy, validation_maps)),
+            *_validation_lines(v),
         ]
     for world, df in frames.items():
         t, verdicts = goal(df)
@@ -383,4 +432,13 @@ def write_neural(
     return path
 
 
-__all__ = ["SPECS", "board_lines", "goal", "validation", "versus_learner", "write_neural"]
+__all__ = [
+    "ARMS",
+    "SPECS",
+    "board_lines",
+    "chosen_arm",
+    "goal",
+    "validation",
+    "versus_learner",
+    "write_neural",
+]

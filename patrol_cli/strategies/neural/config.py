@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from patrol_cli.sim.world import WorldSpec, parse_world
@@ -27,6 +29,9 @@ class NeuralTraining(BaseModel):
     entropy: float = Field(0.01, ge=0)
     critic_coeff: float = Field(0.5, ge=0)
     max_grad_norm: float = Field(1.0, gt=0)
+    decide: Literal["together", "in_turn"] = Field(
+        "together", description="the agents of a cycle decide together or in turn (gnn's decide)"
+    )
     worlds: tuple[str, ...] = ("ideal", "robots")
     maps: MapDistribution = MapDistribution()
     hidden: int = Field(64, ge=4, le=1024)

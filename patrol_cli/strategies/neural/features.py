@@ -25,9 +25,11 @@ Node features (:data:`NODE_FEATURES`, columns of :func:`node_features`):
    reach);
 11. the largest idleness within 8 hops, decayed by 0.9 per hop.
 
-Agents that decided in this cycle are seen where they stood when the cycle began
-(at their node, heading nowhere): every agent of a cycle decides on the same picture,
-so a batched decision and one agent at a time agree (tested).
+When the agents of one cycle decide *together*, those that decided in this cycle are
+seen where they stood when the cycle began (at their node, heading nowhere): every
+agent of the cycle decides on the same picture, so a batched decision and one agent at
+a time agree (tested). When they decide *in turn* (``in_turn``), an agent that decided
+earlier in the cycle is seen on its way to its target, as an announced intention.
 
 Global features (:data:`GLOBAL_FEATURES`): ``r / n``, ``log(n) / 5``, the mean and the
 largest idleness over S (capped).
@@ -156,6 +158,7 @@ def node_features_py(
     arrive_at: np.ndarray,
     agents: int,
     priority: np.ndarray | None = None,
+    in_turn: bool = False,
 ) -> np.ndarray:
     """The plain-numpy twin of :func:`node_features`."""
     s = view.scale(agents)
@@ -165,8 +168,9 @@ def node_features_py(
     x[:, 1] = np.log1p(idle)
     x[:, 2] = _priority(view, priority)
     live = arrive_at < PARKED
-    # An agent that decided in this cycle is seen where it stood: at origin, heading nowhere.
-    moving = live & (arrive_at > t) & (depart_at < t)
+    # Deciding together, an agent that decided in this cycle is seen where it stood: at
+    # origin, heading nowhere; in turn, it is seen on its way.
+    moving = live & (arrive_at > t) & (depart_at < t + int(in_turn))
     standing = live & ~moving
     here = np.where(standing & (depart_at == t), origin, position)[standing]
     heading = np.bincount(position[moving], minlength=view.n)
@@ -196,7 +200,7 @@ def _priority(view: MapView, priority: np.ndarray | None) -> np.ndarray:
 
 @njit(cache=True)
 def _features(nbr, nbr_count, out_degree, prio, known, t, s, position, origin, depart_at,
-              arrive_at, x):  # fmt: skip
+              arrive_at, seen_from, x):  # fmt: skip
     n, width = nbr.shape
     for v in range(n):
         idle = min((t - float(known[v])) / s, CAP)
@@ -210,7 +214,7 @@ def _features(nbr, nbr_count, out_degree, prio, known, t, s, position, origin, d
     for a in range(position.size):
         if arrive_at[a] >= PARKED:
             continue
-        if arrive_at[a] > t and depart_at[a] < t:
+        if arrive_at[a] > t and depart_at[a] < seen_from:
             u = position[a]
             x[u, 3] += 1.0
             x[u, 4] = min(x[u, 4], float(arrive_at[a] - t))
@@ -257,16 +261,18 @@ def node_features(
     arrive_at: np.ndarray,
     agents: int,
     priority: np.ndarray | None = None,
+    in_turn: bool = False,
 ) -> np.ndarray:
     """``float32[n, NODE_FEATURES]``: the features of one view (``known``: its last visits).
 
-    ``priority`` overrides the map's (after a ``priority`` event), as given. Compiled;
+    ``priority`` overrides the map's (after a ``priority`` event), as given; ``in_turn``:
+    agents that departed in this cycle are seen heading to their targets. Compiled;
     :func:`node_features_py` is its twin (equal, tested).
     """
     x = np.empty((view.n, NODE_FEATURES), np.float64)
     _features(view.nbr, view.nbr_count, view.out_degree, _priority(view, priority),
               np.asarray(known, np.int64), np.int64(t), float(view.scale(agents)), position,
-              origin, depart_at, arrive_at, x)  # fmt: skip
+              origin, depart_at, arrive_at, np.int64(t + int(in_turn)), x)  # fmt: skip
     return x.astype(np.float32)
 
 

@@ -109,13 +109,15 @@ class Episode:
             self.done = True
         return m
 
-    def decisions(self) -> tuple[np.ndarray, list[Decision]]:
-        """The deciding agents of the current cycle and their decision inputs."""
+    def deciders(self) -> np.ndarray:
+        """The agents deciding in the current cycle, in the loop's order."""
+        return self.sim.order[: int(self.sim.n_order[0])].copy()
+
+    def decisions(self, agents: np.ndarray, in_turn: bool = False) -> list[Decision]:
+        """The decision inputs of ``agents``, deciding now (``in_turn``: :mod:`.features`)."""
         sim, t = self.sim, int(self.sim.t[0])
-        m = int(sim.n_order[0])
-        agents = sim.order[:m].copy()
         args = (sim.position, sim.origin, sim.depart_at, sim.arrive_at, self.agents,
-                self.priority)  # fmt: skip
+                self.priority, in_turn)  # fmt: skip
         x_true = node_features(self.view, sim.last_visit, t, *args)
         g_true = global_features(self.view, x_true, self.agents)
         out = []
@@ -126,12 +128,19 @@ class Episode:
             else:
                 x, glob = x_true, g_true
             out.append(Decision(self.view, x, glob, int(sim.position[a]), x_true, g_true))
-        return agents, out
+        return out
 
     def depart(self, agents: np.ndarray, chosen: np.ndarray) -> None:
-        """Send ``agents`` along their ``chosen`` out-edges (indices at their nodes)."""
-        ks = self.g.offsets[self.sim.position[agents]] + chosen
-        stepping.depart_order(self.g, self.sim, ks.astype(np.int64))
+        """Send ``agents`` along their ``chosen`` out-edges (indices at their nodes).
+
+        ``agents`` is the whole cycle's order, or one agent deciding in turn.
+        """
+        ks = (self.g.offsets[self.sim.position[agents]] + chosen).astype(np.int64)
+        if agents.size == self.sim.n_order[0]:
+            stepping.depart_order(self.g, self.sim, ks)
+        else:
+            for a, k in zip(agents, ks, strict=True):
+                stepping.depart(self.g, self.sim, a, k)
 
 
 def _visits(ep: Episode, samples: Samples, agents: np.ndarray) -> None:
@@ -162,45 +171,50 @@ def _finish(ep: Episode, samples: Samples) -> None:
     ep.node_row[:] = -1
 
 
-def play(episodes: list[Episode], act, samples: Samples) -> None:
+def play(episodes: list[Episode], act, samples: Samples, in_turn: bool = False) -> None:
     """Play ``episodes`` to their ends, every decision a row of ``samples``.
 
-    ``act(decisions) -> (chosen, log_prob, value)`` decides for a batch. Rows of one
-    agent are linked in order by ``next_value`` and closed with ``done`` at its last
-    learnt step, which bootstraps from the value of the step after it.
+    ``act(decisions) -> (chosen, log_prob, value)`` decides for a batch: every cycle's
+    deciding agents of all episodes together, or (``in_turn``) the first of each
+    episode's deciders, then the second, each seeing those before it on their way.
+    Rows of one agent are linked in order by ``next_value`` and closed with ``done`` at
+    its last learnt step, which bootstraps from the value of the step after it.
     """
     per_agent: dict[tuple[int, int], list[int]] = {}
     live = [i for i, ep in enumerate(episodes) if ep.step()]
     while live:
-        batch: list[Decision] = []
-        owners: list[tuple[int, np.ndarray]] = []
+        groups: dict[int, list[np.ndarray]] = {}
         for i in live:
             ep = episodes[i]
-            agents, ds = ep.decisions()
+            agents = ep.deciders()
             _visits(ep, samples, agents)
-            owners.append((i, agents))
-            batch.extend(ds)
-        chosen, log_prob, value = act(batch)
-        j = 0
-        for i, agents in owners:
-            ep = episodes[i]
-            t = int(ep.sim.t[0])
-            for a in agents:
-                row = len(samples)
-                samples.decisions.append(batch[j])
-                samples.action.append(int(chosen[j]))
-                samples.log_prob.append(float(log_prob[j]))
-                samples.value.append(float(value[j]))
-                samples.reward.append(0.0)
-                samples.gamma.append(1.0)
-                samples.next_value.append(0.0)
-                samples.done.append(False)
-                samples.t.append(t)
-                per_agent.setdefault((i, int(a)), []).append(row)
-                ep.agent_row[a] = row
-                ep.agent_t[a] = t
-                j += 1
-            ep.depart(agents, chosen[j - len(agents) : j])
+            groups[i] = [agents[k : k + 1] for k in range(agents.size)] if in_turn else [agents]
+        for turn in range(max(len(gs) for gs in groups.values())):
+            owners = [(i, gs[turn]) for i, gs in groups.items() if turn < len(gs)]
+            batch: list[Decision] = []
+            for i, agents in owners:
+                batch.extend(episodes[i].decisions(agents, in_turn))
+            chosen, log_prob, value = act(batch)
+            j = 0
+            for i, agents in owners:
+                ep = episodes[i]
+                t = int(ep.sim.t[0])
+                for a in agents:
+                    row = len(samples)
+                    samples.decisions.append(batch[j])
+                    samples.action.append(int(chosen[j]))
+                    samples.log_prob.append(float(log_prob[j]))
+                    samples.value.append(float(value[j]))
+                    samples.reward.append(0.0)
+                    samples.gamma.append(1.0)
+                    samples.next_value.append(0.0)
+                    samples.done.append(False)
+                    samples.t.append(t)
+                    per_agent.setdefault((i, int(a)), []).append(row)
+                    ep.agent_row[a] = row
+                    ep.agent_t[a] = t
+                    j += 1
+                ep.depart(agents, chosen[j - len(agents) : j])
         still = []
         for i in live:
             if episodes[i].step():

@@ -3,11 +3,15 @@
 Every agent that reaches a node scores the node's out-edges with the policy network
 on what it knows (:mod:`.features`) and takes the likeliest (``greedy``, the
 default) or draws one from the run's generator. The agents of one cycle decide
-together, in one batch, on the picture at the cycle's start: an agent that decided
+``together``, in one batch, on the picture at the cycle's start: an agent that decided
 before another in the same cycle is seen at its node, not yet on its way, so the
 batch equals deciding one agent at a time (the reference twin, :func:`decide_py`;
-tested). The segment loop is :func:`patrol_cli.sim.stepping.visit_phase`, the
-compiled event loop's visits, with the decisions in Python between its calls.
+tested). Or they decide ``in_turn``, in the loop's order, each seeing those before it
+on their way to their targets (announced intentions, as GBLA's): agents that stand on
+one node in one cycle then see different pictures, and a greedy policy need not send
+them down one edge together. The segment loop is
+:func:`patrol_cli.sim.stepping.visit_phase`, the compiled event loop's visits, with
+the decisions in Python between its calls.
 
 The network needs the ``neural`` extra (torch); without it, preparing a run is a
 one-line error saying what to install.
@@ -16,7 +20,7 @@ one-line error saying what to install.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -46,6 +50,11 @@ class GNNParams(BaseModel):
         None, description="policy file (torch.save of weights); default: the committed one"
     )
     greedy: bool = Field(True, description="take the likeliest edge; false: draw from the policy")
+    decide: Literal["together", "in_turn"] = Field(
+        "together",
+        description="the agents of a cycle decide together on one picture, or in turn, "
+        "each seeing the targets of those before it",
+    )
     device: str = Field("cpu", description="torch device: cpu, or cuda where a GPU is present")
 
     @model_validator(mode="after")
@@ -62,6 +71,7 @@ class GNNState(NamedTuple):
     policy: Any  # patrol_cli.strategies.neural.policy.Policy
     greedy: bool
     priority: np.ndarray
+    in_turn: bool
     #: The reference twin's decisions of the current cycle: ``(t, agents) -> probabilities``.
     memo: dict
 
@@ -99,7 +109,7 @@ def prepare(setup: Setup) -> GNNState:
     g = setup.g
     priority = np.asarray(setup.graph.priorities, np.float64)
     return GNNState(map_view(g.offsets, g.neighbors, g.travel, priority), load(params),
-                    bool(params.greedy), priority, {})  # fmt: skip
+                    bool(params.greedy), priority, params.decide == "in_turn", {})  # fmt: skip
 
 
 def on_change(change: Change) -> GNNState:
@@ -114,12 +124,14 @@ def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: b
     """The :class:`~.batch.Decision` of each of ``agents`` deciding at cycle ``t``.
 
     ``own_beliefs``: each decides on its row of ``sim.belief``, except agent ``swapped``,
-    whose belief the reference loop has swapped into ``sim.last_visit``.
+    whose belief the reference loop has swapped into ``sim.last_visit``. Agents that
+    departed in this cycle are seen on their way if ``ss.in_turn``.
     """
     from patrol_cli.strategies.neural.batch import Decision
 
     live = int(np.count_nonzero(sim.arrive_at < PARKED))
-    args = (sim.position, sim.origin, sim.depart_at, sim.arrive_at, live, ss.priority)
+    args = (sim.position, sim.origin, sim.depart_at, sim.arrive_at, live, ss.priority,
+            ss.in_turn)  # fmt: skip
     out = []
     shared = None
     for a in agents:
@@ -138,13 +150,20 @@ def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: b
 def decide_py(g, sim, ss: GNNState, rng, agent: int, t: int) -> int:
     """One agent's decision: the reference loop's, one agent at a time.
 
-    At the cycle's first decision the network scores every agent of the cycle
-    (``sim.order``) on the picture at the cycle's start, as :func:`run_segment` does;
-    each agent then takes its row and draws from ``rng`` in its turn. (The reference
-    loop has swapped the agent's belief in, if any.)
+    Together: at the cycle's first decision the network scores every agent of the
+    cycle (``sim.order``) on the picture at the cycle's start, as :func:`run_segment`
+    does; each agent then takes its row and draws from ``rng`` in its turn. In turn:
+    the agent is scored on the picture with the agents before it departed. (The
+    reference loop has swapped the agent's belief in, if any.)
     """
     from patrol_cli.strategies.neural.policy import choose
 
+    v = int(sim.position[agent])
+    width = int(g.offsets[v + 1] - g.offsets[v])
+    if ss.in_turn:
+        comm = g.motion[COMM] != 0.0
+        p = ss.policy.probabilities(decisions(ss, sim, np.array([agent]), t, comm, agent))
+        return int(g.offsets[v]) + int(choose(p[:, :width], ss.greedy, rng)[0])
     order = tuple(int(a) for a in sim.order[: sim.n_order[0]])
     key = (t, order)
     if key not in ss.memo:
@@ -153,19 +172,22 @@ def decide_py(g, sim, ss: GNNState, rng, agent: int, t: int) -> int:
         ds = decisions(ss, sim, np.array(order), t, comm, swapped=agent)
         ss.memo[key] = ss.policy.probabilities(ds)
     p = ss.memo[key][order.index(agent)]
-    v = int(sim.position[agent])
-    width = int(g.offsets[v + 1] - g.offsets[v])
     return int(g.offsets[v]) + int(choose(p[None, :width], ss.greedy, rng)[0])
 
 
 def run_segment(g, sim, ss: GNNState, rng, acc, t_end, measure_from, nacc) -> None:
-    """The compiled loop's visits, with each cycle's decisions made in one batch."""
+    """The compiled loop's visits, with each cycle's decisions in one batch or in turn."""
     found = np.zeros(sim.position.size, np.int64)
     comm = g.motion[COMM] != 0.0
     while stepping.visit_phase(g, sim, rng, acc, nacc, t_end, measure_from, found):
         m = int(sim.n_order[0])
         agents = sim.order[:m].copy()
         t = int(sim.t[0])
+        if ss.in_turn:
+            for a in agents:
+                chosen = ss.policy.act(decisions(ss, sim, a[None], t, comm), ss.greedy, rng)
+                stepping.depart(g, sim, a, g.offsets[sim.position[a]] + chosen[0])
+            continue
         chosen = ss.policy.act(decisions(ss, sim, agents, t, comm), ss.greedy, rng)
         ks = g.offsets[sim.position[agents]] + chosen
         stepping.depart_order(g, sim, ks.astype(np.int64))

@@ -160,7 +160,8 @@ class Trainer:
         """Continue from the checkpoint (PatrolError: damaged, or of another spec)."""
         try:
             state = torch.load(self.checkpoint_path, map_location=self.device, weights_only=True)
-            if state["config"] != self.cfg.model_dump(mode="json"):
+            saved = NeuralTraining(**state["config"]).model_dump(mode="json")
+            if saved != self.cfg.model_dump(mode="json"):
                 raise PatrolError(
                     f"{self.checkpoint_path}: saved by another training spec; "
                     "train into a new directory, or give the spec it was saved with"
@@ -168,7 +169,7 @@ class Trainer:
             self.net.load_state_dict(state["net"])
             self.opt.load_state_dict(state["opt"])
             self.update_index = int(state["update"])
-        except (KeyError, RuntimeError, EOFError) as e:
+        except (KeyError, RuntimeError, EOFError, TypeError, ValueError) as e:
             raise PatrolError(f"{self.checkpoint_path}: damaged checkpoint ({e})") from None
 
     # -- one update ----------------------------------------------------------------------
@@ -181,7 +182,7 @@ class Trainer:
         episodes = episodes_for(cfg, rng)
         samples = Samples()
         self.net.eval()
-        play(episodes, actor_fn(self.net, rng, self.device), samples)
+        play(episodes, actor_fn(self.net, rng, self.device), samples, cfg.decide == "in_turn")
         collect = time.perf_counter() - t0
         adv, target = advantages(samples, cfg.lmbda)
         n = len(samples)
