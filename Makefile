@@ -93,9 +93,10 @@ reproduce-paper: install ## Fig. 3 and Fig. 4 at full scale -> results/paper/REP
 reproduce-readings: install ## The pre-registered readings of the paper at full scale -> results/readings/READINGS.md
 	$(BIN)/patrol study readings --out results/readings --workers $(WORKERS) $(RESUME)
 
-train-neural: install-neural ## Train gnn on generated maps (about an hour) -> results/neural/train, then commit its policy
+train-neural: install-neural ## Train gnn on generated maps, two stages -> results/neural/train*, then commit its policy
 	$(BIN)/patrol train configs/neural-train.yaml $(if $(filter --resume,$(RESUME)),--resume)
-	cp results/neural/train/policy.pt patrol_cli/strategies/neural/gnn.pt
+	$(BIN)/patrol train configs/neural-train-in-turn.yaml $(if $(filter --resume,$(RESUME)),--resume)
+	cp results/neural/train-in-turn/policy.pt patrol_cli/strategies/neural/gnn.pt
 
 reproduce-neural: install-neural ## The committed gnn policy on Maps A and B, both worlds -> results/neural/NEURAL.md
 	$(BIN)/patrol study neural $(RESUME)

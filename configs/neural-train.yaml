@@ -1,9 +1,11 @@
-# The graph-neural patroller's training (make train-neural): generated maps only, never
-# a shipped one. 2 processes under torch.distributed, one core each; about an hour.
+# The graph-neural patroller's training, first stage (make train-neural): generated maps
+# only, never a shipped one; the agents of a cycle decide together. 2 processes under
+# torch.distributed, one core each; about 45 minutes. The second stage,
+# neural-train-in-turn.yaml, continues from its policy.
 name: neural-train
 neural:
   seed: 0
-  updates: 400
+  updates: 80
   episodes: 8          # per process and update
   intervals: 8.0       # an episode: 8 revisit intervals S of its map and team
   tail: 1.0

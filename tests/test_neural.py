@@ -284,6 +284,22 @@ def test_the_second_agent_deciding_in_turn_sees_the_first_on_its_way():
         assert list(d.x[:, 5]) == here and list(d.x[:, 3]) == heading
 
 
+def test_training_starts_from_a_policy_file_of_its_architecture(tmp_path):
+    from patrol_cli.strategies.neural.training import Trainer
+
+    torch.manual_seed(11)
+    start = tmp_path / "start.pt"
+    save_policy(start, PatrolNet(Architecture(hidden=8, layers=1)))
+    net, _ = load_policy(start)
+    t = Trainer(_tiny(init=str(start)), tmp_path / "a")
+    for k, v in net.state_dict().items():
+        assert torch.equal(v, t.net.state_dict()[k])
+    fresh = Trainer(_tiny(), tmp_path / "b")
+    assert not all(torch.equal(v, fresh.net.state_dict()[k]) for k, v in net.state_dict().items())
+    with pytest.raises(PatrolError, match=r"start\.pt: architecture .*neural\.init"):
+        Trainer(_tiny(init=str(start), hidden=16), tmp_path / "c")
+
+
 def test_advantages_are_gae_with_each_step_s_own_discount():
     from patrol_cli.strategies.neural.rollout import Samples
     from patrol_cli.strategies.neural.training import advantages

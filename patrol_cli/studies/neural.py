@@ -27,6 +27,13 @@ after the design's greedy arm on Maps A and B had moved in platoons):
   default and plays ``configs/neural-maps*.yaml``; an arm within 0.01 of the lowest is
   preferred if it is greedy (deterministic), then if it decides together (the design's).
   Every arm's figures are reported; the design's arm keeps its own section.
+
+Which policy is committed, fixed before the second training stage ran: the first
+stage's (``configs/neural-train.yaml``, deciding together) or the second's
+(``configs/neural-train-in-turn.yaml``, continued from it deciding in turn). Each is
+validated on the same held-out maps with the rule above; the one whose chosen arm has
+the lower median gnn / SC is committed, the first stage's on a tie within
+:data:`TIE`. Both policies' validation tables are reported.
 """
 
 from __future__ import annotations

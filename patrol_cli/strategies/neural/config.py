@@ -16,6 +16,9 @@ class NeuralTraining(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     seed: int = Field(0, ge=0)
+    init: str | None = Field(
+        None, description="a policy file to start from (its architecture must be this spec's)"
+    )
     updates: int = Field(300, ge=1, description="PPO updates")
     episodes: int = Field(8, ge=1, description="patrols played per update and process")
     intervals: float = Field(8.0, gt=0, description="an episode's length, in revisit intervals S")

@@ -51,7 +51,7 @@ class GNNParams(BaseModel):
     )
     greedy: bool = Field(True, description="take the likeliest edge; false: draw from the policy")
     decide: Literal["together", "in_turn"] = Field(
-        "together",
+        "in_turn",
         description="the agents of a cycle decide together on one picture, or in turn, "
         "each seeing the targets of those before it",
     )

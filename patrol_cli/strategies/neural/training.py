@@ -53,7 +53,7 @@ from patrol_cli.strategies.neural.model import (
     Critic,
     PatrolNet,
 )
-from patrol_cli.strategies.neural.policy import save_policy
+from patrol_cli.strategies.neural.policy import load_policy, save_policy
 from patrol_cli.strategies.neural.rollout import Episode, Samples, play
 from patrol_cli.strategies.neural.training_maps import draw_map, draw_team
 
@@ -137,9 +137,21 @@ class Trainer:
         torch.set_num_threads(cfg.threads)
         torch.manual_seed(cfg.seed)  # the same initial network in every process
         self.net = PatrolNet(cfg.architecture()).to(self.device)
+        if cfg.init is not None:
+            self._start_from(Path(cfg.init))
         self.loss = _modules(self.net, cfg)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr)
         self.update_index = 0
+
+    def _start_from(self, path: Path) -> None:
+        """Take the weights of the policy file ``path`` (PatrolError if they do not fit)."""
+        net, _ = load_policy(path)
+        if net.arch != self.net.arch:
+            raise PatrolError(
+                f"{path}: architecture {net.arch.as_dict()}, the spec's is "
+                f"{self.net.arch.as_dict()} (neural.init)"
+            )
+        self.net.load_state_dict(net.state_dict())
 
     # -- files ---------------------------------------------------------------------------
 
@@ -160,8 +172,9 @@ class Trainer:
         """Continue from the checkpoint (PatrolError: damaged, or of another spec)."""
         try:
             state = torch.load(self.checkpoint_path, map_location=self.device, weights_only=True)
-            saved = NeuralTraining(**state["config"]).model_dump(mode="json")
-            if saved != self.cfg.model_dump(mode="json"):
+            # A spec that only asks for more (or fewer) updates continues the same training.
+            saved = NeuralTraining(**state["config"]).model_dump(mode="json", exclude={"updates"})
+            if saved != self.cfg.model_dump(mode="json", exclude={"updates"}):
                 raise PatrolError(
                     f"{self.checkpoint_path}: saved by another training spec; "
                     "train into a new directory, or give the spec it was saved with"
