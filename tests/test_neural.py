@@ -197,14 +197,18 @@ def test_a_bad_policy_in_a_spec_exits_2_before_any_run(tmp_path):
               pytest.param("lossy", marks=pytest.mark.slow)]
 )  # fmt: skip
 @pytest.mark.parametrize("greedy", [True, False])
-@pytest.mark.parametrize("decide", ["together", "in_turn"])
-def test_batched_decisions_equal_the_reference_twin(policy_file, world, greedy, decide):
+@pytest.mark.parametrize(
+    ("decide", "others"), [("together", True), ("in_turn", True), ("in_turn", False)]
+)
+def test_batched_decisions_equal_the_reference_twin(policy_file, world, greedy, decide, others):
     w = world_of("robots").model_copy(
         update={"communication": world_of("robots").communication.model_copy(
             update={"loss": 0.3, "delay": 1.0})}
     ) if world == "lossy" else world_of(world)  # fmt: skip
     g = load_map("map_b")
-    params = GNN.make_params({"policy": str(policy_file), "greedy": greedy, "decide": decide})
+    params = GNN.make_params(
+        {"policy": str(policy_file), "greedy": greedy, "decide": decide, "others": others}
+    )
     runs = [
         Simulation(g, GNN, 5, np.random.default_rng(2), params=params, backend=b, world=w)
         for b in ("kernel", "reference")
@@ -278,10 +282,15 @@ def test_the_second_agent_deciding_in_turn_sees_the_first_on_its_way():
     sim.position[:], sim.origin[:] = [2, 1], [1, 0]
     sim.depart_at[:], sim.arrive_at[:] = [5, 3], [6, 5]
     for in_turn, here, heading in ((False, [0, 2, 0], [0, 0, 0]), (True, [0, 1, 0], [0, 0, 1])):
-        ss = GNNState(view, None, True, np.ones(3), in_turn, {})
+        ss = GNNState(view, None, True, np.ones(3), in_turn, True, {})
         (d,) = decisions(ss, sim, np.array([1]), 5, own_beliefs=False)
         assert d.node == 1
         assert list(d.x[:, 5]) == here and list(d.x[:, 3]) == heading
+    # Without the others, agent 1 sees itself alone at node 1, either way.
+    for in_turn in (False, True):
+        ss = GNNState(view, None, True, np.ones(3), in_turn, False, {})
+        (d,) = decisions(ss, sim, np.array([1]), 5, own_beliefs=False)
+        assert list(d.x[:, 5]) == [0, 1, 0] and list(d.x[:, 3]) == [0, 0, 0]
 
 
 def test_training_starts_from_a_policy_file_of_its_architecture(tmp_path):
@@ -433,8 +442,8 @@ def test_the_report_gives_the_goal_s_verdicts(tmp_path, policy_file):
         "loss_objective,loss_critic,episodes\n1,10,9,1.0,10,2.0,0.1,0.9,0,0,2\n"
         "2,10,9,1.0,10,1.5,0.1,0.8,0,0,2\n"
     )
-    path = write_neural({"ideal": out}, train, policy_file, tmp_path, tmp_path / "none",
-                        validation_maps=1)  # fmt: skip
+    path = write_neural({"ideal": out}, {"training": train}, policy_file, tmp_path,
+                        tmp_path / "none", validation_maps=1)  # fmt: skip
     text = path.read_text()
     for needle in ("average at or below SC's in every cell:", "worst within 2x SC's",
                    "no run leaves a node unvisited", "| map_a | 2 |", "| map_a | 5 |",
@@ -458,3 +467,18 @@ def test_the_arm_rule_takes_the_lowest_median_and_breaks_ties_to_greedy_then_tog
     v["gnn"] = [0.9, 0.9, 0.9]  # greedy and together, tied at the best
     assert chosen_arm(v) == "gnn"
     assert set(ARMS) == {"gnn", "gnn drawn", "gnn in turn", "gnn in turn drawn"}
+
+
+def test_the_policy_rule_takes_the_stage_with_the_lower_chosen_arm_first_on_ties():
+    import pandas as pd
+
+    from patrol_cli.studies.neural import committed_stage
+
+    def table(arm_ratio):
+        other = [2.0, 2.0]
+        return pd.DataFrame({"sc": [1.0, 1.0], "gnn": arm_ratio, "gnn drawn": other,
+                             "gnn in turn": other, "gnn in turn drawn": other})  # fmt: skip
+
+    assert committed_stage({"first": table([1.2, 1.2]), "second": table([1.1, 1.1])}) == "second"
+    assert committed_stage({"first": table([1.105, 1.105]), "second": table([1.1, 1.1])}) == "first"
+    assert committed_stage({"first": table([1.0, 1.0]), "second": table([1.1, 1.1])}) == "first"

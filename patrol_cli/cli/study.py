@@ -424,7 +424,12 @@ def neural_cmd(
         ),
     ] = None,
     train: Annotated[
-        Path, typer.Option(help="The training's directory (its curve.csv).", file_okay=False)
+        Path,
+        typer.Option(
+            help="The training's directory (curve.csv, policy.pt); by default its two stages, "
+            "results/neural/train and results/neural/train-in-turn.",
+            file_okay=False,
+        ),
     ] = Path("results/neural/train"),
     learners: Annotated[
         Path,
@@ -458,11 +463,19 @@ def neural_cmd(
     _check_wall(report_only, wall, 1)
     specs = {w: load_spec(p) for w, p in neural.SPECS.items()}
     runs = {w: s.output_dir() for w, s in specs.items()}
+    arms = {label: {w: load_spec(p) for w, p in by_world.items()}
+            for label, by_world in neural.ARM_SPECS.items()}  # fmt: skip
+    arm_runs = {label: {w: s.output_dir() for w, s in by_world.items()}
+                for label, by_world in arms.items()}  # fmt: skip
     stats = None
     if not report_only:
-        _prepare([*runs.values(), load_spec(neural.SAMPLED_SPEC).output_dir()], 1, resume, force)
+        every = [*runs.values(), *(d for by in arm_runs.values() for d in by.values())]
+        _prepare(every, 1, resume, force)
         passes = decisions = seconds = 0.0
-        for w, spec in specs.items():
+        jobs = [(neural.SPECS[w], s, runs[w]) for w, s in specs.items()]
+        jobs += [(neural.ARM_SPECS[label][w], s, arm_runs[label][w])
+                 for label, by in arms.items() for w, s in by.items()]  # fmt: skip
+        for source, spec, into in jobs:
             data = spec.model_dump(exclude_none=True)
             if policy is not None:
                 data["strategies"] = [
@@ -471,17 +484,17 @@ def neural_cmd(
                 ]
             t1 = time.perf_counter()
             shared.STATS.clear()
-            run_spec(data, neural.SPECS[w], runs[w], 1, resume, batch=batch)
+            run_spec(data, source, into, 1, resume, batch=batch)
             seconds += time.perf_counter() - t1
             passes += shared.STATS.get("passes", 0)
             decisions += shared.STATS.get("decisions", 0)
         stats = {"passes": passes, "decisions": decisions, "seconds": seconds}
     board_dirs = {w: boards / p for w, p in neural.BOARDS.items()}
-    sampled = load_spec(neural.SAMPLED_SPEC)
-    if not report_only:
-        run_spec(sampled.model_dump(exclude_none=True), neural.SAMPLED_SPEC,
-                 sampled.output_dir(), 1, resume, batch=batch)  # fmt: skip
-    path = neural.write_neural(runs, train, policy or DEFAULT_POLICY, out, learners,
+    train_dirs = {label: Path(d) for label, d in neural.TRAIN_DIRS.items()}
+    if train != Path(neural.TRAIN_DIRS["first"]):
+        train_dirs = {"training": train}
+    stages = {label: d / "policy.pt" for label, d in train_dirs.items()}
+    path = neural.write_neural(runs, train_dirs, policy or DEFAULT_POLICY, out, learners,
                                board_dirs, stats, _wall(report_only, wall, t0),
-                               sampled_runs=sampled.output_dir())  # fmt: skip
+                               arm_runs=arm_runs, stages=stages)  # fmt: skip
     typer.echo(f"neural -> {path}")

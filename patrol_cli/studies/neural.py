@@ -52,8 +52,28 @@ from patrol_cli.reporting import results
 from patrol_cli.studies.leaderboard import AVG, WORST, prepare, ranks
 
 SPECS = {"ideal": "configs/neural-maps.yaml", "robots": "configs/neural-maps-robots.yaml"}
-#: A diagnosis arm added after the design's results (the same cells, gnn drawing its moves).
-SAMPLED_SPEC = "configs/neural-maps-sampled.yaml"
+#: gnn's other arms on the cells of SPECS, read beside their baselines: label -> world -> spec.
+ARM_SPECS = {
+    "deciding together (the design's first arm)": {
+        "ideal": "configs/neural-maps-together.yaml",
+        "robots": "configs/neural-maps-robots-together.yaml",
+    },
+    "deciding together, moves drawn": {"ideal": "configs/neural-maps-sampled.yaml"},
+}
+ARM_NOTES = {
+    "deciding together (the design's first arm)": (
+        "The arm the design fixed first: greedy, the agents of a cycle deciding together on "
+        "one picture. Its greedy agents that stand on one node in one cycle take the same "
+        "edge and move as a platoon from then on (below), which led to the choice of arm "
+        "on held-out maps."
+    ),
+    "deciding together, moves drawn": (
+        "Added after the first arm's results, as a diagnosis: the same policy deciding "
+        "together, each move drawn from its distribution."
+    ),
+}
+#: The training stages, by label: their directories and policies.
+TRAIN_DIRS = {"first": "results/neural/train", "second": "results/neural/train-in-turn"}
 #: Where each world's leaderboard writes its runs (make leaderboard, make rankings),
 #: relative to the folder the boards were run in.
 BOARDS = {"ideal": "results/leaderboard/runs", "robots": "results/rankings/robots/runs"}
@@ -126,20 +146,24 @@ def _goal_lines(t: pd.DataFrame, verdicts: dict[str, tuple[int, int]]) -> list[s
     return lines
 
 
-def curve_figure(curve: pd.DataFrame, path: Path) -> None:
-    """The training curve: idleness over S of the episodes, and the policy's entropy."""
+def curve_figure(curves: dict[str, pd.DataFrame], path: Path) -> None:
+    """The training curves, stage after stage: idleness over S, and the policy's entropy."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
-    roll = curve["idleness_over_s"].rolling(10, min_periods=1).mean()
-    ax[0].plot(curve["update"], curve["idleness_over_s"], lw=0.6, alpha=0.4, color="C0")
-    ax[0].plot(curve["update"], roll, lw=1.6, color="C0", label="mean of 10 updates")
+    start = 0
+    for i, (label, curve) in enumerate(curves.items()):
+        x = curve["update"] + start
+        roll = curve["idleness_over_s"].rolling(10, min_periods=1).mean()
+        ax[0].plot(x, curve["idleness_over_s"], lw=0.6, alpha=0.4, color=f"C{i}")
+        ax[0].plot(x, roll, lw=1.6, color=f"C{i}", label=f"{label} (mean of 10)")
+        ax[1].plot(x, curve["entropy"], color=f"C{i}", label=label)
+        start = int(x.max())
     ax[0].set(xlabel="update", ylabel="average idleness / S", title="training episodes")
-    ax[0].legend()
-    ax[1].plot(curve["update"], curve["entropy"], color="C1")
+    ax[0].legend(fontsize=8)
     ax[1].set(xlabel="update", ylabel="entropy (nats)", title="policy entropy")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -235,7 +259,7 @@ def _validation_lines(v: pd.DataFrame, arms: dict[str, dict] | None = None) -> l
     return lines
 
 
-def shared_moves(policy: Path, greedy: bool, map_name: str = "map_a", agents: int = 25,
+def shared_moves(policy: Path, arm: dict, map_name: str = "map_a", agents: int = 25,
                  warmup: int = 2000, cycles: int = 2000) -> tuple[int, int]:  # fmt: skip
     """Decisions that take the same edge in the same cycle as another agent's, of all.
 
@@ -247,7 +271,7 @@ def shared_moves(policy: Path, greedy: bool, map_name: str = "map_a", agents: in
     from patrol_cli.sim import Simulation
 
     gnn = strategies.get(GNN)
-    params = gnn.make_params({"policy": str(policy), "greedy": greedy})
+    params = gnn.make_params({"policy": str(policy), **arm})
     sim = Simulation(load_map(map_name), gnn, agents, np.random.default_rng(0), params=params)
     sim.advance(warmup, measure_from=warmup)
     st = sim.state
@@ -312,29 +336,13 @@ def board_lines(board_runs: Path, mine: pd.DataFrame) -> list[str]:
     return lines
 
 
-def write_neural(
-    maps_runs: dict[str, Path],
-    train_dir: Path,
-    policy: Path,
-    out: Path,
-    learners: Path,
-    boards: dict[str, Path] | None = None,
-    batch_stats: dict[str, float] | None = None,
-    wall_s: float | None = None,
-    validation_maps: int = VALIDATION_MAPS,
-    sampled_runs: Path | None = None,
-) -> Path:
-    """Write ``out/NEURAL.md`` (and its figure) from the runs and the training curve."""
-    frames = {w: _read(p) for w, p in maps_runs.items() if (p / "results.csv").is_file()}
-    if not frames:
-        raise PatrolError("no results of configs/neural-maps*.yaml: run make reproduce-neural")
-    curve_csv = train_dir / "curve.csv"
+def _header(policy: Path, wall_s: float | None, batch_stats: dict[str, float] | None) -> list[str]:
     lines = [
         "# The graph-neural patroller on maps it never saw",
         "",
         f"Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by `make reproduce-neural` "
         "(patrol_cli/studies/neural.py) from `configs/neural-maps*.yaml`; the policy was "
-        "trained by `make train-neural` (`configs/neural-train.yaml`) on generated maps only. "
+        "trained by `make train-neural` (`configs/neural-train*.yaml`) on generated maps only. "
         "The design is in [docs/neural.md](../../docs/neural.md).",
         "",
         f"- machine: {machine.describe()}",
@@ -354,77 +362,153 @@ def write_neural(
             f"{batch_stats['decisions'] / max(batch_stats['seconds'], 1e-9):,.0f} decisions/s "
             "over the runs' wall time"
         )
-    if curve_csv.is_file():
-        curve = pd.read_csv(curve_csv)
-        curve_figure(curve, out / "neural_curve.png")
+    return lines
+
+
+def _training_lines(curves: dict[str, pd.DataFrame], out: Path) -> list[str]:
+    if not curves:
+        return []
+    curve_figure(curves, out / "neural_curve.png")
+    lines = ["", "## Training", ""]
+    for label, curve in curves.items():
         last = curve.tail(10)
-        lines += [
-            "",
-            "## Training",
-            "",
-            f"{len(curve)} updates, {int(curve['samples'].sum()):,} learnt decisions, "
-            f"{curve['seconds'].sum() / 60:.0f} min of updates; the episodes' mean "
+        lines.append(
+            f"- {label}: {len(curve)} updates, {int(curve['samples'].sum()):,} learnt "
+            f"decisions, {curve['seconds'].sum() / 60:.0f} min of updates; the episodes' mean "
             "idleness over S (from their all-zero start, the ideal and the robots world "
             f"together) went from {curve['idleness_over_s'].head(10).mean():.2f} "
             f"(first 10 updates) to {last['idleness_over_s'].mean():.2f} (last 10); entropy "
-            f"{curve['entropy'].head(10).mean():.2f} -> {last['entropy'].mean():.2f} nats.",
-            "",
-            "![training curve](neural_curve.png)",
-        ]
-    if policy.is_file():
-        v = validation(policy, validation_maps)
-        atomic.write_text(out / "validation.csv", v.to_csv(index=False))
-        lines += [
-            "",
-            "## Held-out generated maps: how a cycle's agents decide",
-            "",
-            f"{validation_maps} maps and teams drawn from the training distribution with a "
-            "seed no training uses, ideal world; average idleness over S in the second half "
-            "of 8 revisit intervals (0.5: agents evenly spaced on a Hamiltonian cycle). "
-            "gnn's four arms: deciding together or in turn, greedy or drawn; the rule that "
-            "picks `gnn`'s default among them was fixed before these runs "
-            "(`patrol_cli/studies/neural.py`). Figures in `validation.csv`.",
-            "",
-            *_validation_lines(v),
-        ]
-    for world, df in frames.items():
-        t, verdicts = goal(df)
-        lines += [
-            "",
-            f"## Maps A and B, world: {world}",
-            "",
-            "Median over 10 seeds of the normalized average idleness (eq. 1 of Santana et al. "
-            "2004); *worst gnn / SC*: the ratio of the medians of the normalized worst idleness.",
-            "",
-            *_goal_lines(t, verdicts),
-        ]
-        if boards and world in boards:
-            lines += ["", f"**On the {world} leaderboard**", "", *board_lines(boards[world], df)]
-    if "ideal" in frames and sampled_runs and (sampled_runs / "results.csv").is_file():
-        drawn = _read(sampled_runs)
-        base = frames["ideal"][frames["ideal"]["strategy"] != GNN]
-        t, verdicts = goal(pd.concat([base, drawn], ignore_index=True))
-        lines += [
-            "",
-            "## Added after the results: gnn drawing its moves (ideal world)",
-            "",
-            f"`{SAMPLED_SPEC}`, run after the table above. With the greedy policy, agents "
-            "that stand on one node in one cycle see the same picture and take the same "
-            "edge, and move together from then on.",
-        ]
+            f"{curve['entropy'].head(10).mean():.2f} -> {last['entropy'].mean():.2f} nats."
+        )
+    return [*lines, "", "![training curve](neural_curve.png)"]
+
+
+def stage_validations(stages: dict[str, Path], out: Path, maps: int) -> dict[str, pd.DataFrame]:
+    """Each training stage's policy on the held-out maps (``out/validation-<stage>.csv``).
+
+    A stage whose policy file is absent (a clone that did not train) is read from its
+    committed table, if any.
+    """
+    found = {}
+    for stage, policy in stages.items():
+        csv = out / f"validation-{stage}.csv"
         if policy.is_file():
-            for greedy in (True, False):
-                shared, total = shared_moves(policy, greedy)
-                lines.append(
-                    f"- {'greedy' if greedy else 'drawn'}: {shared:,} of {total:,} decisions "
-                    f"({shared / max(total, 1):.0%}) take the edge another agent takes in the "
-                    "same cycle (Map A, 25 agents, 2,000 cycles after 2,000)"
-                )
-        lines += ["", "The design's verdicts above stand; this arm's:", "",
-                  *_goal_lines(t, verdicts)]  # fmt: skip
+            found[stage] = validation(policy, maps)
+            atomic.write_text(csv, found[stage].to_csv(index=False))
+        elif csv.is_file():
+            found[stage] = pd.read_csv(csv)
+    return found
+
+
+def committed_stage(validations: dict[str, pd.DataFrame]) -> str:
+    """The policy rule of the module docstring: the lower chosen-arm median, ties to the first."""
+
+    def score(v: pd.DataFrame) -> float:
+        return float((v[chosen_arm(v)] / v[SC]).median())
+
+    stages = list(validations)
+    best = min(score(validations[k]) for k in stages)
+    return next(k for k in stages if score(validations[k]) <= best + TIE)
+
+
+def _validation_section(validations: dict[str, pd.DataFrame], maps: int) -> list[str]:
+    if not validations:
+        return []
+    lines = [
+        "",
+        "## Held-out generated maps: how a cycle's agents decide, and which policy",
+        "",
+        f"{maps} maps and teams drawn from the training distribution with a seed no training "
+        "uses, ideal world; average idleness over S in the second half of 8 revisit "
+        "intervals (0.5: agents evenly spaced on a Hamiltonian cycle). gnn's four arms: "
+        "deciding together or in turn, greedy or drawn. The rules that pick `gnn`'s default "
+        "arm and the committed policy were fixed before these runs "
+        "(`patrol_cli/studies/neural.py`). Figures in `validation-*.csv`.",
+    ]
+    for stage, v in validations.items():
+        lines += ["", f"### The {stage} stage's policy", "", *_validation_lines(v)]
+    if len(validations) > 1:
+        lines += ["", f"- committed by the rule: the **{committed_stage(validations)}** "
+                  "stage's policy"]  # fmt: skip
+    return lines
+
+
+def _world_lines(world: str, df: pd.DataFrame, boards: dict[str, Path] | None) -> list[str]:
+    t, verdicts = goal(df)
+    lines = [
+        "",
+        f"## Maps A and B, world: {world}",
+        "",
+        "gnn at its defaults (the committed policy, greedy, deciding in turn). Median over "
+        "10 seeds of the normalized average idleness (eq. 1 of Santana et al. 2004); "
+        "*worst gnn / SC*: the ratio of the medians of the normalized worst idleness.",
+        "",
+        *_goal_lines(t, verdicts),
+    ]
+    if boards and world in boards:
+        lines += ["", f"**On the {world} leaderboard**", "", *board_lines(boards[world], df)]
+    return lines
+
+
+def _arm_lines(label: str, note: str, runs: dict[str, Path],
+               frames: dict[str, pd.DataFrame]) -> list[str]:  # fmt: skip
+    lines = ["", f"## Another arm: {label}", "", note]
+    for world, path in runs.items():
+        if world not in frames or not (path / "results.csv").is_file():
+            continue
+        base = frames[world][frames[world]["strategy"] != GNN]
+        t, verdicts = goal(pd.concat([base, _read(path)], ignore_index=True))
+        lines += ["", f"**world: {world}**", "", *_goal_lines(t, verdicts)]
+    return lines
+
+
+def _platoon_lines(policy: Path) -> list[str]:
+    lines = ["", "## Platoons", "",
+             "Decisions that take the edge another agent takes in the same cycle (Map A, "
+             "25 agents, 2,000 cycles after 2,000), by arm:", ""]  # fmt: skip
+    for label, params in ARMS.items():
+        shared, total = shared_moves(policy, params)
+        lines.append(f"- {label}: {shared:,} of {total:,} ({shared / max(total, 1):.0%})")
+    return lines
+
+
+def write_neural(
+    maps_runs: dict[str, Path],
+    train_dirs: dict[str, Path],
+    policy: Path,
+    out: Path,
+    learners: Path,
+    boards: dict[str, Path] | None = None,
+    batch_stats: dict[str, float] | None = None,
+    wall_s: float | None = None,
+    validation_maps: int = VALIDATION_MAPS,
+    arm_runs: dict[str, dict[str, Path]] | None = None,
+    stages: dict[str, Path] | None = None,
+) -> Path:
+    """Write ``out/NEURAL.md`` (and its figure) from the runs and the training curves.
+
+    ``train_dirs``: each training stage's directory (its ``curve.csv``), by label;
+    ``arm_runs``: gnn's other arms (:data:`ARM_SPECS`' keys), read beside the baselines of
+    ``maps_runs``; ``stages``: each stage's policy file, validated on the held-out maps
+    (default: the committed policy alone).
+    """
+    frames = {w: _read(p) for w, p in maps_runs.items() if (p / "results.csv").is_file()}
+    if not frames:
+        raise PatrolError("no results of configs/neural-maps*.yaml: run make reproduce-neural")
+    curves = {label: pd.read_csv(d / "curve.csv") for label, d in train_dirs.items()
+              if (d / "curve.csv").is_file()}  # fmt: skip
+    validations = stage_validations(stages or {"committed": policy}, out, validation_maps)
+    lines = [*_header(policy, wall_s, batch_stats), *_training_lines(curves, out),
+             *_validation_section(validations, validation_maps)]  # fmt: skip
+    for world, df in frames.items():
+        lines += _world_lines(world, df, boards)
     if "ideal" in frames:
-        lines += ["", "## Against gbla[preset=beyond2]", "", *versus_learner(frames["ideal"],
-                                                                            learners)]  # fmt: skip
+        lines += ["", "## Against gbla[preset=beyond2]", "",
+                  *versus_learner(frames["ideal"], learners)]  # fmt: skip
+    for label, runs in (arm_runs or {}).items():
+        lines += _arm_lines(label, ARM_NOTES.get(label, ""), runs, frames)
+    if policy.is_file() and arm_runs:
+        lines += _platoon_lines(policy)
     lines += [
         "",
         "## Not measured in this report",
@@ -441,9 +525,12 @@ def write_neural(
 
 __all__ = [
     "ARMS",
+    "ARM_SPECS",
     "SPECS",
+    "TRAIN_DIRS",
     "board_lines",
     "chosen_arm",
+    "committed_stage",
     "goal",
     "validation",
     "versus_learner",

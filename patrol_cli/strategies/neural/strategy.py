@@ -55,6 +55,11 @@ class GNNParams(BaseModel):
         description="the agents of a cycle decide together on one picture, or in turn, "
         "each seeing the targets of those before it",
     )
+    others: bool = Field(
+        True,
+        description="see the other agents (their targets, where they stand); false: each "
+        "agent sees itself alone (an ablation)",
+    )
     device: str = Field("cpu", description="torch device: cpu, or cuda where a GPU is present")
 
     @model_validator(mode="after")
@@ -72,6 +77,7 @@ class GNNState(NamedTuple):
     greedy: bool
     priority: np.ndarray
     in_turn: bool
+    others: bool
     #: The reference twin's decisions of the current cycle: ``(t, agents) -> probabilities``.
     memo: dict
 
@@ -109,14 +115,16 @@ def prepare(setup: Setup) -> GNNState:
     g = setup.g
     priority = np.asarray(setup.graph.priorities, np.float64)
     return GNNState(map_view(g.offsets, g.neighbors, g.travel, priority), load(params),
-                    bool(params.greedy), priority, params.decide == "in_turn", {})  # fmt: skip
+                    bool(params.greedy), priority, params.decide == "in_turn", bool(params.others),
+                    {})  # fmt: skip
 
 
 def on_change(change: Change) -> GNNState:
     ss = GNNState(*change.ss)
     g = change.g
     priority = np.asarray(change.priority, np.float64)
-    return ss._replace(view=map_view(g.offsets, g.neighbors, g.travel, priority), priority=priority)
+    view = map_view(g.offsets, g.neighbors, g.travel, priority)
+    return ss._replace(view=view, priority=priority, memo={})  # decisions before it are stale
 
 
 def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: bool,
@@ -125,23 +133,27 @@ def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: b
 
     ``own_beliefs``: each decides on its row of ``sim.belief``, except agent ``swapped``,
     whose belief the reference loop has swapped into ``sim.last_visit``. Agents that
-    departed in this cycle are seen on their way if ``ss.in_turn``.
+    departed in this cycle are seen on their way if ``ss.in_turn``; with ``ss.others``
+    false, an agent's features count no agent but itself.
     """
     from patrol_cli.strategies.neural.batch import Decision
 
     live = int(np.count_nonzero(sim.arrive_at < PARKED))
-    args = (sim.position, sim.origin, sim.depart_at, sim.arrive_at, live, ss.priority,
-            ss.in_turn)  # fmt: skip
+    moves = (sim.position, sim.origin, sim.depart_at, sim.arrive_at)
     out = []
     shared = None
     for a in agents:
+        seen = moves if ss.others else tuple(m[a : a + 1] for m in moves)
+        args = (*seen, live, ss.priority, ss.in_turn)
         if own_beliefs:
             known = sim.last_visit if a == swapped else sim.belief[a]
             x = node_features(ss.view, known, t, *args)
-        else:
+        elif ss.others:
             if shared is None:
                 shared = node_features(ss.view, sim.last_visit, t, *args)
             x = shared
+        else:
+            x = node_features(ss.view, sim.last_visit, t, *args)
         glob = global_features(ss.view, x, live)
         out.append(Decision(ss.view, x, glob, int(sim.position[a]), x, glob))
     return out
