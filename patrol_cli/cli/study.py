@@ -467,14 +467,17 @@ def neural_cmd(
             for label, by_world in neural.ARM_SPECS.items()}  # fmt: skip
     arm_runs = {label: {w: s.output_dir() for w, s in by_world.items()}
                 for label, by_world in arms.items()}  # fmt: skip
+    attrition = load_spec(neural.ATTRITION_SPEC)
     stats = None
     if not report_only:
-        every = [*runs.values(), *(d for by in arm_runs.values() for d in by.values())]
+        every = [*runs.values(), *(d for by in arm_runs.values() for d in by.values()),
+                 attrition.output_dir()]  # fmt: skip
         _prepare(every, 1, resume, force)
         passes = decisions = seconds = 0.0
         jobs = [(neural.SPECS[w], s, runs[w]) for w, s in specs.items()]
         jobs += [(neural.ARM_SPECS[label][w], s, arm_runs[label][w])
                  for label, by in arms.items() for w, s in by.items()]  # fmt: skip
+        jobs.append((neural.ATTRITION_SPEC, attrition, attrition.output_dir()))
         for source, spec, into in jobs:
             data = spec.model_dump(exclude_none=True)
             if policy is not None:
@@ -496,5 +499,6 @@ def neural_cmd(
     stages = {label: d / "policy.pt" for label, d in train_dirs.items()}
     path = neural.write_neural(runs, train_dirs, policy or DEFAULT_POLICY, out, learners,
                                board_dirs, stats, _wall(report_only, wall, t0),
-                               arm_runs=arm_runs, stages=stages)  # fmt: skip
+                               arm_runs=arm_runs, stages=stages,
+                               attrition=attrition.output_dir())  # fmt: skip
     typer.echo(f"neural -> {path}")

@@ -59,7 +59,10 @@ ARM_SPECS = {
         "robots": "configs/neural-maps-robots-together.yaml",
     },
     "deciding together, moves drawn": {"ideal": "configs/neural-maps-sampled.yaml"},
+    "without communication (an ablation)": {"ideal": "configs/neural-maps-alone.yaml"},
 }
+#: Attrition: 3 of 10 agents leave at cycle 8,000 (the dynamics study's scenario 3).
+ATTRITION_SPEC = "configs/neural-attrition.yaml"
 ARM_NOTES = {
     "deciding together (the design's first arm)": (
         "The arm the design fixed first: greedy, the agents of a cycle deciding together on "
@@ -70,6 +73,12 @@ ARM_NOTES = {
     "deciding together, moves drawn": (
         "Added after the first arm's results, as a diagnosis: the same policy deciding "
         "together, each move drawn from its distribution."
+    ),
+    "without communication (an ablation)": (
+        "`configs/neural-maps-alone.yaml`: every message is lost, so each agent knows only "
+        "its own visits, and it sees no other agent (`others: false`); the committed policy, "
+        "trained with communication, is not retrained. Read beside the ideal world's "
+        "baselines, which communicate perfectly."
     ),
 }
 #: The training stages, by label: their directories and policies.
@@ -472,6 +481,31 @@ def _platoon_lines(policy: Path) -> list[str]:
     return lines
 
 
+def attrition_lines(runs: Path) -> list[str]:
+    """Gnn against the baselines when 3 of 10 agents leave (:data:`ATTRITION_SPEC`).
+
+    The verdict, fixed before the runs: on each map, gnn's median normalized average
+    idleness over the window with the loss is at or below SC's, and no run of gnn leaves
+    a node unvisited.
+    """
+    if not (runs / "results.csv").is_file():
+        return []
+    t, verdicts = goal(_read(runs))
+    held = sum(1 for r in t.itertuples() if r.avg_ratio <= 1.0 and r.unvisited_runs == 0)
+    return [
+        "",
+        "## Attrition",
+        "",
+        f"`{ATTRITION_SPEC}`: at cycle 8,000 of the evaluation 3 of the 10 agents, drawn "
+        "with the run's generator, leave; medians over 10 seeds of the whole window "
+        "(before and after the loss), ideal world.",
+        "",
+        *_goal_lines(t, verdicts),
+        "",
+        f"- at or below SC with every node visited, on every map: {_verdict(held, len(t))}",
+    ]
+
+
 def write_neural(
     maps_runs: dict[str, Path],
     train_dirs: dict[str, Path],
@@ -484,6 +518,7 @@ def write_neural(
     validation_maps: int = VALIDATION_MAPS,
     arm_runs: dict[str, dict[str, Path]] | None = None,
     stages: dict[str, Path] | None = None,
+    attrition: Path | None = None,
 ) -> Path:
     """Write ``out/NEURAL.md`` (and its figure) from the runs and the training curves.
 
@@ -505,6 +540,8 @@ def write_neural(
     if "ideal" in frames:
         lines += ["", "## Against gbla[preset=beyond2]", "",
                   *versus_learner(frames["ideal"], learners)]  # fmt: skip
+    if attrition is not None:
+        lines += attrition_lines(attrition)
     for label, runs in (arm_runs or {}).items():
         lines += _arm_lines(label, ARM_NOTES.get(label, ""), runs, frames)
     if policy.is_file() and arm_runs:
@@ -515,7 +552,6 @@ def write_neural(
         "",
         "- gnn's mean rank on the whole leaderboards (every shipped map and team size, "
         "both worlds): above, only the board's cells of Maps A and B;",
-        "- gnn under attrition (the dynamics study's events);",
         "- the ablations: without communication, without the critic, a smaller network.",
     ]
     path = out / "NEURAL.md"
@@ -526,6 +562,7 @@ def write_neural(
 __all__ = [
     "ARMS",
     "ARM_SPECS",
+    "ATTRITION_SPEC",
     "SPECS",
     "TRAIN_DIRS",
     "board_lines",
