@@ -233,6 +233,49 @@ def test_the_environment_driven_by_gnn_is_the_runner_s_run(policy_file):
     assert env.metrics() == run.run(300)
 
 
+EVENTS = {
+    "map_b": [
+        {"at": 300, "block_edge": ["v1", "v2"]},
+        {"at": 800, "remove_agents": 3},
+        {"at": 1200, "add_agents": 2},
+        {"at": 2000, "open_edge": ["v1", "v2"]},
+    ],
+    "grid:3x3": [
+        {"at": 0, "block_edge": ["0_0", "0_1"]},
+        {"at": 5, "remove_agents": [0, 2]},
+        {"at": 9, "add_agents": 1},
+        {"at": 50, "open_edge": ["0_0", "0_1"]},
+    ],
+}
+
+
+@pytest.mark.parametrize(
+    ("map_name", "agents"), [("grid:3x3", 4), pytest.param("map_b", 10, marks=pytest.mark.slow)]
+)
+@pytest.mark.parametrize("decide", ["together", "in_turn"])
+def test_the_environment_with_events_driven_by_gnn_is_the_runner_s_run(
+    policy_file, map_name, agents, decide
+):
+    """Edges blocked and reopened, agents removed and added: the decisions made before a
+    change of the map are not reused after it."""
+    pytest.importorskip("pettingzoo")
+    from patrol_cli.env import parallel_env
+    from patrol_cli.env.policies import policy
+    from patrol_cli.sim.events import events_of
+
+    params = {"policy": str(policy_file), "decide": decide}
+    env = parallel_env(map=map_name, agents=agents, start="same", max_cycles=2500,
+                       events=EVENTS[map_name])  # fmt: skip
+    gnn = policy(env, "gnn", params)
+    env.reset(seed=11)
+    while env.agents:
+        env.step(gnn.actions())
+    events = events_of(EVENTS[map_name])
+    run = Simulation(load_map(map_name), GNN, agents, np.random.default_rng(11), start="same",
+                     events=events, params=GNN.make_params(params))  # fmt: skip
+    assert env.metrics() == run.run(2500, events=events)
+
+
 # -- training -------------------------------------------------------------------------------
 
 
@@ -307,6 +350,18 @@ def test_training_starts_from_a_policy_file_of_its_architecture(tmp_path):
     assert not all(torch.equal(v, fresh.net.state_dict()[k]) for k, v in net.state_dict().items())
     with pytest.raises(PatrolError, match=r"start\.pt: architecture .*neural\.init"):
         Trainer(_tiny(init=str(start), hidden=16), tmp_path / "c")
+
+
+def test_without_the_critic_its_weights_stay_as_they_were():
+    from patrol_cli.strategies.neural.training import Trainer
+
+    for critic in (True, False):
+        t = Trainer(_tiny(critic=critic), "/nonexistent")
+        before = {k: v.clone() for k, v in t.net.critic.state_dict().items()}
+        t.update()
+        after = t.net.critic.state_dict()
+        unchanged = all(torch.equal(v, after[k]) for k, v in before.items())
+        assert unchanged is (not critic)
 
 
 def test_advantages_are_gae_with_each_step_s_own_discount():

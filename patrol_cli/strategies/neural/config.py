@@ -31,6 +31,9 @@ class NeuralTraining(BaseModel):
     clip: float = Field(0.2, gt=0)
     entropy: float = Field(0.01, ge=0)
     critic_coeff: float = Field(0.5, ge=0)
+    critic: bool = Field(
+        True, description="false: advantages from the rewards alone, no value baseline (ablation)"
+    )
     max_grad_norm: float = Field(1.0, gt=0)
     decide: Literal["together", "in_turn"] = Field(
         "together", description="the agents of a cycle decide together or in turn (gnn's decide)"

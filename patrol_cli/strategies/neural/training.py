@@ -73,7 +73,8 @@ def _modules(net: PatrolNet, cfg: NeuralTraining) -> ClipPPOLoss:
     critic = ValueOperator(Critic(net), in_keys=list(CRITIC_KEYS), out_keys=["state_value"])
     loss = ClipPPOLoss(
         actor, critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy,
-        critic_coeff=cfg.critic_coeff, normalize_advantage=True, loss_critic_type="smooth_l1",
+        critic_coeff=cfg.critic_coeff if cfg.critic else 0.0, normalize_advantage=True,
+        loss_critic_type="smooth_l1",
     )  # fmt: skip
     loss.set_keys(
         action="action", sample_log_prob="sample_log_prob", value="state_value",
@@ -82,8 +83,13 @@ def _modules(net: PatrolNet, cfg: NeuralTraining) -> ClipPPOLoss:
     return loss
 
 
-def actor_fn(net: PatrolNet, rng: np.random.Generator, device: torch.device) -> Callable:
-    """``act(decisions) -> (chosen, log_prob, value)``: sample from the policy with ``rng``."""
+def actor_fn(net: PatrolNet, rng: np.random.Generator, device: torch.device,
+             critic: bool = True) -> Callable:  # fmt: skip
+    """``act(decisions) -> (chosen, log_prob, value)``: sample from the policy with ``rng``.
+
+    Without the ``critic`` every value is 0, so GAE's advantages are the discounted
+    rewards that follow alone.
+    """
 
     def act(decisions: list[Decision]):
         batch = collate(decisions, net.arch.hops)
@@ -96,7 +102,8 @@ def actor_fn(net: PatrolNet, rng: np.random.Generator, device: torch.device) -> 
         u = rng.random(len(decisions)) * c[:, -1]
         legal = batch["action_mask"].numpy().sum(1)
         chosen = np.minimum((c <= u[:, None]).sum(1), legal - 1)
-        return chosen, logp[np.arange(len(decisions)), chosen], value.numpy()
+        value = value.numpy() if critic else np.zeros(len(decisions), np.float32)
+        return chosen, logp[np.arange(len(decisions)), chosen], value
 
     return act
 
@@ -195,7 +202,8 @@ class Trainer:
         episodes = episodes_for(cfg, rng)
         samples = Samples()
         self.net.eval()
-        play(episodes, actor_fn(self.net, rng, self.device), samples, cfg.decide == "in_turn")
+        act = actor_fn(self.net, rng, self.device, cfg.critic)
+        play(episodes, act, samples, cfg.decide == "in_turn")
         collect = time.perf_counter() - t0
         adv, target = advantages(samples, cfg.lmbda)
         n = len(samples)
@@ -206,6 +214,8 @@ class Trainer:
             for rows in np.array_split(rng.permutation(n), steps):
                 td = self._batch(samples, rows, adv, target)
                 losses = self.loss(td)
+                if "loss_critic" not in losses.keys():  # TorchRL leaves it out at weight 0
+                    losses["loss_critic"] = torch.zeros((), device=self.device)
                 total = losses["loss_objective"] + losses["loss_critic"] + losses["loss_entropy"]
                 self.opt.zero_grad()
                 total.backward()
