@@ -13,7 +13,7 @@ TEST_WORKERS ?= auto
 RESUME ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help install install-neural lock lock-neural train-neural reproduce-neural test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings peer docs clean
+.PHONY: help install install-neural lock lock-neural train-neural train-neural-ablations reproduce-neural test test-all lint typecheck demo bench reproduce-paper reproduce-readings reproduce-beyond reproduce-dynamic quick leaderboard leaderboard-learners rankings peer docs clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-16s\033[0m %s\n", $$1, $$2}'
@@ -97,6 +97,10 @@ train-neural: install-neural ## Train gnn on generated maps, two stages -> resul
 	$(BIN)/patrol train configs/neural-train.yaml $(if $(filter --resume,$(RESUME)),--resume)
 	$(BIN)/patrol train configs/neural-train-in-turn.yaml $(if $(filter --resume,$(RESUME)),--resume)
 	cp results/neural/train-in-turn/policy.pt patrol_cli/strategies/neural/gnn.pt
+
+train-neural-ablations: install-neural ## gnn's training without the critic, and with a smaller network (20 updates each)
+	$(BIN)/patrol train configs/neural-ablation-critic.yaml $(if $(filter --resume,$(RESUME)),--resume)
+	$(BIN)/patrol train configs/neural-ablation-small.yaml $(if $(filter --resume,$(RESUME)),--resume)
 
 reproduce-neural: install-neural ## The committed gnn policy on Maps A and B, both worlds -> results/neural/NEURAL.md
 	$(BIN)/patrol study neural $(RESUME)

@@ -497,8 +497,9 @@ def neural_cmd(
     if train != Path(neural.TRAIN_DIRS["first"]):
         train_dirs = {"training": train}
     stages = {label: d / "policy.pt" for label, d in train_dirs.items()}
+    ablations = {label: Path(d) for label, d in neural.ABLATIONS.items()}
     path = neural.write_neural(runs, train_dirs, policy or DEFAULT_POLICY, out, learners,
                                board_dirs, stats, _wall(report_only, wall, t0),
                                arm_runs=arm_runs, stages=stages,
-                               attrition=attrition.output_dir())  # fmt: skip
+                               attrition=attrition.output_dir(), ablations=ablations)  # fmt: skip
     typer.echo(f"neural -> {path}")

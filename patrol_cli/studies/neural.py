@@ -83,6 +83,13 @@ ARM_NOTES = {
 }
 #: The training stages, by label: their directories and policies.
 TRAIN_DIRS = {"first": "results/neural/train", "second": "results/neural/train-in-turn"}
+#: The training ablations (``configs/neural-ablation-*.yaml``, ``make train-neural-ablations``):
+#: the first stage's first 20 updates, on the same draws, with one thing changed.
+ABLATIONS = {
+    "without the critic": "results/neural/ablation-critic",
+    "a smaller network (16 wide, 1 round)": "results/neural/ablation-small",
+}
+ABLATION_UPDATES = 20
 #: Where each world's leaderboard writes its runs (make leaderboard, make rankings),
 #: relative to the folder the boards were run in.
 BOARDS = {"ideal": "results/leaderboard/runs", "robots": "results/rankings/robots/runs"}
@@ -506,6 +513,48 @@ def attrition_lines(runs: Path) -> list[str]:
     ]
 
 
+def ablation_lines(first: Path, ablations: dict[str, Path], out: Path, maps: int) -> list[str]:
+    """The training ablations beside the first stage's first updates on the same draws.
+
+    The figures, fixed before the runs: each training's mean idleness over S and entropy
+    over its updates 11-20, and its policy after update 20 on the held-out maps (the
+    median gnn / SC of the greedy arms, together and in turn). No verdict.
+    """
+    curves = {label: d / "curve.csv" for label, d in ablations.items()}
+    if not any(c.is_file() for c in curves.values()):
+        return []
+    lines = [
+        "",
+        "## Ablations of the training",
+        "",
+        f"The first stage's spec for its first {ABLATION_UPDATES} updates, on the same "
+        "draws of maps, teams and worlds, with one thing changed "
+        "(`configs/neural-ablation-*.yaml`); the first stage's own updates 11-20 beside them.",
+        "",
+        "| training | idleness / S, updates 11-20 | entropy | held-out gnn / SC, together "
+        "| in turn |",
+        "|---|---|---|---|---|",
+    ]
+    rows = {"the first stage (critic, 64 wide, 3 rounds)": (first / "curve.csv", None)}
+    for label, d in ablations.items():
+        rows[label] = (curves[label], d / "policy.pt")
+    for label, (csv, policy) in rows.items():
+        if not csv.is_file():
+            lines.append(f"| {label} | not run | | | |")
+            continue
+        c = pd.read_csv(csv)
+        c = c[(c["update"] > 10) & (c["update"] <= ABLATION_UPDATES)]
+        held = ["(its update-20 policy was not kept)", ""]
+        if policy is not None:
+            key = f"ablation-{policy.parent.name.removeprefix('ablation-')}"
+            v = stage_validations({key: policy}, out, maps).get(key)
+            if v is not None:
+                held = [f"{(v[a] / v[SC]).median():.2f}" for a in ("gnn", "gnn in turn")]
+        lines.append(f"| {label} | {c['idleness_over_s'].mean():.3f} | "
+                     f"{c['entropy'].mean():.2f} | {held[0]} | {held[1]} |")  # fmt: skip
+    return lines
+
+
 def write_neural(
     maps_runs: dict[str, Path],
     train_dirs: dict[str, Path],
@@ -519,6 +568,7 @@ def write_neural(
     arm_runs: dict[str, dict[str, Path]] | None = None,
     stages: dict[str, Path] | None = None,
     attrition: Path | None = None,
+    ablations: dict[str, Path] | None = None,
 ) -> Path:
     """Write ``out/NEURAL.md`` (and its figure) from the runs and the training curves.
 
@@ -546,13 +596,15 @@ def write_neural(
         lines += _arm_lines(label, ARM_NOTES.get(label, ""), runs, frames)
     if policy.is_file() and arm_runs:
         lines += _platoon_lines(policy)
+    if ablations and train_dirs:
+        first = next(iter(train_dirs.values()))
+        lines += ablation_lines(first, ablations, out, validation_maps)
     lines += [
         "",
         "## Not measured in this report",
         "",
         "- gnn's mean rank on the whole leaderboards (every shipped map and team size, "
         "both worlds): above, only the board's cells of Maps A and B;",
-        "- the ablations: without communication, without the critic, a smaller network.",
     ]
     path = out / "NEURAL.md"
     atomic.write_text(path, "\n".join(lines) + "\n")
@@ -560,6 +612,7 @@ def write_neural(
 
 
 __all__ = [
+    "ABLATIONS",
     "ARMS",
     "ARM_SPECS",
     "ATTRITION_SPEC",
