@@ -128,13 +128,15 @@ def on_change(change: Change) -> GNNState:
 
 
 def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: bool,
-              swapped: int = -1) -> list:  # fmt: skip
+              swapped: int = -1, alone: bool = False) -> list:  # fmt: skip
     """The :class:`~.batch.Decision` of each of ``agents`` deciding at cycle ``t``.
 
     ``own_beliefs``: each decides on its row of ``sim.belief``, except agent ``swapped``,
     whose belief the reference loop has swapped into ``sim.last_visit``. Agents that
     departed in this cycle are seen on their way if ``ss.in_turn``; with ``ss.others``
-    false, an agent's features count no agent but itself.
+    false, an agent's features count no agent but itself. ``alone``: each decision
+    gets its own copy of shared features, so the network embeds its ego graph alone, as
+    when it decides by itself (:func:`waves`).
     """
     from patrol_cli.strategies.neural.batch import Decision
 
@@ -151,11 +153,35 @@ def decisions(ss: GNNState, sim: Any, agents: np.ndarray, t: int, own_beliefs: b
         elif ss.others:
             if shared is None:
                 shared = node_features(ss.view, sim.last_visit, t, *args)
-            x = shared
+            x = shared.copy() if alone else shared
         else:
             x = node_features(ss.view, sim.last_visit, t, *args)
         glob = global_features(ss.view, x, live)
         out.append(Decision(ss.view, x, glob, int(sim.position[a]), x, glob))
+    return out
+
+
+def waves(ss: GNNState, sim: Any, agents: np.ndarray) -> list[np.ndarray]:
+    """``agents``, deciding in turn, cut into runs that can decide in one batch.
+
+    Agent j's decision reads the features of its ego graph alone; an earlier agent's
+    departure changes them only at its node and its target, so it cannot change j's
+    decision unless its node lies within one hop more than j's ego graph. A wave
+    extends while each next agent is that far from every agent already in it; each
+    decision then equals deciding one agent at a time (tested against the twin).
+    """
+    from patrol_cli.strategies.neural.batch import ego
+
+    hops = ss.policy.net.arch.hops + 1
+    out: list[np.ndarray] = []
+    start = 0
+    for j in range(1, agents.size + 1):
+        if j < agents.size:
+            near = ego(ss.view, int(sim.position[agents[j]]), hops).nodes
+            if not np.isin(sim.position[agents[start:j]], near).any():
+                continue
+        out.append(agents[start:j])
+        start = j
     return out
 
 
@@ -196,9 +222,11 @@ def run_segment(g, sim, ss: GNNState, rng, acc, t_end, measure_from, nacc) -> No
         agents = sim.order[:m].copy()
         t = int(sim.t[0])
         if ss.in_turn:
-            for a in agents:
-                chosen = ss.policy.act(decisions(ss, sim, a[None], t, comm), ss.greedy, rng)
-                stepping.depart(g, sim, a, g.offsets[sim.position[a]] + chosen[0])
+            for wave in waves(ss, sim, agents):
+                ds = decisions(ss, sim, wave, t, comm, alone=True)
+                chosen = ss.policy.act(ds, ss.greedy, rng)
+                for a, c in zip(wave, chosen, strict=True):
+                    stepping.depart(g, sim, a, g.offsets[sim.position[a]] + c)
             continue
         chosen = ss.policy.act(decisions(ss, sim, agents, t, comm), ss.greedy, rng)
         ks = g.offsets[sim.position[agents]] + chosen
