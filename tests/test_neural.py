@@ -364,6 +364,23 @@ def test_without_the_critic_its_weights_stay_as_they_were():
         assert unchanged is (not critic)
 
 
+def test_agents_decide_in_one_wave_only_beyond_each_other_s_reach():
+    """line:12, a network of 2 rounds (ego graphs of 3 hops): an agent whose node is
+    within 4 hops of an earlier one's waits for it; farther ones decide together."""
+    from types import SimpleNamespace
+
+    from patrol_cli.sim.state import new_state
+    from patrol_cli.strategies.neural.strategy import GNNState, waves
+
+    _, view = _view("line:12")
+    policy = SimpleNamespace(net=PatrolNet(Architecture(hidden=8, layers=2)))
+    ss = GNNState(view, policy, True, np.ones(12), True, True, {})
+    sim = new_state(12, np.array([0, 5, 9, 11, 4]))
+    cut = [list(w) for w in waves(ss, sim, np.arange(5))]
+    # 0 and 5 are 5 apart; 9 is 4 from 5: a new wave; 11 is 2 from 9; 4 is 5 from 9, 7 from 11.
+    assert cut == [[0, 1], [2], [3, 4]]
+
+
 def test_advantages_are_gae_with_each_step_s_own_discount():
     from patrol_cli.strategies.neural.rollout import Samples
     from patrol_cli.strategies.neural.training import advantages
