@@ -54,10 +54,7 @@ from patrol_cli.studies.leaderboard import AVG, WORST, prepare, ranks
 SPECS = {"ideal": "configs/neural-maps.yaml", "robots": "configs/neural-maps-robots.yaml"}
 #: gnn's other arms on the cells of SPECS, read beside their baselines: label -> world -> spec.
 ARM_SPECS = {
-    "deciding together (the design's first arm)": {
-        "ideal": "configs/neural-maps-together.yaml",
-        "robots": "configs/neural-maps-robots-together.yaml",
-    },
+    "deciding together (the design's first arm)": {"ideal": "configs/neural-maps-together.yaml"},
     "deciding together, moves drawn": {"ideal": "configs/neural-maps-sampled.yaml"},
     "without communication (an ablation)": {"ideal": "configs/neural-maps-alone.yaml"},
 }
