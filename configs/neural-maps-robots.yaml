@@ -1,5 +1,5 @@
 # As neural-maps.yaml, in world: robots (patrolling_sim's Stage runs as the sources support),
-# the greedy policy only.
+# gnn at its defaults only.
 # The same cells (real weights; 2, 5, 10, 15, 25 agents; 10 seeds) beside Single Cycle,
 # the Heuristic Coordinator and Conscientious Reactive, in the paper's protocol.
 name: neural-maps-robots

@@ -452,7 +452,7 @@ def _world_lines(world: str, df: pd.DataFrame, boards: dict[str, Path] | None) -
         "",
         f"## Maps A and B, world: {world}",
         "",
-        "gnn at its defaults (the committed policy, greedy, deciding in turn). Median over "
+        "gnn at its defaults (the committed policy, deciding in turn, moves drawn). Median over "
         "10 seeds of the normalized average idleness (eq. 1 of Santana et al. 2004); "
         "*worst gnn / SC*: the ratio of the medians of the normalized worst idleness.",
         "",

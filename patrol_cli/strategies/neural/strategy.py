@@ -1,8 +1,8 @@
 """``gnn``: the graph-neural patroller as a strategy of the runner.
 
 Every agent that reaches a node scores the node's out-edges with the policy network
-on what it knows (:mod:`.features`) and takes the likeliest (``greedy``, the
-default) or draws one from the run's generator. The agents of one cycle decide
+on what it knows (:mod:`.features`) and draws one from the run's generator (the
+default) or takes the likeliest (``greedy``). The agents of one cycle decide
 ``together``, in one batch, on the picture at the cycle's start: an agent that decided
 before another in the same cycle is seen at its node, not yet on its way, so the
 batch equals deciding one agent at a time (the reference twin, :func:`decide_py`;
@@ -49,7 +49,9 @@ class GNNParams(BaseModel):
     policy: str | None = Field(
         None, description="policy file (torch.save of weights); default: the committed one"
     )
-    greedy: bool = Field(True, description="take the likeliest edge; false: draw from the policy")
+    greedy: bool = Field(
+        False, description="take the likeliest edge; false: draw it from the policy"
+    )
     decide: Literal["together", "in_turn"] = Field(
         "in_turn",
         description="the agents of a cycle decide together on one picture, or in turn, "
