@@ -83,6 +83,7 @@ def test_saved_policy_read_into_compact_tables_plays_the_same(trained, monkeypat
 
     name, task, run_dir, row = trained
     monkeypatch.setattr(learners.layout, "COMPACT_ABOVE", -1)
+    monkeypatch.setattr(learners.layout, "DIRECT_AGENT_MAX", -1)
     env = parallel_env(
         map="map_b", agents=5, observation="gbla", max_cycles=CYCLES, decisions="sequential"
     )

@@ -35,6 +35,7 @@ def make(
     weights="real",
 ):
     monkeypatch.setattr(layout, "COMPACT_ABOVE", -1 if compact else 2**62)
+    monkeypatch.setattr(layout, "DIRECT_AGENT_MAX", -1)
     s = strategies.get(name)
     sim = Simulation(
         load_map(map_name),
@@ -56,6 +57,29 @@ def assert_same_run(a: Simulation, b: Simulation) -> None:
     for x, y in zip(a.state, b.state, strict=True):
         np.testing.assert_array_equal(x, y)
     assert a.rng.bit_generator.state == b.rng.bit_generator.state
+
+
+@pytest.mark.parametrize(
+    ("map_name", "agents", "compact"),
+    [
+        ("grid:5x10", 25, False),  # 41 MB, 1.6 MB an agent: direct
+        ("grid:5x10", 50, True),  # 81 MB in all: compact
+        ("map_a", 1, False),  # 20 MB in all: direct
+        ("map_a", 2, True),  # 41 MB, 20 MB an agent: compact
+        ("map_a", 25, True),
+        ("map_b", 25, False),  # 27 MB
+    ],
+)
+def test_storage_follows_the_table_sizes(map_name, agents, compact):
+    # Compact above COMPACT_ABOVE in all, unless each agent's table is small and the
+    # whole not too large (GBLA's tables, 12 bytes an entry).
+    s = strategies.get("gbla")
+    sim = Simulation(
+        load_map(map_name), s, agents, np.random.default_rng(0), params=s.make_params({})
+    )
+    assert sim.ss.compact == compact
+    entries = learners.state_counts(load_map(map_name))["gbla_entries"]
+    assert layout.stored_compact(layout.ENTRY_BYTES * entries, agents) == compact
 
 
 @pytest.mark.parametrize(("name", "params"), OPTIONS, ids=[f"{n}-{p}" for n, p in OPTIONS])

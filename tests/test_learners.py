@@ -309,6 +309,31 @@ def test_kernel_equals_reference(name, reward, broadcast, options):
             np.testing.assert_array_equal(runs[0].ss.visits, before[1])
 
 
+@pytest.mark.parametrize("name", LEARNERS)
+def test_kernel_equals_reference_on_another_bit_generator(name):
+    # The compiled loop draws from a PCG64 generator's state as a row (the same draws,
+    # inlined); any other bit generator it draws from as it is: both leave the run,
+    # and the generator, where the reference's rng.random() draws do.
+    g = load_map("map_b")
+    for bit_generator in (np.random.PCG64(4), np.random.MT19937(4)):
+        runs = []
+        for backend in ("kernel", "reference"):
+            s = strategies.get(name)
+            runs.append(
+                Simulation(
+                    g,
+                    s,
+                    5,
+                    np.random.Generator(type(bit_generator)(4)),
+                    params=s.make_params({}),
+                    backend=backend,
+                )
+            )
+        assert runs[0].run(3000) == runs[1].run(3000)
+        np.testing.assert_array_equal(runs[0].ss.q, runs[1].ss.q)
+        np.testing.assert_array_equal(runs[0].rng.random(8), runs[1].rng.random(8))
+
+
 def test_adjacent_broadcast_sends_fewer_messages_for_the_same_run():
     g = load_map("map_b")
     full, near = (make(g, "gbla", 8, 1, broadcast=b) for b in ("all", "adjacent"))

@@ -29,6 +29,7 @@ from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from patrol_cli.sim.pcg64 import random as pcg_random
+from patrol_cli.sim.pcg64 import uniform
 from patrol_cli.sim.state import (
     ACTIVE,
     COMM,
@@ -50,8 +51,8 @@ from patrol_cli.sim.state import (
 
 @njit(cache=True, inline="always")
 def randint(rng, k):
-    """Uniform integer in ``[0, k)`` from one ``rng.random()`` draw."""
-    j = np.int64(rng.random() * k)
+    """Uniform integer in ``[0, k)`` from one ``random()`` draw (a Generator or a PCG64 row)."""
+    j = np.int64(uniform(rng) * k)
     return j if j < k else k - 1
 
 

@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from patrol_cli.sim.kernel import calendar, event_loop
+from patrol_cli.sim.pcg64 import STATE, set_generator, to_row, uniform
 from patrol_cli.sim.prefetch import prefetch
 from patrol_cli.sim.state import PARKED
 from patrol_cli.strategies.learners.layout import (
@@ -178,8 +179,8 @@ def _best_of_row(q, qa, qi, k, avail):
 def _decide(sim, ss, rng, agent, t, intentions):
     # Both draws first: an rng call after the arrays are read stops numba pruning
     # their reference counts (measured: ~20 ns of ~100 ns a decision).
-    u = rng.random()
-    v_draw = rng.random()
+    u = uniform(rng)
+    v_draw = uniform(rng)
     last_visit = sim.last_visit
     q = ss.q
     visits = ss.visits
@@ -421,16 +422,43 @@ def _decide_gbla(g, sim, ss, rng, agent, t):
 # for LLVM to inline into kernel.run_segment, and a call costs more than a decision. The
 # loop is compiled without reference counting (it allocates nothing; the calendar is
 # made by the wrapper), so the record fields the hooks read cost no atomic updates.
-@njit(cache=True)
 def run_bbla(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     """:func:`patrol_cli.sim.kernel.event_loop` with BBLA's hooks inlined."""
+    _on_row(_segment_bbla, g, sim, ss, rng, acc, t_end, measure_from, nacc)
+
+
+def run_gbla(g, sim, ss, rng, acc, t_end, measure_from, nacc):
+    """:func:`patrol_cli.sim.kernel.event_loop` with GBLA's hooks inlined."""
+    _on_row(_segment_gbla, g, sim, ss, rng, acc, t_end, measure_from, nacc)
+
+
+def _on_row(segment, g, sim, ss, rng, acc, t_end, measure_from, nacc):
+    """Run ``segment`` drawing from ``rng``'s PCG64 state as a row, then hand the state back.
+
+    The same draws as ``rng.random()`` (:mod:`patrol_cli.sim.pcg64`), inlined into the
+    loop: a numpy Generator's draw is a call through a pointer (measured: 6.8 ns a draw
+    against 2.1, and a decision draws twice; the cycle's shuffle once an agent).
+    Another bit generator is drawn from as it is.
+    """
+    if type(rng.bit_generator) is not np.random.PCG64:
+        segment(g, sim, ss, rng, acc, t_end, measure_from, nacc)
+        return
+    row = np.empty(STATE, np.uint64)
+    to_row(rng, row)
+    try:
+        segment(g, sim, ss, row, acc, t_end, measure_from, nacc)
+    finally:
+        set_generator(rng, row)
+
+
+@njit(cache=True)
+def _segment_bbla(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     mask, cal = calendar(sim.arrive_at, g.longest[0])
     _run_bbla(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 
 
 @njit(cache=True)
-def run_gbla(g, sim, ss, rng, acc, t_end, measure_from, nacc):
-    """:func:`patrol_cli.sim.kernel.event_loop` with GBLA's hooks inlined."""
+def _segment_gbla(g, sim, ss, rng, acc, t_end, measure_from, nacc):
     mask, cal = calendar(sim.arrive_at, g.longest[0])
     _run_gbla(g, sim, ss, rng, acc, t_end, measure_from, nacc, mask, cal)
 

@@ -46,6 +46,12 @@ ENTRY_BYTES = 12
 #: GBLA on Map B at 25 agents (28 MB) runs faster direct; GBLA on Map A at 2 agents
 #: (41 MB) is as fast compact and 50 MB smaller (measured, docs/performance.md).
 COMPACT_ABOVE = 36 * 2**20
+#: ... unless every agent's table is at most this (bytes) and all of them at most
+#: :data:`DIRECT_MAX`: an agent then meets a large part of its small table, which
+#: compact storage barely shrinks, and pays its slot read at every decision (GBLA on a
+#: 5x10 grid at 25 agents, 41 MB: 1.6 MB an agent, 1.4x faster direct, 20 MB more).
+DIRECT_AGENT_MAX = 2 * 2**20
+DIRECT_MAX = 64 * 2**20
 #: A compact pool row holds ``2**POOL_SHIFT`` entries (8 MB of Q, 4 MB of n).
 POOL_SHIFT = 20
 POOL_ROW = 1 << POOL_SHIFT
@@ -429,6 +435,14 @@ class LearnerState(NamedTuple):
         return self.q.reshape(-1), self.visits.reshape(-1)
 
 
+def stored_compact(agent_bytes: int, agents: int) -> bool:
+    """Whether tables of ``agent_bytes`` an agent, for ``agents`` agents, are stored compact."""
+    total = agent_bytes * agents
+    if total <= COMPACT_ABOVE:
+        return False
+    return agent_bytes > DIRECT_AGENT_MAX or total > DIRECT_MAX
+
+
 def level_base(levels: int, intentions: bool) -> int:
     """Values of one neighbour's feature under ``state: levels``: ``L``, or ``L + 1`` for GBLA."""
     return levels + 1 if intentions else levels
@@ -521,7 +535,7 @@ def _prepare(setup: Setup, intentions: bool) -> LearnerState:
         int(p.coordination == "avoid_announced"),
         0,  # EXTRA: filled below
         int(intentions),
-        int(ENTRY_BYTES * r * int(entries.sum()) > COMPACT_ABOVE),
+        int(stored_compact(ENTRY_BYTES * int(entries.sum()), r)),
         int(p.came),
         int(entries.sum()),
         0,
