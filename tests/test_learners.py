@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from numba import njit
 from typer.testing import CliRunner
 
 from patrol_cli import sparse_npz, strategies
@@ -21,7 +22,7 @@ from patrol_cli.maps import load_map
 from patrol_cli.reporting import results
 from patrol_cli.sim import Simulation
 from patrol_cli.strategies import learners
-from patrol_cli.strategies.learners import LearnerParams
+from patrol_cli.strategies.learners import LearnerParams, kernel, layout
 
 LEARNERS = ["bbla", "gbla"]
 GAMMA = 0.8  # Fig. 1's example
@@ -332,6 +333,48 @@ def test_kernel_equals_reference_on_another_bit_generator(name):
         assert runs[0].run(3000) == runs[1].run(3000)
         np.testing.assert_array_equal(runs[0].ss.q, runs[1].ss.q)
         np.testing.assert_array_equal(runs[0].rng.random(8), runs[1].rng.random(8))
+
+
+@njit
+def _guess(last_visit, ints, agent, intentions):
+    """``kernel._guess_local`` of an agent, as ``kernel._look_ahead`` calls it."""
+    v = ints[ints[layout.NODE] + agent]
+    base = ints[ints[layout.OFFSETS] + v]
+    k = ints[ints[layout.OFFSETS] + v + 1] - base
+    came = ints[ints[layout.CAME] + agent]
+    first = ints[layout.NEIGHBORS] + base
+    return kernel._guess_local(last_visit, ints, ints[layout.INTENT], first, k, came, intentions)
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_the_look_ahead_asks_for_the_state_the_agent_is_in(name):
+    # Before a cycle's first decision, kernel._look_ahead asks for the lines of each
+    # decider's state: its guess is the state the reference observes (no decider of
+    # the cycle having announced yet), for every agent at every cycle.
+    g = load_map("map_a")
+    sim = make(g, name, 6, 2, weights="unit")
+    for _ in range(40):
+        sim.run(1)
+        for agent in range(6):
+            want = learners.observe_py(sim.g_full, sim.state, sim.ss, agent, sim.t, name == "gbla")[
+                0
+            ]
+            assert _guess(sim.state.last_visit, sim.ss.ints, agent, name == "gbla") == want
+
+
+@pytest.mark.parametrize(("map_name", "compact"), [("grid:5x10", False), ("map_a", True)])
+def test_kernel_equals_reference_when_the_tables_are_read_ahead(map_name, compact):
+    # GBLA at 25 agents: tables above LOOK_AHEAD_ABOVE, so every cycle's first decision
+    # prefetches the others' lines (direct; compact: slots, then rows). Hints only.
+    g = load_map(map_name)
+    runs = [make(g, "gbla", 25, 1, backend=b, weights="unit") for b in ("kernel", "reference")]
+    ss = runs[0].ss
+    assert ss.compact == compact
+    assert ss.n_agents * ss.layout[1] * layout.ENTRY_BYTES > layout.LOOK_AHEAD_ABOVE
+    assert runs[0].run(300) == runs[1].run(300)
+    q = [learners.dense_tables(r.ss)[0] for r in runs]
+    np.testing.assert_array_equal(q[0], q[1])
+    assert runs[0].rng.bit_generator.state == runs[1].rng.bit_generator.state
 
 
 def test_adjacent_broadcast_sends_fewer_messages_for_the_same_run():

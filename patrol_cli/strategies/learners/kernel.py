@@ -31,6 +31,8 @@ from patrol_cli.strategies.learners.layout import (
     COUNT_MAX,
     DEPART,
     DISCOUNT,
+    ENTRIES,
+    ENTRY_BYTES,
     EPSILON,
     EXTRA,
     IN_NEIGHBORS,
@@ -39,6 +41,7 @@ from patrol_cli.strategies.learners.layout import (
     LEARNING,
     LEVEL_RATE,
     LEVELS,
+    LOOK_AHEAD_ABOVE,
     MESSAGES,
     NEIGHBORS,
     NODE,
@@ -176,6 +179,100 @@ def _best_of_row(q, qa, qi, k, avail):
 
 
 @njit(cache=True, inline="always")
+def _guess_local(last_visit, ints, intent, first, k, came, intentions):
+    """The paper's state (§4.4) of an agent at a node whose neighbours start at ``first``.
+
+    What :func:`_decide` computes for ``state: paper``, but for the announcements of
+    the cycle's earlier deciders, which are not made yet: a guess, for a prefetch.
+    """
+    hi = 0
+    lo = 0
+    oldest = last_visit[ints[first]]
+    newest = oldest
+    for i in range(1, k):
+        x = last_visit[ints[first + i]]
+        older = x < oldest
+        newer = x > newest
+        hi = i if older else hi
+        oldest = x if older else oldest
+        lo = i if newer else lo
+        newest = x if newer else newest
+    local = (came * k + hi) * k + lo
+    if intentions:
+        announced = 0
+        for i in range(k):
+            if ints[intent + ints[first + i]] > 0:
+                announced |= 1 << i
+        local = (local << k) | announced
+    return local
+
+
+@njit(cache=True, inline="always")
+def _look_ahead(sim, ss, intentions):
+    """Ask for the table lines every agent deciding in this cycle will read, at once.
+
+    The cycle's deciders are known before the first decides (``sim.order``): their
+    entries to update, and the rows of the states they are in (guessed: an earlier
+    decider's announcement may change a GBLA state), are asked for together, so the
+    cache misses overlap instead of coming one decision after another. Compact tables
+    take two rounds: every state's slot, then the rows they point to. Prefetches are
+    hints: a wrong guess fetches a line for nothing and changes no value.
+    """
+    order = sim.order
+    m = sim.n_order[0]
+    last_visit = sim.last_visit
+    q = ss.q
+    visits = ss.visits
+    slots = ss.slots
+    ints = ss.ints
+    offsets = ints[OFFSETS]
+    neighbors = ints[NEIGHBORS]
+    intent = ints[INTENT]
+    node_at = ints[NODE]
+    came_at = ints[CAME]
+    slot_at = ints[PREV]
+    cfg = ints[CFG]
+    compact = ints[cfg + COMPACT] != 0
+    paper = ints[cfg + LEVELS] == 0
+    bits = ints[cfg + ONE_BITS]
+    s_offset = ints[S_OFFSET]
+    q_offset = ints[Q_OFFSET]
+    for i in range(m):
+        b = order[i]
+        p = ints[slot_at + b]
+        if p >= 0:
+            pa = p >> POOL_SHIFT if compact else b
+            pi = p & (POOL_ROW - 1) if compact else p
+            prefetch(q, pa, pi)
+            prefetch(visits, pa, pi)
+        if paper:
+            v = ints[node_at + b]
+            base = ints[offsets + v]
+            k = ints[offsets + v + 1] - base
+            local = _guess_local(
+                last_visit, ints, intent, neighbors + base, k, ints[came_at + b], intentions
+            )
+            if compact:
+                prefetch(slots, b, ints[s_offset + v] + local)
+            else:
+                prefetch(q, b, ints[q_offset + v] + local * k)
+    if not (compact and paper):
+        return
+    for i in range(m):
+        b = order[i]
+        v = ints[node_at + b]
+        base = ints[offsets + v]
+        k = ints[offsets + v + 1] - base
+        local = _guess_local(
+            last_visit, ints, intent, neighbors + base, k, ints[came_at + b], intentions
+        )
+        at = np.int64(slots[b, ints[s_offset + v] + local])
+        if at != 0:
+            row = at - 1 if at > 0 else (-at - 1) >> bits
+            prefetch(q, row >> POOL_SHIFT, row & (POOL_ROW - 1))
+
+
+@njit(cache=True, inline="always")
 def _decide(sim, ss, rng, agent, t, intentions):
     # Both draws first: an rng call after the arrays are read stops numba pruning
     # their reference counts (measured: ~20 ns of ~100 ns a decision).
@@ -206,6 +303,8 @@ def _decide(sim, ss, rng, agent, t, intentions):
     compact = ints[cfg + COMPACT] != 0
     bits = ints[cfg + ONE_BITS]
     r = ints[cfg + AGENTS]
+    if agent == sim.order[0] and r * ints[cfg + ENTRIES] * ENTRY_BYTES > LOOK_AHEAD_ABOVE:
+        _look_ahead(sim, ss, intentions)  # the cycle's first decision, in a large table
     v = ints[node_at]
     base = ints[offsets + v]
     k = ints[offsets + v + 1] - base

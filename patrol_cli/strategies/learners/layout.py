@@ -52,6 +52,11 @@ COMPACT_ABOVE = 36 * 2**20
 #: 5x10 grid at 25 agents, 41 MB: 1.6 MB an agent, 1.4x faster direct, 20 MB more).
 DIRECT_AGENT_MAX = 2 * 2**20
 DIRECT_MAX = 64 * 2**20
+#: Tables larger than this (bytes, all agents in the state layout; the L3 cache of the
+#: machine measured, 32 MB) are read ahead: at a cycle's first decision the lines every
+#: decider of the cycle will read are asked for together (``kernel._look_ahead``). In
+#: smaller tables the lines are in the caches and the look-ahead only costs (BBLA -5 %).
+LOOK_AHEAD_ABOVE = 32 * 2**20
 #: A compact pool row holds ``2**POOL_SHIFT`` entries (8 MB of Q, 4 MB of n).
 POOL_SHIFT = 20
 POOL_ROW = 1 << POOL_SHIFT
