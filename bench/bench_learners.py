@@ -11,7 +11,14 @@ then a table. Targets: BBLA >= 16 M decisions/s and GBLA >= 12 M with
 unit weights, >= 12 M and >= 9 M with real weights; GBLA on Map A >= 6 M; peak RSS
 <= 300 MB. ``--repeat 3`` runs every case three times and keeps the best.
 
-    python bench/bench_learners.py [--cycles N] [--repeat K]
+Then the yardstick: ``patrol train`` (the whole process) of BBLA and GBLA on a 5x10
+grid with unit weights, 25 agents, 6 M cycles, run alternately with a hand-written
+numba loop doing the same learning (``../shared/bench/reference_learner.py`` beside
+the checkout, skipped when it is not there), and the ratio of their wall times
+(>= 1: ``patrol train`` as fast). ``train_wall_s`` is the training alone; the rest of
+the process is start-up, evaluation and the files.
+
+    python bench/bench_learners.py [--cycles N] [--repeat K] [--only 0,4] [--yardstick-only]
 """
 
 from __future__ import annotations
@@ -21,9 +28,12 @@ import json
 import os
 import platform
 import resource
+import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from patrol_cli import machine as machine_info
 
@@ -115,6 +125,79 @@ def run_case(
     }
 
 
+#: The hand-written numba loop of the yardstick, beside the checkout (not in a user's clone).
+YARDSTICK = Path(__file__).resolve().parents[2] / "shared" / "bench" / "reference_learner.py"
+#: The yardstick's case: its grid, unit weights, its population.
+YARDSTICK_CASE = {"maps": ["grid:5x10"], "weights": "unit", "agents": [25], "seeds": [0]}
+
+
+def yardstick_pair(strategy: str, cycles: int) -> dict:
+    """One ``patrol train`` of the yardstick's case and one yardstick run, wall times."""
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = Path(tmp) / "spec.json"  # JSON is YAML
+        spec.write_text(
+            json.dumps(
+                {
+                    "name": "yardstick",
+                    **YARDSTICK_CASE,
+                    "strategies": [strategy],
+                    "start": "random",
+                    "train": {"cycles": cycles, "log_every": 100_000, "checkpoint_every": cycles},
+                    "eval": {"cycles": 23_000, "warmup": 2_000},
+                }
+            )
+        )
+        out = Path(tmp) / "out"
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "patrol_cli", "train", str(spec), "--out", str(out)]
+            + ["--workers", "1"],
+            capture_output=True,
+            check=True,
+        )
+        patrol_s = time.perf_counter() - t0
+        metrics = json.loads(next(out.glob("*/metrics.json")).read_text())
+    child = subprocess.run(
+        [sys.executable, str(YARDSTICK), "25", str(cycles), strategy],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    yard_s = float(child.stdout.split()[1])
+    return {
+        "yardstick_case": strategy,
+        "cycles": cycles,
+        "patrol_train_s": round(patrol_s, 2),
+        "train_wall_s": metrics["train_wall_s"],
+        "yardstick_s": yard_s,
+        "ratio_process": round(yard_s / patrol_s, 3),
+        "ratio_training": round(yard_s / metrics["train_wall_s"], 3),
+    }
+
+
+def yardstick(repeat: int) -> None:
+    """Print each learner's pairs and their medians (nothing when the yardstick is absent)."""
+    if not YARDSTICK.exists():
+        print(json.dumps({"yardstick": f"skipped: {YARDSTICK} not found"}), flush=True)
+        return
+    for strategy in ("bbla", "gbla"):
+        yardstick_pair(strategy, 20_000)  # compile, or load the caches
+        rows = [yardstick_pair(strategy, 6_000_000) for _ in range(repeat)]
+        for row in rows:
+            print(json.dumps(row), flush=True)
+        med = {
+            k: round(float(statistics.median(r[k] for r in rows)), 3)
+            for k in ("patrol_train_s", "train_wall_s", "yardstick_s")
+        }
+        print(
+            f"{strategy}: patrol train {med['patrol_train_s']:.2f} s (training "
+            f"{med['train_wall_s']:.2f}), yardstick {med['yardstick_s']:.2f} s: "
+            f"{med['yardstick_s'] / med['patrol_train_s']:.2f}x whole process, "
+            f"{med['yardstick_s'] / med['train_wall_s']:.2f}x training (target >= 1)",
+            flush=True,
+        )
+
+
 def machine() -> dict:
     """What the numbers were measured on, and the load average when they were."""
     return {
@@ -130,6 +213,7 @@ def main() -> None:
     ap.add_argument("--cycles", type=int, default=6_000_000, help="Training cycles per case.")
     ap.add_argument("--repeat", type=int, default=1, help="Runs per case; the best is kept.")
     ap.add_argument("--only", help="Comma-separated case numbers (0-based) to run.")
+    ap.add_argument("--yardstick-only", action="store_true", help="Only the yardstick pairs.")
     ap.add_argument("--case", type=int, help=argparse.SUPPRESS)  # child process: one case
     args = ap.parse_args()
     if args.case is not None:
@@ -139,6 +223,9 @@ def main() -> None:
         print(json.dumps(run_case(strategy, map_name, weights, agents, cycles, params)), flush=True)
         return
     print(json.dumps({"machine": machine()}), flush=True)
+    if args.yardstick_only:
+        yardstick(max(args.repeat, 3))
+        return
     rows = []
     chosen = [int(x) for x in args.only.split(",")] if args.only else range(len(CASES))
     for i in chosen:
@@ -168,6 +255,8 @@ def main() -> None:
             f"{r['wall_s']:7.2f} {r['decisions_per_s'] / 1e6:12.2f} {ok:>6} {rss} "
             f"{r['eval_normalized_average_idleness']:14.3f} {r['params'] or ''}"
         )
+    if not args.only:
+        yardstick(max(args.repeat, 3))
     print(json.dumps({"load_average_end": [round(x, 2) for x in os.getloadavg()]}))
 
 
