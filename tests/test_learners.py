@@ -310,6 +310,7 @@ def test_kernel_equals_reference(name, reward, broadcast, options):
             np.testing.assert_array_equal(runs[0].ss.visits, before[1])
 
 
+@pytest.mark.slow  # compiles both loops for a Generator of MT19937 (about a minute)
 @pytest.mark.parametrize("name", LEARNERS)
 def test_kernel_equals_reference_on_another_bit_generator(name):
     # The compiled loop draws from a PCG64 generator's state as a row (the same draws,
