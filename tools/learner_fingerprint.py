@@ -87,8 +87,9 @@ def cases() -> list[tuple[str, str, str, int, dict, int]]:
             15_000,
         )
     )
+    # gnn (the neural extra, a policy file) is pinned by tests/test_neural.py instead.
     for name in strategies.REGISTRY:
-        if not strategies.REGISTRY[name].learner:
+        if not strategies.REGISTRY[name].learner and name != "gnn":
             for map_name, agents in (("map_a", 3), ("map_b", 10)):
                 out.append((name, map_name, "real", agents, {}, 0))
     return out
