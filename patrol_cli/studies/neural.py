@@ -399,13 +399,16 @@ def _training_lines(curves: dict[str, pd.DataFrame], out: Path) -> list[str]:
 def stage_validations(stages: dict[str, Path], out: Path, maps: int) -> dict[str, pd.DataFrame]:
     """Each training stage's policy on the held-out maps (``out/validation-<stage>.csv``).
 
-    A stage whose policy file is absent (a clone that did not train) is read from its
-    committed table, if any.
+    A table newer than its policy file is read, not recomputed; so is the committed table
+    of a stage whose policy file is absent (a clone that did not train).
     """
     found = {}
     for stage, policy in stages.items():
         csv = out / f"validation-{stage}.csv"
-        if policy.is_file():
+        fresh = csv.is_file() and (
+            not policy.is_file() or csv.stat().st_mtime > policy.stat().st_mtime
+        )
+        if policy.is_file() and not fresh:
             found[stage] = validation(policy, maps)
             atomic.write_text(csv, found[stage].to_csv(index=False))
         elif csv.is_file():
