@@ -296,13 +296,15 @@ def test_training_is_deterministic_and_resumes_as_if_uninterrupted(tmp_path, dec
     again.run(progress=False)
     cut = Trainer(_tiny(updates=1, decide=decide), tmp_path / "c")
     cut.run(progress=False)
-    # The checkpoint of a 1-update run, continued by the 2-update spec.
-    (tmp_path / "d").mkdir()
-    state = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=True)
-    state["config"] = _tiny(decide=decide).model_dump(mode="json")
-    torch.save(state, tmp_path / "d" / "checkpoint.pt")
-    resumed = Trainer(_tiny(decide=decide), tmp_path / "d")
+    # The 1-update run's checkpoint, continued by the 2-update spec.
+    resumed = Trainer(_tiny(decide=decide), tmp_path / "c")
     resumed.run(resume=True, progress=False)
+    # A spec that differs in anything but its updates is refused; so is one it is past.
+    other = "in_turn" if decide == "together" else "together"
+    for spec in (_tiny(decide=other), _tiny(decide=decide, critic=False),
+                 _tiny(decide=decide, updates=1)):  # fmt: skip
+        with pytest.raises(PatrolError, match="checkpoint.pt: "):
+            Trainer(spec, tmp_path / "c").run(resume=True, progress=False)
     for k, v in whole.net.state_dict().items():
         assert torch.equal(v, again.net.state_dict()[k])
         assert torch.equal(v, resumed.net.state_dict()[k])
@@ -353,7 +355,16 @@ def test_training_starts_from_a_policy_file_of_its_architecture(tmp_path):
 
 
 def test_without_the_critic_its_weights_stay_as_they_were():
-    from patrol_cli.strategies.neural.training import Trainer
+    from patrol_cli.strategies.neural.training import Trainer, actor_fn, episodes_for
+
+    cfg = _tiny()
+    ep = episodes_for(cfg, np.random.default_rng(0))[0]
+    assert ep.step()
+    ds = ep.decisions(ep.deciders())
+    net = PatrolNet(cfg.architecture())
+    for critic in (True, False):
+        _, _, value = actor_fn(net, np.random.default_rng(1), torch.device("cpu"), critic)(ds)
+        assert bool(np.all(value == 0)) is (not critic)
 
     for critic in (True, False):
         t = Trainer(_tiny(critic=critic), "/nonexistent")

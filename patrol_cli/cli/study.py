@@ -424,13 +424,13 @@ def neural_cmd(
         ),
     ] = None,
     train: Annotated[
-        Path,
+        Path | None,
         typer.Option(
-            help="The training's directory (curve.csv, policy.pt); by default its two stages, "
+            help="The training's directory (curve.csv, policy.pt); default: the two stages, "
             "results/neural/train and results/neural/train-in-turn.",
             file_okay=False,
         ),
-    ] = Path("results/neural/train"),
+    ] = None,
     learners: Annotated[
         Path,
         typer.Option(help="The learners' board runs (gbla[preset=beyond2]).", file_okay=False),
@@ -494,9 +494,11 @@ def neural_cmd(
         stats = {"passes": passes, "decisions": decisions, "seconds": seconds}
     board_dirs = {w: boards / p for w, p in neural.BOARDS.items()}
     train_dirs = {label: Path(d) for label, d in neural.TRAIN_DIRS.items()}
-    if train != Path(neural.TRAIN_DIRS["first"]):
-        train_dirs = {"training": train}
+    if train is not None:
+        train_dirs = {"given": train}
     stages = {label: d / "policy.pt" for label, d in train_dirs.items()}
+    if policy is not None:
+        stages = {"given": policy}
     ablations = {label: Path(d) for label, d in neural.ABLATIONS.items()}
     path = neural.write_neural(runs, train_dirs, policy or DEFAULT_POLICY, out, learners,
                                board_dirs, stats, _wall(report_only, wall, t0),

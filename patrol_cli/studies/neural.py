@@ -23,9 +23,10 @@ after the design's greedy arm on Maps A and B had moved in platoons):
 * the arms: :data:`ARMS`, ``decide`` (together, in turn) x ``greedy`` (true, drawn);
 * the maps: :data:`VALIDATION_MAPS` maps and teams drawn from the training distribution
   with :data:`VALIDATION_SEED`, the ideal world, each arm and SC, HC, CR on each;
-* the rule: the arm with the lowest median of gnn / SC over the maps becomes ``gnn``'s
-  default and plays ``configs/neural-maps*.yaml``; an arm within 0.01 of the lowest is
-  preferred if it is greedy (deterministic), then if it decides together (the design's).
+* the rule: on the committed policy's table (below), the arm with the lowest median of
+  gnn / SC over the maps becomes ``gnn``'s default and plays ``configs/neural-maps*.yaml``;
+  an arm within 0.01 of the lowest is preferred if it is greedy (deterministic), then if
+  it decides together (the design's).
   Every arm's figures are reported; the design's arm keeps its own section.
 
 Which policy is committed, fixed before the second training stage ran: the first
@@ -134,7 +135,11 @@ def _verdict(held: int, of: int) -> str:
     return f"{'PASS' if held == of and of else 'FAIL'} ({held} of {of} cells)"
 
 
-def _goal_lines(t: pd.DataFrame, verdicts: dict[str, tuple[int, int]]) -> list[str]:
+JUDGED = ("average", "worst", "coverage")
+
+
+def _goal_lines(t: pd.DataFrame, verdicts: dict[str, tuple[int, int]],
+                judged: tuple[str, ...] = JUDGED) -> list[str]:  # fmt: skip
     lines = [
         "| map | agents | gnn | SC | HC | CR | gnn / SC | worst gnn / SC "
         "| runs with a node unvisited |",
@@ -146,17 +151,16 @@ def _goal_lines(t: pd.DataFrame, verdicts: dict[str, tuple[int, int]]) -> list[s
             f"{r.hc:.2f} | {r.cr:.2f} | {r.avg_ratio:.2f} | {r.worst_ratio:.2f} | "
             f"{r.unvisited_runs} of {r.runs} |"
         )
-    lines += [
-        "",
-        f"- average at or below SC's in every cell: {_verdict(*verdicts['average'])}; "
+    said = {
+        "average": f"- average at or below SC's in every cell: {_verdict(*verdicts['average'])}; "
         f"gnn / SC from {t['avg_ratio'].min():.2f} to {t['avg_ratio'].max():.2f} "
         f"(median {t['avg_ratio'].median():.2f})",
-        f"- worst within 2x SC's in every cell: {_verdict(*verdicts['worst'])}; "
+        "worst": f"- worst within 2x SC's in every cell: {_verdict(*verdicts['worst'])}; "
         f"up to {t['worst_ratio'].max():.2f}x",
-        f"- no run leaves a node unvisited: {_verdict(*verdicts['coverage'])}; "
+        "coverage": f"- no run leaves a node unvisited: {_verdict(*verdicts['coverage'])}; "
         f"{int(t['unvisited_runs'].sum())} of {int(t['runs'].sum())} runs do",
-    ]
-    return lines
+    }
+    return [*lines, "", *(said[k] for k in judged)]
 
 
 def curve_figure(curves: dict[str, pd.DataFrame], path: Path) -> None:
@@ -196,7 +200,7 @@ ARMS = {
     "gnn in turn drawn": {"decide": "in_turn", "greedy": False},
 }
 BASELINES = ("cr", "hc", "sc")
-#: The tolerance of the rule above: arms this close to the best count as tied with it.
+#: The tolerance of both rules above: arms (or stages) this close to the best tie with it.
 TIE = 0.01
 
 
@@ -399,20 +403,20 @@ def _training_lines(curves: dict[str, pd.DataFrame], out: Path) -> list[str]:
 def stage_validations(stages: dict[str, Path], out: Path, maps: int) -> dict[str, pd.DataFrame]:
     """Each training stage's policy on the held-out maps (``out/validation-<stage>.csv``).
 
-    A table newer than its policy file is read, not recomputed; so is the committed table
-    of a stage whose policy file is absent (a clone that did not train).
+    A whole table (``maps`` rows, every arm) newer than its policy file is read, not
+    recomputed; so is the committed table of a stage whose policy file is absent (a
+    clone that did not train).
     """
     found = {}
     for stage, policy in stages.items():
         csv = out / f"validation-{stage}.csv"
-        fresh = csv.is_file() and (
-            not policy.is_file() or csv.stat().st_mtime > policy.stat().st_mtime
-        )
-        if policy.is_file() and not fresh:
+        table = pd.read_csv(csv) if csv.is_file() else None
+        whole = table is not None and len(table) == maps and {*BASELINES, *ARMS} <= set(table)
+        if policy.is_file() and not (whole and csv.stat().st_mtime > policy.stat().st_mtime):
             found[stage] = validation(policy, maps)
             atomic.write_text(csv, found[stage].to_csv(index=False))
-        elif csv.is_file():
-            found[stage] = pd.read_csv(csv)
+        elif whole:
+            found[stage] = table
     return found
 
 
@@ -427,7 +431,33 @@ def committed_stage(validations: dict[str, pd.DataFrame]) -> str:
     return next(k for k in stages if score(validations[k]) <= best + TIE)
 
 
-def _validation_section(validations: dict[str, pd.DataFrame], maps: int) -> list[str]:
+def default_arm() -> str:
+    """The label in :data:`ARMS` of ``gnn``'s default parameters."""
+    from patrol_cli.strategies.neural.strategy import GNNParams
+
+    fields = GNNParams.model_fields
+    mine = {k: fields[k].default for k in ("decide", "greedy")}
+    return next((label for label, p in ARMS.items() if p == mine), str(mine))
+
+
+def _rule_lines(validations: dict[str, pd.DataFrame], stages: dict[str, Path],
+                policy: Path) -> list[str]:  # fmt: skip
+    """Whether the committed policy and gnn's defaults are the ones the rules pick."""
+    stage = committed_stage(validations)
+    chosen, default = chosen_arm(validations[stage]), default_arm()
+    lines = [f"- committed by the rule: the **{stage}** stage's policy; its chosen arm: "
+             f"**{chosen}**; gnn's default: {default} "
+             f"({'as the rule says' if chosen == default else 'NOT the rule''s arm'})"]  # fmt: skip
+    source = stages.get(stage)
+    if source is not None and source.is_file() and policy.is_file():
+        same = source.read_bytes() == policy.read_bytes()
+        lines.append(f"- the evaluated policy is the {stage} stage's: "
+                     f"{'yes' if same else 'NO, another file'}")  # fmt: skip
+    return lines
+
+
+def _validation_section(validations: dict[str, pd.DataFrame], maps: int,
+                        stages: dict[str, Path], policy: Path) -> list[str]:  # fmt: skip
     if not validations:
         return []
     lines = [
@@ -443,10 +473,7 @@ def _validation_section(validations: dict[str, pd.DataFrame], maps: int) -> list
     ]
     for stage, v in validations.items():
         lines += ["", f"### The {stage} stage's policy", "", *_validation_lines(v)]
-    if len(validations) > 1:
-        lines += ["", f"- committed by the rule: the **{committed_stage(validations)}** "
-                  "stage's policy"]  # fmt: skip
-    return lines
+    return [*lines, "", *_rule_lines(validations, stages, policy)]
 
 
 def _world_lines(world: str, df: pd.DataFrame, boards: dict[str, Path] | None) -> list[str]:
@@ -455,7 +482,7 @@ def _world_lines(world: str, df: pd.DataFrame, boards: dict[str, Path] | None) -
         "",
         f"## Maps A and B, world: {world}",
         "",
-        "gnn at its defaults (the committed policy, deciding in turn, moves drawn). Median over "
+        f"gnn at its defaults (the committed policy; arm: {default_arm()}). Median over "
         "10 seeds of the normalized average idleness (eq. 1 of Santana et al. 2004); "
         "*worst gnn / SC*: the ratio of the medians of the normalized worst idleness.",
         "",
@@ -499,6 +526,7 @@ def attrition_lines(runs: Path) -> list[str]:
         return []
     t, verdicts = goal(_read(runs))
     held = sum(1 for r in t.itertuples() if r.avg_ratio <= 1.0 and r.unvisited_runs == 0)
+    judged = ("average", "coverage")
     return [
         "",
         "## Attrition",
@@ -507,7 +535,7 @@ def attrition_lines(runs: Path) -> list[str]:
         "with the run's generator, leave; medians over 10 seeds of the whole window "
         "(before and after the loss), ideal world.",
         "",
-        *_goal_lines(t, verdicts),
+        *_goal_lines(t, verdicts, judged),
         "",
         f"- at or below SC with every node visited, on every map: {_verdict(held, len(t))}",
     ]
@@ -544,9 +572,9 @@ def ablation_lines(first: Path, ablations: dict[str, Path], out: Path, maps: int
             continue
         c = pd.read_csv(csv)
         c = c[(c["update"] > 10) & (c["update"] <= ABLATION_UPDATES)]
-        held = ["(its update-20 policy was not kept)", ""]
+        held = ["(its update-20 policy was not kept)" if policy is None else "not validated", ""]
         if policy is not None:
-            key = f"ablation-{policy.parent.name.removeprefix('ablation-')}"
+            key = policy.parent.name
             v = stage_validations({key: policy}, out, maps).get(key)
             if v is not None:
                 held = [f"{(v[a] / v[SC]).median():.2f}" for a in ("gnn", "gnn in turn")]
@@ -582,9 +610,10 @@ def write_neural(
         raise PatrolError("no results of configs/neural-maps*.yaml: run make reproduce-neural")
     curves = {label: pd.read_csv(d / "curve.csv") for label, d in train_dirs.items()
               if (d / "curve.csv").is_file()}  # fmt: skip
-    validations = stage_validations(stages or {"committed": policy}, out, validation_maps)
+    stages = stages or {"committed": policy}
+    validations = stage_validations(stages, out, validation_maps)
     lines = [*_header(policy, wall_s, batch_stats), *_training_lines(curves, out),
-             *_validation_section(validations, validation_maps)]  # fmt: skip
+             *_validation_section(validations, validation_maps, stages, policy)]  # fmt: skip
     for world, df in frames.items():
         lines += _world_lines(world, df, boards)
     if "ideal" in frames:

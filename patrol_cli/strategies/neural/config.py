@@ -36,7 +36,9 @@ class NeuralTraining(BaseModel):
     )
     max_grad_norm: float = Field(1.0, gt=0)
     decide: Literal["together", "in_turn"] = Field(
-        "together", description="the agents of a cycle decide together or in turn (gnn's decide)"
+        "together",
+        description="the agents of a cycle decide together (the default here) or in turn "
+        "(gnn's decide, whose default is in_turn)",
     )
     worlds: tuple[str, ...] = ("ideal", "robots")
     maps: MapDistribution = MapDistribution()

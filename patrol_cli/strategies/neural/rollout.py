@@ -4,7 +4,8 @@ An :class:`Episode` is one patrol of a generated map (:mod:`.training_maps`), in
 ideal world or another, stepped by the compiled loop's visit phase
 (:func:`patrol_cli.sim.stepping.visit_phase`) with the network deciding between its
 calls, as :func:`.strategy.run_segment` does in evaluation. :func:`play` runs many
-episodes side by side, every cycle's decisions of all of them in one batch.
+episodes side by side, the decisions of all of them batched: a cycle's at once, or
+(in turn) each episode's first deciding agent, then its second, and so on.
 
 The objective (per semi-Markov step, discounted)
     Agent ``a``'s step k runs from its decision at ``t_k`` to its next at
@@ -131,16 +132,10 @@ class Episode:
         return out
 
     def depart(self, agents: np.ndarray, chosen: np.ndarray) -> None:
-        """Send ``agents`` along their ``chosen`` out-edges (indices at their nodes).
-
-        ``agents`` is the whole cycle's order, or one agent deciding in turn.
-        """
+        """Send ``agents`` along their ``chosen`` out-edges (indices at their nodes), in order."""
         ks = (self.g.offsets[self.sim.position[agents]] + chosen).astype(np.int64)
-        if agents.size == self.sim.n_order[0]:
-            stepping.depart_order(self.g, self.sim, ks)
-        else:
-            for a, k in zip(agents, ks, strict=True):
-                stepping.depart(self.g, self.sim, a, k)
+        for a, k in zip(agents, ks, strict=True):
+            stepping.depart(self.g, self.sim, a, k)
 
 
 def _visits(ep: Episode, samples: Samples, agents: np.ndarray) -> None:

@@ -60,7 +60,7 @@ class GNNParams(BaseModel):
     others: bool = Field(
         True,
         description="see the other agents (their targets, where they stand); false: each "
-        "agent sees itself alone (an ablation)",
+        "agent sees itself alone, knowing only the team's size (an ablation)",
     )
     device: str = Field("cpu", description="torch device: cpu, or cuda where a GPU is present")
 
@@ -174,6 +174,8 @@ def waves(ss: GNNState, sim: Any, agents: np.ndarray) -> list[np.ndarray]:
     """
     from patrol_cli.strategies.neural.batch import ego
 
+    if not ss.others:  # nobody sees anybody: one wave
+        return [agents]
     hops = ss.policy.net.arch.hops + 1
     out: list[np.ndarray] = []
     start = 0

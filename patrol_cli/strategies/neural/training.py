@@ -1,14 +1,16 @@
 r"""Training the graph-neural patroller: MAPPO with TorchRL's losses, on generated maps.
 
 One update (:func:`update`): every process plays ``episodes`` patrols of freshly drawn
-maps and teams (:mod:`.training_maps`), in worlds drawn from ``worlds``, all
-decisions of a cycle in one batch (:func:`.rollout.play`); the advantages are TorchRL's
+maps and teams (:mod:`.training_maps`), in worlds drawn from ``worlds``, the
+decisions of a cycle in one batch or, with ``decide: in_turn``, agent after agent
+(:func:`.rollout.play`); the advantages are TorchRL's
 generalized advantage estimate over each agent's steps, with each step's own
 discount ``γ_k`` (:mod:`.rollout`); then ``epochs`` passes of TorchRL's clipped PPO
 loss (``ClipPPOLoss``: the clipped surrogate of Schulman et al. 2017, the critic's
 loss and an entropy bonus) over minibatches. The policy is shared by every agent and
 decides on each agent's own view (decentralised execution); the critic reads the true
-state (centralised training): MAPPO (Yu et al., NeurIPS 2022).
+state (centralised training): MAPPO (Yu et al., NeurIPS 2022). ``init`` starts from a
+policy file's weights; ``critic: false`` drops the critic (an ablation).
 
 Processes: ``processes: P`` trains with P processes under ``torch.distributed``
 (gloo, on one machine): each plays its own episodes (its own seeds), the gradients
@@ -18,8 +20,9 @@ Process 0 writes the files.
 
 Files in the output directory: ``policy.pt`` (the last policy, weights only,
 :mod:`.policy`), ``checkpoint.pt`` (network, optimiser, the update reached: ``resume``
-continues from it), ``curve.csv`` (one row per update) and ``tensorboard/`` (the
-same figures, when the tensorboard package is installed). Randomness: update ``u`` of
+continues from it, also under a spec that asks for more updates), ``curve.csv`` (one
+row per update) and ``tensorboard/`` (the same figures, when the tensorboard package is
+installed). Randomness: update ``u`` of
 process ``p`` draws everything from ``numpy.random.default_rng([seed, p, u])``, so a
 resumed training continues as an uninterrupted one would (tested).
 """
@@ -36,6 +39,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from pydantic import ValidationError
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torchrl.modules import MaskedCategorical, ProbabilisticActor, ValueOperator
@@ -87,8 +91,9 @@ def actor_fn(net: PatrolNet, rng: np.random.Generator, device: torch.device,
              critic: bool = True) -> Callable:  # fmt: skip
     """``act(decisions) -> (chosen, log_prob, value)``: sample from the policy with ``rng``.
 
-    Without the ``critic`` every value is 0, so GAE's advantages are the discounted
-    rewards that follow alone.
+    Without the ``critic`` every value is 0, so GAE's advantages are the rewards that
+    follow, each step discounted by its own γ_k times λ: no baseline, and with λ < 1 a
+    shorter horizon too.
     """
 
     def act(decisions: list[Decision]):
@@ -179,17 +184,27 @@ class Trainer:
         """Continue from the checkpoint (PatrolError: damaged, or of another spec)."""
         try:
             state = torch.load(self.checkpoint_path, map_location=self.device, weights_only=True)
-            # A spec that only asks for more (or fewer) updates continues the same training.
-            saved = NeuralTraining(**state["config"]).model_dump(mode="json", exclude={"updates"})
+            # A spec that only asks for more updates continues the same training.
+            try:
+                saved = NeuralTraining(**state["config"]).model_dump(
+                    mode="json", exclude={"updates"}
+                )
+            except ValidationError:
+                saved = None
             if saved != self.cfg.model_dump(mode="json", exclude={"updates"}):
                 raise PatrolError(
                     f"{self.checkpoint_path}: saved by another training spec; "
                     "train into a new directory, or give the spec it was saved with"
                 )
+            if int(state["update"]) > self.cfg.updates:
+                raise PatrolError(
+                    f"{self.checkpoint_path}: already at update {state['update']}, past the "
+                    f"spec's {self.cfg.updates} updates"
+                )
             self.net.load_state_dict(state["net"])
             self.opt.load_state_dict(state["opt"])
             self.update_index = int(state["update"])
-        except (KeyError, RuntimeError, EOFError, TypeError, ValueError) as e:
+        except (KeyError, RuntimeError, EOFError, TypeError) as e:
             raise PatrolError(f"{self.checkpoint_path}: damaged checkpoint ({e})") from None
 
     # -- one update ----------------------------------------------------------------------
