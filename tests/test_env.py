@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import by_family
+from conftest import STRUCTURAL, by_family
 from pettingzoo.test import api_test, parallel_api_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
@@ -202,21 +202,6 @@ def test_env_driven_by_a_strategy_equals_the_simulation(map_name, weights, agent
 
 
 # Every event kind, on map_b / grid:3x3 (v1 -- v2 and 0_0 -- 0_1 keep them connected).
-STRUCTURAL = {
-    "map_b": [
-        {"at": 300, "block_edge": ["v1", "v2"]},
-        {"at": 800, "remove_agents": 3},
-        {"at": 1200, "add_agents": 2},
-        {"at": 1200, "add_agents": {"count": 1, "nodes": ["v9"]}},
-        {"at": 2000, "open_edge": ["v1", "v2"]},
-    ],
-    "grid:3x3": [
-        {"at": 0, "block_edge": ["0_0", "0_1"]},
-        {"at": 5, "remove_agents": [0, 2]},
-        {"at": 9, "add_agents": 1},
-        {"at": 50, "open_edge": ["0_0", "0_1"]},
-    ],
-}
 PRIORITY = {
     "map_b": {"at": 500, "priority": {"v5": 4.0}},
     "grid:3x3": {"at": 3, "priority": {"1_1": 2.0}},

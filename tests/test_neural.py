@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import STRUCTURAL
 
 from patrol_cli import strategies
 from patrol_cli.errors import PatrolError
@@ -233,22 +234,6 @@ def test_the_environment_driven_by_gnn_is_the_runner_s_run(policy_file):
     assert env.metrics() == run.run(300)
 
 
-EVENTS = {
-    "map_b": [
-        {"at": 300, "block_edge": ["v1", "v2"]},
-        {"at": 800, "remove_agents": 3},
-        {"at": 1200, "add_agents": 2},
-        {"at": 2000, "open_edge": ["v1", "v2"]},
-    ],
-    "grid:3x3": [
-        {"at": 0, "block_edge": ["0_0", "0_1"]},
-        {"at": 5, "remove_agents": [0, 2]},
-        {"at": 9, "add_agents": 1},
-        {"at": 50, "open_edge": ["0_0", "0_1"]},
-    ],
-}
-
-
 @pytest.mark.parametrize(
     ("map_name", "agents"), [("grid:3x3", 4), pytest.param("map_b", 10, marks=pytest.mark.slow)]
 )
@@ -265,12 +250,12 @@ def test_the_environment_with_events_driven_by_gnn_is_the_runner_s_run(
 
     params = {"policy": str(policy_file), "decide": decide}
     env = parallel_env(map=map_name, agents=agents, start="same", max_cycles=2500,
-                       events=EVENTS[map_name])  # fmt: skip
+                       events=STRUCTURAL[map_name])  # fmt: skip
     gnn = policy(env, "gnn", params)
     env.reset(seed=11)
     while env.agents:
         env.step(gnn.actions())
-    events = events_of(EVENTS[map_name])
+    events = events_of(STRUCTURAL[map_name])
     run = Simulation(load_map(map_name), GNN, agents, np.random.default_rng(11), start="same",
                      events=events, params=GNN.make_params(params))  # fmt: skip
     assert env.metrics() == run.run(2500, events=events)
